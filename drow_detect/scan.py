@@ -143,8 +143,13 @@ class Scan:
         return xy[self.valid] if only_valid else xy
 
     def beam_index(self, angle: float | np.ndarray) -> np.ndarray:
-        """Fractional beam index of an angle (works for negative increments)."""
-        return (np.asarray(angle, dtype=np.float64) - self.angle_min) / self.angle_increment
+        """Fractional beam index of an angle, wrapped to [-0.5, 2pi/|increment| - 0.5).
+
+        Works for negative increments and for angles given in any 2pi range.
+        """
+        period = 2.0 * math.pi / abs(self.angle_increment)
+        raw = (np.asarray(angle, dtype=np.float64) - self.angle_min) / self.angle_increment
+        return np.mod(raw + 0.5, period) - 0.5
 
     def in_view(self, angle: float | np.ndarray) -> np.ndarray:
         """Whether an angle lies inside the scanned field of view."""

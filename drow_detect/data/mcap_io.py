@@ -1,0 +1,284 @@
+"""Read and write ROS 2 MCAP logs (LaserScan, Odometry, TF, ground truth) without a ROS install.
+
+Reading streams messages chunk by chunk in file order, so large logs never sit in memory. A
+truncated or corrupt file yields every message that could be read and then raises
+`McapReadError` naming the file and how far it got; a file whose summary promises more messages
+than could be read also raises.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import struct
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Iterator
+
+from mcap.exceptions import McapError
+from mcap.reader import NonSeekingReader, SeekingReader
+from mcap_ros2.decoder import DecoderFactory
+from mcap_ros2.writer import Writer as Ros2Writer
+
+from drow_detect.data import ros_convert as rc
+from drow_detect.data.ground_truth import CLASSES, Annotations, GtFrame
+from drow_detect.data.ros_msgdefs import message_definition
+from drow_detect.scan import Scan
+
+log = logging.getLogger(__name__)
+
+LASER_SCAN = "sensor_msgs/msg/LaserScan"
+ODOMETRY = "nav_msgs/msg/Odometry"
+TF_MESSAGE = "tf2_msgs/msg/TFMessage"
+MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
+POSE_ARRAY = "geometry_msgs/msg/PoseArray"
+
+
+class McapReadError(RuntimeError):
+    """An MCAP file could not be read to its end; the message names the file and position."""
+
+
+@dataclass(frozen=True)
+class TopicInfo:
+    schema: str
+    count: int | None  # None when the file has no summary (e.g. truncated)
+
+
+@dataclass(frozen=True)
+class Pose2D:
+    """A planar pose at a stamp: frame `child` in frame `parent` (x, y metres, phi radians)."""
+
+    stamp: float
+    parent: str
+    child: str
+    x: float
+    y: float
+    phi: float
+    vx: float = 0.0
+    vy: float = 0.0
+    wz: float = 0.0
+
+
+class McapLog:
+    """A ROS 2 MCAP log on disk, read lazily."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise FileNotFoundError(f"{self.path}: no such MCAP file")
+        self._summary = None
+        try:
+            with self.path.open("rb") as f:
+                self._summary = SeekingReader(f).get_summary()
+        except (McapError, struct.error, ValueError, OSError) as exc:
+            log.warning("%s: no readable summary (%s); reading by streaming", self.path, exc)
+        if self._summary is None:
+            log.warning("%s: file has no summary section: it may be truncated", self.path)
+
+    # -- discovery ------------------------------------------------------------------------
+
+    def topics(self) -> dict[str, TopicInfo]:
+        """Topic -> schema name and message count (counted by streaming if no summary)."""
+        s = self._summary
+        if s is not None and s.statistics is not None:
+            counts = s.statistics.channel_message_counts
+            return {c.topic: TopicInfo(s.schemas[c.schema_id].name, counts.get(cid, 0))
+                    for cid, c in sorted(s.channels.items())}
+        schemas: dict[str, str] = {}
+        try:
+            for topic, schema, _, _ in self._stream(None, decode=False):
+                schemas.setdefault(topic, schema)
+        except McapReadError as exc:  # truncated: report the topics seen before the end
+            log.warning("%s", exc)
+        return {t: TopicInfo(schemas[t], None) for t in schemas}
+
+    def scan_topics(self) -> list[str]:
+        return [t for t, info in self.topics().items() if info.schema == LASER_SCAN]
+
+    # -- generic streaming ----------------------------------------------------------------
+
+    def _stream(self, topics: Iterable[str] | None, decode: bool = True
+                ) -> Iterator[tuple[str, str, int, Any]]:
+        wanted = None if topics is None else set(topics)
+        n = 0
+        per_topic: Counter[str] = Counter()
+        with self.path.open("rb") as f:
+            reader = NonSeekingReader(f, validate_crcs=True,
+                                      decoder_factories=[DecoderFactory()] if decode else ())
+            it = (reader.iter_decoded_messages(topics=wanted, log_time_order=False) if decode
+                  else ((s, c, m, None) for s, c, m in
+                        reader.iter_messages(topics=wanted, log_time_order=False)))
+            try:
+                for schema, channel, message, decoded in it:
+                    n += 1
+                    per_topic[channel.topic] += 1
+                    yield channel.topic, schema.name if schema else "", message.log_time, decoded
+            except Exception as exc:  # noqa: BLE001 - decompression, CRC, struct, CDR errors
+                raise McapReadError(
+                    f"{self.path}: truncated or corrupt after {n} messages "
+                    f"(at byte {f.tell()} of {self.path.stat().st_size}): "
+                    f"{type(exc).__name__}: {exc or 'unexpected end of file'}") from exc
+        self._check_complete(wanted, per_topic)
+
+    def _check_complete(self, wanted: set[str] | None, got: Counter[str]) -> None:
+        s = self._summary
+        if s is None or s.statistics is None:
+            raise McapReadError(f"{self.path}: no summary section (the file is truncated); "
+                                f"read {sum(got.values())} messages before its end")
+        for cid, ch in s.channels.items():
+            if wanted is not None and ch.topic not in wanted:
+                continue
+            expected = s.statistics.channel_message_counts.get(cid, 0)
+            if got[ch.topic] < expected:
+                raise McapReadError(f"{self.path}: topic {ch.topic}: summary lists {expected} "
+                                    f"messages, only {got[ch.topic]} could be read (corrupt?)")
+
+    def messages(self, topics: Iterable[str] | None = None) -> Iterator[tuple[str, int, Any]]:
+        """(topic, log_time_ns, decoded message) in file order."""
+        for topic, _, log_time, decoded in self._stream(topics):
+            yield topic, log_time, decoded
+
+    # -- typed readers --------------------------------------------------------------------
+
+    def _resolve_scan_topic(self, topic: str | None) -> str:
+        scan_topics = self.scan_topics()
+        if topic is None:
+            if len(scan_topics) != 1:
+                raise ValueError(f"{self.path}: choose a LaserScan topic; the file has "
+                                 f"{scan_topics or 'none'}")
+            return scan_topics[0]
+        if topic not in scan_topics:
+            raise ValueError(f"{self.path}: no LaserScan topic '{topic}'; "
+                             f"LaserScan topics: {scan_topics or 'none'}")
+        return topic
+
+    def scans(self, topic: str | None = None) -> Iterator[Scan]:
+        """Scans of one LaserScan topic, `seq` = index on that topic."""
+        topic = self._resolve_scan_topic(topic)
+        for i, (_, _, msg) in enumerate(self.messages([topic])):
+            try:
+                yield Scan.from_ros(msg, seq=i)
+            except ValueError as exc:
+                raise ValueError(f"{self.path}: topic {topic}, message {i}: {exc}") from None
+
+    def odometry(self, topic: str) -> Iterator[Pose2D]:
+        """`nav_msgs/Odometry` messages as planar poses with twist."""
+        for _, _, m in self.messages([topic]):
+            tw = m.twist.twist
+            yield Pose2D(rc.stamp_from_ros(m.header.stamp), m.header.frame_id, m.child_frame_id,
+                         m.pose.pose.position.x, m.pose.pose.position.y,
+                         rc.yaw_from_quaternion(m.pose.pose.orientation),
+                         tw.linear.x, tw.linear.y, tw.angular.z)
+
+    def transforms(self, topics: Iterable[str] = ("/tf", "/tf_static")) -> Iterator[Pose2D]:
+        """Every transform of the TF topics present, as planar poses."""
+        present = [t for t in topics if t in self.topics()]
+        for _, _, m in self.messages(present):
+            for t in m.transforms:
+                tr = t.transform
+                yield Pose2D(rc.stamp_from_ros(t.header.stamp), t.header.frame_id,
+                             t.child_frame_id, tr.translation.x, tr.translation.y,
+                             rc.yaw_from_quaternion(tr.rotation))
+
+    def ground_truth(self) -> Iterator[tuple[float, str, GtFrame]]:
+        """(stamp, laser frame, GtFrame) from `/ground_truth/objects`."""
+        for _, _, m in self.messages([rc.GT_OBJECTS_TOPIC]):
+            yield rc.decode_ground_truth(m)
+
+    def annotations(self) -> Iterator[tuple[float, str, Annotations]]:
+        """Per annotated scan: (stamp, laser frame, Annotations), joined over class topics.
+
+        The seq of each annotation is taken from the ground-truth frame with the same stamp
+        when the log has one, else it is the annotated scan's index among annotated scans.
+        """
+        topics = [t for t in self.topics() if t.startswith(rc.ANNOTATION_TOPIC_PREFIX)]
+        if not topics:
+            return
+        seq_of = {}
+        if rc.GT_OBJECTS_TOPIC in self.topics():
+            seq_of = {rc.stamp_to_ns(st): fr.seq for st, _, fr in self.ground_truth()}
+        pending: dict[int, dict[str, Any]] = {}
+        frames: dict[int, str] = {}
+        n_classes = len(topics)
+        order = 0
+        for topic, _, m in self.messages(topics):
+            cls = topic[len(rc.ANNOTATION_TOPIC_PREFIX):]
+            key = rc.stamp_to_ns(rc.stamp_from_ros(m.header.stamp))
+            pending.setdefault(key, {})[cls] = rc.polar_from_xy(rc.decode_pose_array_xy(m))
+            frames[key] = m.header.frame_id
+            if len(pending[key]) == n_classes:
+                centres = pending.pop(key)
+                yield key * 1e-9, frames.pop(key), Annotations(seq_of.get(key, order), centres)
+                order += 1
+        if pending:
+            raise McapReadError(f"{self.path}: {len(pending)} annotated scans lack some class "
+                                f"topics of {topics}")
+
+
+class McapLogWriter:
+    """Write a ROS 2 MCAP log with standard message types (opens in Foxglove, `ros2 bag play`)."""
+
+    def __init__(self, path: str | Path, chunk_size: int = 1024 * 1024) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = self.path.open("wb")
+        self._writer = Ros2Writer(self._file, chunk_size=chunk_size)
+        self._schemas: dict[str, Any] = {}
+        self._closed = False
+
+    def __enter__(self) -> "McapLogWriter":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        if not self._closed:
+            self._writer.finish()
+            self._file.close()
+            self._closed = True
+
+    def write(self, topic: str, type_name: str, message: dict, stamp: float) -> None:
+        """Write one message (a dict of its fields) with log time = `stamp`."""
+        if not math.isfinite(stamp):
+            raise ValueError(f"{topic}: stamp must be finite, got {stamp}")
+        schema = self._schemas.get(type_name)
+        if schema is None:
+            schema = self._writer.register_msgdef(type_name, message_definition(type_name))
+            self._schemas[type_name] = schema
+        t = rc.stamp_to_ns(stamp)
+        self._writer.write_message(topic, schema, message, log_time=t, publish_time=t)
+
+    def write_scan(self, topic: str, scan: Scan) -> None:
+        self.write(topic, LASER_SCAN, rc.encode_scan(scan), scan.stamp)
+
+    def write_odometry(self, topic: str, stamp: float, x: float, y: float, phi: float,
+                       vx: float = 0.0, vy: float = 0.0, wz: float = 0.0,
+                       frame_id: str = "odom", child_frame_id: str = "base_link") -> None:
+        msg = {"header": rc.header(stamp, frame_id), "child_frame_id": child_frame_id,
+               "pose": {"pose": {"position": {"x": x, "y": y, "z": 0.0},
+                                 "orientation": rc.quaternion_from_yaw(phi)},
+                        "covariance": [0.0] * 36},
+               "twist": {"twist": {"linear": {"x": vx, "y": vy, "z": 0.0},
+                                   "angular": {"x": 0.0, "y": 0.0, "z": wz}},
+                         "covariance": [0.0] * 36}}
+        self.write(topic, ODOMETRY, msg, stamp)
+
+    def write_tf(self, stamp: float, parent: str, child: str, x: float, y: float, phi: float,
+                 static: bool = False) -> None:
+        msg = {"transforms": [{"header": rc.header(stamp, parent), "child_frame_id": child,
+                               "transform": {"translation": {"x": x, "y": y, "z": 0.0},
+                                             "rotation": rc.quaternion_from_yaw(phi)}}]}
+        self.write("/tf_static" if static else "/tf", TF_MESSAGE, msg, stamp)
+
+    def write_ground_truth(self, stamp: float, frame_id: str, frame: GtFrame) -> None:
+        self.write(rc.GT_OBJECTS_TOPIC, MARKER_ARRAY,
+                   rc.encode_ground_truth(stamp, frame_id, frame), stamp)
+
+    def write_annotations(self, stamp: float, frame_id: str, annotations: Annotations) -> None:
+        for topic, msg in rc.encode_annotations(stamp, frame_id, annotations).items():
+            self.write(topic, POSE_ARRAY, msg, stamp)
+
+
+__all__ = ["McapLog", "McapLogWriter", "McapReadError", "Pose2D", "TopicInfo", "CLASSES"]

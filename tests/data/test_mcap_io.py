@@ -1,0 +1,118 @@
+import math
+
+import numpy as np
+import pytest
+
+from drow_detect.data.ground_truth import Annotations, GtFrame, GtObject
+from drow_detect.data.mcap_io import McapLog, McapLogWriter, McapReadError
+from drow_detect.data.ros_msgdefs import message_definition
+from drow_detect.scan import Scan
+
+
+def _scan(i, n=30):
+    r = np.linspace(1.0, 5.0, n)
+    r[3], r[5], r[7] = np.nan, np.inf, 0.0
+    return Scan(r + i, math.radians(135), math.radians(-2.0), 0.05, 29.0,
+                stamp=1669045981.25 + i * 0.08, frame_id="front_laser_link", seq=i)
+
+
+def _write_log(path, n=40, chunk_size=4096):
+    gts, anns = [], []
+    with McapLogWriter(path, chunk_size=chunk_size) as w:
+        w.write_tf(_scan(0).stamp, "base_link", "laser", 0.3, 0.0, 0.0, static=True)
+        for i in range(n):
+            s = _scan(i)
+            w.write_scan("/scan", s)
+            w.write_odometry("/odom", s.stamp, 0.1 * i, -0.05 * i, 0.02 * i, vx=0.5, wz=0.1)
+            w.write_tf(s.stamp, "odom", "base_link", 0.1 * i, -0.05 * i, 0.02 * i)
+            objs = (GtObject(4, "walker", 1.0 + i, 2.0, 0.4, -0.1), GtObject(9, "person", -1, 0))
+            gt = GtFrame(i, s.stamp, objs if i % 3 else ())
+            w.write_ground_truth(s.stamp, "laser", gt)
+            gts.append(gt)
+            if i % 5 == 0:
+                ann = Annotations.from_objects(i, gt.objects)
+                w.write_annotations(s.stamp, "laser", ann)
+                anns.append(ann)
+    return gts, anns
+
+
+def test_round_trip_every_message_kind(tmp_path):
+    path = tmp_path / "log.mcap"
+    gts, anns = _write_log(path)
+    log = McapLog(path)
+    topics = log.topics()
+    assert topics["/scan"].schema == "sensor_msgs/msg/LaserScan" and topics["/scan"].count == 40
+    assert topics["/ground_truth/objects"].count == 40
+    assert topics["/ground_truth/annotations/walker"].count == 8
+    scans = list(log.scans())
+    for i, s in enumerate(scans):
+        ref = _scan(i)
+        assert s.seq == i and s.frame_id == ref.frame_id and s.n_beams == 30
+        assert s.stamp == pytest.approx(ref.stamp, abs=1e-6)
+        assert s.angle_increment == pytest.approx(ref.angle_increment, rel=1e-6)  # float32
+        np.testing.assert_array_equal(s.valid, ref.valid)
+        np.testing.assert_allclose(s.ranges[s.valid], ref.ranges[ref.valid], rtol=1e-6)
+    odom = list(log.odometry("/odom"))
+    assert len(odom) == 40 and odom[7].phi == pytest.approx(0.14) and odom[7].x == pytest.approx(0.7)
+    assert odom[7].vx == 0.5 and odom[7].wz == 0.1 and odom[7].child == "base_link"
+    tfs = list(log.transforms())
+    assert len(tfs) == 41 and tfs[0].parent == "base_link" and tfs[0].x == 0.3
+    back = [fr for _, _, fr in log.ground_truth()]
+    for a, b in zip(gts, back):
+        assert a.seq == b.seq and a.t == pytest.approx(b.t, abs=1e-6)
+        assert a.objects == b.objects
+    back_anns = list(log.annotations())
+    assert [a.seq for _, _, a in back_anns] == [a.seq for a in anns]
+    for (_, frame, a), b in zip(back_anns, anns):
+        assert frame == "laser"
+        assert a == b or all(np.allclose(a.centres[k], b.centres[k]) for k in b.centres)
+
+
+def test_schemas_are_the_installed_jazzy_definitions():
+    text = message_definition("visualization_msgs/msg/MarkerArray")
+    assert text.startswith("Marker[] markers\n")
+    assert "MSG: visualization_msgs/Marker" in text and "MSG: geometry_msgs/Point" in text
+    assert "mesh_use_embedded_materials" in text  # the Jazzy (not ROS 1) Marker
+    assert "MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id" in text
+    with pytest.raises(FileNotFoundError, match="ros-jazzy-nosuch-msgs"):
+        message_definition("nosuch_msgs/msg/Thing")
+
+
+def test_truncated_file_yields_what_was_readable_then_errors(tmp_path):
+    path = tmp_path / "log.mcap"
+    _write_log(path, n=200)
+    data = path.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    log = McapLog(cut)
+    got = []
+    with pytest.raises(McapReadError, match=r"cut.mcap: (truncated or corrupt after \d+ "
+                                            r"messages|no summary section)") as e:
+        for s in log.scans("/scan"):
+            got.append(s)
+    assert 20 < len(got) < 200  # the complete chunks were delivered first
+    assert all(s.seq == i for i, s in enumerate(got))
+    assert str(cut) in str(e.value)
+
+
+def test_corrupt_chunk_is_detected(tmp_path):
+    path = tmp_path / "log.mcap"
+    _write_log(path, n=200)
+    data = bytearray(path.read_bytes())
+    mid = len(data) // 2
+    data[mid:mid + 64] = bytes(64)
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(McapReadError, match="bad.mcap"):
+        for _ in McapLog(bad).scans("/scan"):
+            pass
+
+
+def test_topic_choice(tmp_path, realdata):
+    log = McapLog(realdata / "mir_two_scanners.mcap")
+    with pytest.raises(ValueError, match="choose a LaserScan topic"):
+        next(log.scans())
+    with pytest.raises(ValueError, match="no LaserScan topic '/nope'"):
+        next(log.scans("/nope"))
+    with pytest.raises(FileNotFoundError, match="no such MCAP file"):
+        McapLog(tmp_path / "missing.mcap")
