@@ -1,0 +1,205 @@
+"""Typed, frozen simulator configuration; defaults equal `config/sim.yaml`.
+
+Symbols used in the docs of the modules: sigma(r) = a + b r the range noise (a = `noise_a`,
+b = `noise_b`), p_drop the no-return probability of a beam, p_t the probability that a beam passes
+through a transmissive surface (glass, wheel spokes).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from pydantic import Field, model_validator
+
+from drow_detect.yaml_config import FrozenConfig, load_config, repo_config_dir
+
+
+class MaterialConfig(FrozenConfig):
+    """How a surface answers a beam: no-return probability on a hit, pass-through probability."""
+
+    no_return_p: float = Field(0.0, ge=0, le=1)
+    transmit_p: float = Field(0.0, ge=0, lt=1)
+
+
+class MaterialsConfig(FrozenConfig):
+    """The surface materials of the world; every primitive carries one of these names."""
+
+    matte: MaterialConfig = MaterialConfig()
+    dark: MaterialConfig = MaterialConfig(no_return_p=0.35)
+    shiny: MaterialConfig = MaterialConfig(no_return_p=0.45)
+    glass: MaterialConfig = MaterialConfig(no_return_p=0.5, transmit_p=0.85)
+    spokes: MaterialConfig = MaterialConfig(no_return_p=0.1, transmit_p=0.6)
+
+
+MATERIAL_NAMES: tuple[str, ...] = ("matte", "dark", "shiny", "glass", "spokes")
+"""Material index order used by the primitive arrays (index into this tuple)."""
+
+
+class SensorConfig(FrozenConfig):
+    """Laser geometry, mount and noise model (defaults: the SICK S300 of the DROW data)."""
+
+    n_beams: int = Field(450, ge=2)
+    angle_min_deg: float = -112.25
+    angle_increment_deg: float = 0.5
+    range_min: float = Field(0.01, ge=0)
+    range_max: float = Field(29.95, gt=0)
+    rate_hz: float = Field(13.0, gt=0)
+    stamp_jitter_s: float = Field(0.002, ge=0)
+    mount_height: float = Field(0.37, gt=0)
+    mount_x: float = 0.25
+    mount_y: float = 0.0
+    mount_yaw_deg: float = 0.0
+    noise_a: float = Field(0.01, ge=0)
+    noise_b: float = Field(0.004, ge=0)
+    dropout_p: float = Field(0.002, ge=0, le=1)
+    grazing_cos: float = Field(0.12, ge=0, le=1)
+    grazing_p: float = Field(0.6, ge=0, le=1)
+    mixed_pixel_p: float = Field(0.35, ge=0, le=1)
+    mixed_edge_m: float = Field(0.3, gt=0)
+    materials: MaterialsConfig = MaterialsConfig()
+
+    @model_validator(mode="after")
+    def _fov(self) -> "SensorConfig":
+        if self.angle_increment_deg == 0.0:
+            raise ValueError("angle_increment_deg must be non-zero")
+        if abs(self.angle_increment_deg) * (self.n_beams - 1) > 360.0 + 1e-6:
+            raise ValueError("n_beams * angle_increment_deg covers more than 360 deg")
+        if self.range_max <= self.range_min:
+            raise ValueError("range_max must exceed range_min")
+        return self
+
+    @property
+    def angle_min(self) -> float:
+        return math.radians(self.angle_min_deg)
+
+    @property
+    def angle_increment(self) -> float:
+        return math.radians(self.angle_increment_deg)
+
+
+class OdometryConfig(FrozenConfig):
+    """Wheel-odometry error: per-recording systematic errors plus motion-proportional noise."""
+
+    scale_sigma_v: float = Field(0.01, ge=0)
+    scale_sigma_w: float = Field(0.02, ge=0)
+    curvature_bias_sigma: float = Field(0.01, ge=0)
+    noise_ds_per_sqrt_m: float = Field(0.02, ge=0)
+    noise_dth_per_sqrt_rad: float = Field(0.03, ge=0)
+    noise_dth_per_sqrt_m: float = Field(0.005, ge=0)
+
+
+class RobotConfig(FrozenConfig):
+    """The robot's driving behaviour (differential drive) and its odometry."""
+
+    radius: float = Field(0.35, gt=0)
+    max_speed: float = Field(0.6, gt=0)
+    max_turn_rate: float = Field(0.8, gt=0)
+    accel: float = Field(0.5, gt=0)
+    turn_accel: float = Field(1.5, gt=0)
+    stop_prob: float = Field(0.5, ge=0, le=1)
+    stop_s: tuple[float, float] = (1.0, 10.0)
+    yield_distance: float = Field(0.9, gt=0)
+    odometry: OdometryConfig = OdometryConfig()
+
+
+class ClassConfig(FrozenConfig):
+    """Population and motion of one agent class."""
+
+    count: tuple[int, int]
+    speed: tuple[float, float]
+    turn_rate: float = Field(gt=0)
+    radius: float = Field(gt=0)
+    static_fraction: float = Field(ge=0, le=1)
+    stop_prob: float = Field(ge=0, le=1)
+    stop_s: tuple[float, float]
+
+
+class AgentsConfig(FrozenConfig):
+    """The wheelchairs, walkers and persons of an area and how they move."""
+
+    wheelchair: ClassConfig = ClassConfig(count=(3, 6), speed=(0.4, 0.9), turn_rate=1.2,
+                                          radius=0.38, static_fraction=0.3, stop_prob=0.5,
+                                          stop_s=(2.0, 20.0))
+    walker: ClassConfig = ClassConfig(count=(3, 5), speed=(0.3, 0.7), turn_rate=1.0,
+                                      radius=0.35, static_fraction=0.15, stop_prob=0.5,
+                                      stop_s=(2.0, 15.0))
+    person: ClassConfig = ClassConfig(count=(3, 7), speed=(0.6, 1.4), turn_rate=3.0,
+                                      radius=0.22, static_fraction=0.2, stop_prob=0.5,
+                                      stop_s=(1.0, 15.0))
+    near_robot_goal_p: float = Field(0.6, ge=0, le=1)
+    near_robot_m: float = Field(7.0, gt=0)
+    repulsion_m: float = Field(1.0, gt=0)
+    replan_blocked_s: float = Field(2.0, gt=0)
+
+
+class WorldConfig(FrozenConfig):
+    """Procedural care-facility areas: kinds, sizes, clutter and surface materials."""
+
+    kind_weights: tuple[float, float, float] = (1.0, 1.0, 2.0)
+    corridor_length: tuple[float, float] = (16.0, 36.0)
+    corridor_width: tuple[float, float] = (1.8, 2.8)
+    room_width: tuple[float, float] = (3.2, 4.6)
+    room_depth: tuple[float, float] = (3.6, 5.0)
+    hall_width: tuple[float, float] = (9.0, 18.0)
+    hall_depth: tuple[float, float] = (8.0, 14.0)
+    door_width: tuple[float, float] = (1.0, 1.3)
+    no_room_p: float = Field(0.2, ge=0, le=1)
+    door_leaf_p: float = Field(0.6, ge=0, le=1)
+    glass_wall_p: float = Field(0.3, ge=0, le=1)
+    dark_p: float = Field(0.25, ge=0, le=1)
+    shiny_p: float = Field(0.35, ge=0, le=1)
+    clutter: float = Field(1.0, ge=0)
+    grid_m: float = Field(0.1, gt=0)
+    plan_grid_m: float = Field(0.25, gt=0)
+    plan_clearance: float = Field(0.4, gt=0)
+
+
+class ProtocolConfig(FrozenConfig):
+    """The DROW annotation protocol (which scans of a recording carry annotations)."""
+
+    batch_size: int = Field(100, ge=1)
+    scan_every: int = Field(5, ge=1)
+    batch_every: int = Field(4, ge=1)
+    annotate_all: bool = False
+
+
+class GroundTruthConfig(FrozenConfig):
+    """Which objects a scan's ground truth lists (and annotators would label)."""
+
+    min_returns: int = Field(2, ge=0)
+    max_range: float = Field(29.95, gt=0)
+
+
+class RecordingConfig(FrozenConfig):
+    """How `--scans N` is cut into recordings, and the simulated clock."""
+
+    scans_per_recording: int = Field(1000, ge=1)
+    epoch_s: tuple[float, float] = (1.4e9, 1.5e9)
+    seq_start: tuple[int, int] = (0, 100000)
+
+
+class SimConfig(FrozenConfig):
+    """The whole simulator configuration (`config/sim.yaml`)."""
+
+    sensor: SensorConfig = SensorConfig()
+    robot: RobotConfig = RobotConfig()
+    agents: AgentsConfig = AgentsConfig()
+    world: WorldConfig = WorldConfig()
+    protocol: ProtocolConfig = ProtocolConfig()
+    ground_truth: GroundTruthConfig = GroundTruthConfig()
+    recording: RecordingConfig = RecordingConfig()
+
+
+def default_config_path() -> Path:
+    """The shipped `config/sim.yaml` of the source checkout."""
+    return repo_config_dir() / "sim.yaml"
+
+
+def load_sim_config(path: str | Path | None = None) -> SimConfig:
+    """Load `path` (default: the shipped `config/sim.yaml`, or the built-in defaults without it)."""
+    if path is None:
+        path = default_config_path()
+        if not path.exists():
+            return SimConfig()
+    return load_config(SimConfig, path)

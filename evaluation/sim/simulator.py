@@ -1,0 +1,146 @@
+"""The frame generator: one recording = one area, a driving robot, agents, scans and ground truth.
+
+Ground truth per scan (`GtFrame`): every agent whose centre is inside the field of view, at most
+`ground_truth.max_range` away, and visible, i.e. at least `ground_truth.min_returns` beams of the
+recorded scan return from its surface (not counting mixed pixels; what an annotator could label). Positions are in the laser frame
+at that scan (true pose); velocities are the object's world (odom-frame) velocity expressed in
+the laser frame's axes, not relative to the moving robot. The same criterion gives the DROW
+annotations of the annotated scans, so annotations are the ground truth of those scans.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+
+from drow_detect.data.ground_truth import Annotations, GtFrame, GtObject
+from drow_detect.scan import Scan
+from evaluation.sim.agents import Population
+from evaluation.sim.config import SimConfig
+from evaluation.sim.protocol import is_annotated
+from evaluation.sim.raycast import BeamGeometry, cast
+from evaluation.sim.robot import Robot
+from evaluation.sim.sensor import material_tables, measure, noise_sigma
+from evaluation.sim.world import World, generate_world, recording_seed
+
+
+@dataclass(frozen=True)
+class SimFrame:
+    """One simulated scan with everything known about it."""
+
+    index: int  # scan index within the recording (the annotation protocol counts this)
+    scan: Scan  # ranges, inf = no return
+    base_pose: tuple[float, float, float]  # true base_link pose in the area frame
+    laser_pose: tuple[float, float, float]  # true laser pose in the area frame
+    odom: tuple[float, float, float]  # noisy wheel-odometry pose of base_link (odom frame)
+    odom_twist: tuple[float, float]  # odometry forward speed (m/s) and turn rate (rad/s)
+    gt: GtFrame
+    annotated: bool
+    annotations: Annotations | None
+    returns: dict[int, int]  # object id -> returns on it (objects with at least one)
+
+
+def recording_stem(split: str, seed: int, k: int) -> str:
+    return f"sim-{split}-{seed}-{k}"
+
+
+class Recording:
+    """Recording k of (split, seed): its area, robot and agents, and the scans they make."""
+
+    def __init__(self, cfg: SimConfig, split: str, seed: int, k: int = 0,
+                 kind: str | None = None) -> None:
+        self.cfg = cfg
+        self.split, self.seed, self.k = split, seed, k
+        self.stem = recording_stem(split, seed, k)
+        area_ss, dyn_ss = recording_seed(split, seed, k).spawn(2)
+        self.world: World = generate_world(np.random.default_rng(area_ss), cfg.world, kind)
+        self.rng = np.random.default_rng(dyn_ss)
+        self.robot = Robot(self.rng, self.world, cfg.robot)
+        self.agents = Population(self.rng, self.world, cfg.agents, self.robot.xy, cfg.robot.radius)
+        s = cfg.sensor
+        self.geom = BeamGeometry(s.n_beams, s.angle_min, s.angle_increment, s.range_max)
+        no_ret, transmit = material_tables(s)
+        w, a = self.world, self.agents
+        self._n_static_c = len(w.circles)
+        self._n_static_s = len(w.segments)
+        self.prim_mat = np.concatenate([w.circle_mat, a.c_mat, w.segment_mat, a.s_mat])
+        self.prim_owner = np.concatenate([np.full(len(w.circles), -1, np.intp), a.c_owner,
+                                          np.full(len(w.segments), -1, np.intp), a.s_owner])
+        self.no_return_p = no_ret
+        self.transmit = transmit[self.prim_mat]
+        self.t0 = float(self.rng.uniform(*cfg.recording.epoch_s))
+        lo, hi = cfg.recording.seq_start
+        self.seq0 = int(self.rng.integers(lo, hi + 1))
+        self.dt = 1.0 / s.rate_hz
+        self._index = 0
+
+    def laser_pose(self) -> tuple[float, float, float]:
+        s = self.cfg.sensor
+        x, y, phi = self.robot.pose
+        c, si = math.cos(phi), math.sin(phi)
+        return (x + c * s.mount_x - si * s.mount_y, y + si * s.mount_x + c * s.mount_y,
+                phi + math.radians(s.mount_yaw_deg))
+
+    def frames(self, n: int) -> Iterator[SimFrame]:
+        """Simulate n scans (the generator continues the recording's state)."""
+        cfg, rng, robot, agents = self.cfg, self.rng, self.robot, self.agents
+        s, gtc = cfg.sensor, cfg.ground_truth
+        geom = self.geom
+        half_fov = 0.5 * abs(s.angle_increment) * (s.n_beams - 1) + 0.5 * abs(s.angle_increment)
+        fov_centre = s.angle_min + 0.5 * (s.n_beams - 1) * s.angle_increment
+        for i in range(n):
+            if self._index > 0:  # the first scan sees the initial state
+                robot.step(rng, self.dt, agents.pos, agents.radius)
+                agents.step(rng, self.dt, robot.xy, cfg.robot.radius)
+            lx, ly, lyaw = self.laser_pose()
+            ac, asg = agents.primitives()
+            circles = np.concatenate([self.world.circles, ac])
+            segments = np.concatenate([self.world.segments, asg])
+            hits = cast(geom, lx, ly, lyaw, circles, segments, self.transmit, rng)
+            ranges = measure(hits, self.prim_mat, self.no_return_p, s, rng)
+            idx = self._index
+            self._index += 1
+            stamp = self.t0 + idx * self.dt + float(rng.normal(0.0, s.stamp_jitter_s))
+            seq = self.seq0 + idx
+            scan = Scan(ranges, s.angle_min, s.angle_increment, s.range_min, s.range_max,
+                        stamp, "laser", seq)
+            # ground truth in the laser frame
+            owner = np.where(hits.prim >= 0, self.prim_owner[np.maximum(hits.prim, 0)], -1)
+            with np.errstate(invalid="ignore"):  # a return from the surface hit, not a mixed pixel
+                on_surface = np.abs(ranges - hits.dist) <= 4.0 * noise_sigma(hits.dist, s) + 0.02
+            seen = owner[(owner >= 0) & on_surface]
+            counts = np.bincount(seen, minlength=agents.n)
+            d = agents.pos - np.array([lx, ly])
+            c, si = math.cos(lyaw), math.sin(lyaw)
+            gx = c * d[:, 0] + si * d[:, 1]
+            gy = -si * d[:, 0] + c * d[:, 1]
+            vx = c * agents.vel[:, 0] + si * agents.vel[:, 1]
+            vy = -si * agents.vel[:, 0] + c * agents.vel[:, 1]
+            rel = (np.arctan2(gy, gx) - fov_centre + math.pi) % (2 * math.pi) - math.pi
+            listed = ((np.abs(rel) <= half_fov) & (np.hypot(gx, gy) <= gtc.max_range)
+                      & (counts >= gtc.min_returns))
+            objects = tuple(GtObject(int(agents.ids[j]), str(agents.cls[j]), float(gx[j]),
+                                     float(gy[j]), float(vx[j]), float(vy[j]))
+                            for j in np.flatnonzero(listed))
+            gt = GtFrame(seq, stamp, objects)
+            annotated = is_annotated(idx, cfg.protocol)
+            ann = Annotations.from_objects(seq, objects) if annotated else None
+            returns = {int(agents.ids[j]): int(counts[j]) for j in np.flatnonzero(counts)}
+            yield SimFrame(idx, scan, robot.pose, (lx, ly, lyaw),
+                           (float(robot.odom[0]), float(robot.odom[1]), float(robot.odom[2])),
+                           (robot.odom_v, robot.odom_w), gt, annotated, ann, returns)
+
+
+def recordings(cfg: SimConfig, split: str, seed: int, n_scans: int) -> Iterator[tuple[Recording, int]]:
+    """The recordings that make up `n_scans` scans of (split, seed), with their scan counts."""
+    per = cfg.recording.scans_per_recording
+    k = 0
+    left = n_scans
+    while left > 0:
+        m = min(per, left)
+        yield Recording(cfg, split, seed, k), m
+        left -= m
+        k += 1
