@@ -1,0 +1,42 @@
+# drow_track: multi-hypothesis Kalman tracker. Defaults equal drow_track.config.TrackerConfig().
+# State x = [x, y, vx, vy] in the odom frame; times are seconds from the scan stamps.
+motion:
+  model: imm                    # "cv": constant velocity; "imm": IMM of constant velocity + near-stationary
+  accel_noise: 1.0              # q: white-noise acceleration spectral density of CV (m^2/s^3), Q = q [[dt^3/3, dt^2/2], [dt^2/2, dt]] per axis
+  measurement_std: 0.1          # sigma_r: detection position noise (m), R = sigma_r^2 I
+  init_velocity_std: 1.0        # initial velocity standard deviation of a new track (m/s)
+  stationary_position_noise: 0.01  # q_s: position random walk of the near-stationary model (m^2/s)
+  stationary_velocity_std: 0.05    # velocity standard deviation kept by the near-stationary model (m/s)
+  sojourn_cv_s: 4.0             # tau_cv: mean time in the CV model (s); switch prob 1 - exp(-dt/tau)
+  sojourn_stationary_s: 4.0     # tau_st: mean time in the near-stationary model (s)
+  init_stationary_prob: 0.5     # mu_st: IMM probability of the near-stationary model at birth
+  max_dt: 2.0                   # dt is clipped to this (s) so a long gap cannot blow up P
+association:
+  gate_chi2: 9.21               # chi-square gate on d2 = y' S^-1 y (99 %, 2 dof); P_G = 1 - exp(-gate/2)
+  gate_euclid: 1.0              # Euclidean cap on |z - Hx| (m)
+  detection_prob: 0.9           # P_D
+  occluded_detection_prob: 0.05 # P_D of a track hidden behind a nearer confirmed track (needs the sensor position)
+  occluder_half_width: 0.35     # w: half-width of an occluding object (m); it hides bearings within asin(w / r)
+  clutter_density: 0.02         # lambda_FA: false alarms per m^2 per scan
+  birth_density: 0.005          # lambda_B: new objects per m^2 per scan; new track score ln(lambda_B / lambda_FA)
+  min_detection_score: 0.0      # detections with a lower detector score are ignored
+  k_best: 4                     # k: Murty assignments per parent hypothesis (1 = global nearest neighbour)
+  max_hypotheses: 8             # cap on global hypotheses per cluster
+  prune_log_ratio: 7.0          # drop hypotheses whose score is this far below the cluster's best
+  n_scan: 3                     # N: decisions older than N scans are fixed to the best hypothesis
+lifecycle:
+  confirm_mode: score           # "score": confirm at score >= confirm_score; "m_of_n": confirm_m hits in the last confirm_n scans
+  confirm_score: 6.0            # LLR confirmation threshold
+  confirm_m: 3                  # M of M-of-N confirmation
+  confirm_n: 4                  # N of M-of-N confirmation
+  score_cap: 12.0               # confidence = sigmoid(min(L, score_cap)), capped so that coasting lowers it quickly
+  tentative_score_drop: 4.0     # delete a tentative track when its score falls this far below its maximum
+  confirmed_score_drop: 60.0    # the same for confirmed tracks
+  coast_young_s: 0.6            # delete a confirmed track unseen for this long (s) ...
+  coast_mature_s: 2.0           # ... or this long once it has mature_hits hits
+  mature_hits: 15               # hits after which a track counts as mature
+  max_position_std: 1.5         # delete when sqrt of the largest position-covariance eigenvalue exceeds this (m)
+classes:
+  names: [wheelchair, walker, person]  # the class set, by name
+  prob_floor: 0.02              # class likelihoods are floored at this (and omitted classes take it)
+  forgetting: 0.02              # each update mixes this much of the uniform distribution into the posterior

@@ -1,0 +1,28 @@
+"""Per-track class posterior from the detectors' class probabilities."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+
+from .config import ClassConfig
+
+
+def likelihood_vector(probs: Mapping[str, float], cfg: ClassConfig) -> np.ndarray:
+    """The detection's class likelihood over cfg.names, floored at prob_floor (omitted classes too)."""
+    v = np.array([probs.get(name, 0.0) for name in cfg.names], dtype=float)
+    return np.maximum(v, cfg.prob_floor)
+
+
+def initial_posterior(lik: np.ndarray) -> np.ndarray:
+    """Posterior after the first detection: the normalised likelihood (uniform prior)."""
+    return lik / lik.sum(axis=-1, keepdims=True)
+
+
+def update_posterior(post: np.ndarray, lik: np.ndarray, cfg: ClassConfig) -> np.ndarray:
+    """p(c) <- normalise(((1 - eps) p(c) + eps / C) * l(c)), eps = forgetting (batched over rows)."""
+    C = post.shape[-1]
+    mixed = (1.0 - cfg.forgetting) * post + cfg.forgetting / C
+    new = mixed * lik
+    return new / new.sum(axis=-1, keepdims=True)

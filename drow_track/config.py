@@ -1,0 +1,151 @@
+"""Typed, frozen tracker configuration; defaults equal `config/tracker.yaml`.
+
+The loader follows the project pattern (strict pydantic, unknown keys refused, every error names
+the file and the key) without importing `drow_detect`, which the dependency rule forbids.
+Symbols: P_D detection probability, lambda_FA clutter density, lambda_B birth density, q the
+white-noise acceleration spectral density, R = sigma_r^2 I the measurement noise, N the N-scan depth.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+DEFAULT_CLASSES = ("wheelchair", "walker", "person")
+
+
+class ConfigError(ValueError):
+    """A configuration file or mapping is malformed; the message names the file and key."""
+
+
+class _Frozen(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+
+
+class MotionConfig(_Frozen):
+    """Kalman motion models (state x = [x, y, vx, vy] in odom)."""
+
+    model: Literal["cv", "imm"] = "imm"
+    accel_noise: float = Field(1.0, gt=0)  # q, m^2/s^3
+    measurement_std: float = Field(0.1, gt=0)  # sigma_r, m
+    init_velocity_std: float = Field(1.0, gt=0)  # m/s
+    stationary_position_noise: float = Field(0.01, gt=0)  # q_s, m^2/s
+    stationary_velocity_std: float = Field(0.05, gt=0)  # m/s
+    sojourn_cv_s: float = Field(4.0, gt=0)  # tau_cv, s
+    sojourn_stationary_s: float = Field(4.0, gt=0)  # tau_st, s
+    init_stationary_prob: float = Field(0.5, ge=0, le=1)  # mu_st at birth
+    max_dt: float = Field(2.0, gt=0)  # s
+
+
+class AssociationConfig(_Frozen):
+    """Gating, track-score densities and the multi-hypothesis search."""
+
+    gate_chi2: float = Field(9.21, gt=0)  # chi-square 99 %, 2 dof
+    gate_euclid: float = Field(1.0, gt=0)  # m
+    detection_prob: float = Field(0.9, gt=0, lt=1)  # P_D
+    occluded_detection_prob: float = Field(0.05, gt=0, lt=1)  # P_D behind a nearer track
+    occluder_half_width: float = Field(0.35, gt=0)  # w, m
+    clutter_density: float = Field(0.02, gt=0)  # lambda_FA, 1/m^2 per scan
+    birth_density: float = Field(0.005, gt=0)  # lambda_B, 1/m^2 per scan
+    min_detection_score: float = Field(0.0, ge=0, le=1)
+    k_best: int = Field(4, ge=1)  # k
+    max_hypotheses: int = Field(8, ge=1)
+    prune_log_ratio: float = Field(7.0, gt=0)
+    n_scan: int = Field(3, ge=1)  # N
+
+    @property
+    def gate_prob(self) -> float:
+        """P_G, the probability mass inside the chi-square gate for 2 dof: 1 - exp(-g/2)."""
+        return 1.0 - math.exp(-self.gate_chi2 / 2.0)
+
+
+class LifecycleConfig(_Frozen):
+    """Confirmation, coasting and deletion."""
+
+    confirm_mode: Literal["score", "m_of_n"] = "score"
+    confirm_score: float = 6.0
+    confirm_m: int = Field(3, ge=1)
+    confirm_n: int = Field(4, ge=1, le=32)
+    score_cap: float = 12.0
+    tentative_score_drop: float = Field(4.0, gt=0)
+    confirmed_score_drop: float = Field(60.0, gt=0)
+    coast_young_s: float = Field(0.6, gt=0)
+    coast_mature_s: float = Field(2.0, gt=0)
+    mature_hits: int = Field(15, ge=1)
+    max_position_std: float = Field(1.5, gt=0)  # m
+
+    @model_validator(mode="after")
+    def _m_le_n(self) -> "LifecycleConfig":
+        if self.confirm_m > self.confirm_n:
+            raise ValueError("confirm_m must not exceed confirm_n")
+        return self
+
+
+class ClassConfig(_Frozen):
+    """Per-track class posterior."""
+
+    names: tuple[str, ...] = DEFAULT_CLASSES
+    prob_floor: float = Field(0.02, gt=0, lt=1)
+    forgetting: float = Field(0.02, ge=0, lt=1)
+
+    @model_validator(mode="after")
+    def _unique(self) -> "ClassConfig":
+        if not self.names or len(set(self.names)) != len(self.names):
+            raise ValueError("names must be a non-empty list of distinct class names")
+        return self
+
+
+class TrackerConfig(_Frozen):
+    """The whole tracker configuration."""
+
+    motion: MotionConfig = MotionConfig()
+    association: AssociationConfig = AssociationConfig()
+    lifecycle: LifecycleConfig = LifecycleConfig()
+    classes: ClassConfig = ClassConfig()
+
+    def gnn(self) -> "TrackerConfig":
+        """The same configuration as a global-nearest-neighbour tracker (k = 1, one hypothesis)."""
+        assoc = self.association.model_copy(update={"k_best": 1, "max_hypotheses": 1})
+        return self.model_copy(update={"association": assoc})
+
+
+def config_from_mapping(data: Any, source: str = "<mapping>") -> TrackerConfig:
+    """Validate a plain mapping (as YAML gives); errors name `source` and the key."""
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: top level must be a mapping, got {type(data).__name__}")
+    try:
+        text = json.dumps(data)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{source}: value not representable as plain data: {exc}") from exc
+    try:
+        return TrackerConfig.model_validate_json(text, strict=True)
+    except ValidationError as exc:
+        problems = "; ".join(
+            f"key '{'.'.join(str(p) for p in err['loc']) or '<root>'}': {err['msg']}"
+            for err in exc.errors()
+        )
+        raise ConfigError(f"{source}: {problems}") from None
+
+
+def load_config(path: str | Path) -> TrackerConfig:
+    """Read a tracker YAML file into a frozen `TrackerConfig`."""
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read: {exc.strerror}") from exc
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
+    return config_from_mapping(data, str(path))
+
+
+def default_config_path() -> Path:
+    """`config/tracker.yaml` of the source checkout."""
+    return Path(__file__).resolve().parent.parent / "config" / "tracker.yaml"

@@ -1,0 +1,171 @@
+"""Track hypotheses (the leaves of the track trees) held as arrays, and how they branch.
+
+A leaf is one hypothesis about one track (tree, identified by `tid`): its filter state, LLR
+score, counters, class posterior and the ids of the detections it used over the last N scans
+(`hist`; -1 a miss, -2 not yet born), which the clustering and the N-scan pruning read.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from . import classes, scoring
+from .config import TrackerConfig
+from .motion import MotionModel, combine
+
+NOT_BORN = -2
+MISS = -1
+HIT_BITS_MASK = (1 << 32) - 1  # the hit window of M-of-N confirmation (confirm_n <= 32)
+
+
+@dataclass
+class Leaves:
+    """Struct of arrays, one row per track hypothesis."""
+
+    tid: np.ndarray  # (h,) track (tree) id
+    x: np.ndarray  # (h, M, 4) per-model state
+    P: np.ndarray  # (h, M, 4, 4) per-model covariance
+    mu: np.ndarray  # (h, M) model probabilities
+    score: np.ndarray  # (h,) LLR track score L (uncapped: global hypotheses compare sums of it)
+    evidence: np.ndarray  # (h,) L clipped above at score_cap, read as existence log-odds
+    max_score: np.ndarray  # (h,) max L so far
+    hits: np.ndarray  # (h,)
+    misses: np.ndarray  # (h,)
+    age: np.ndarray  # (h,) scans since birth, birth scan included
+    last_hit: np.ndarray  # (h,) stamp of the last hit
+    confirmed: np.ndarray  # (h,) bool
+    hit_bits: np.ndarray  # (h,) bit k set: hit k scans ago
+    missed_now: np.ndarray  # (h,) bool: the last scan was a miss
+    cls: np.ndarray  # (h, C) class posterior
+    hist: np.ndarray  # (h, N) detection ids used, oldest first
+
+    def __len__(self) -> int:
+        return len(self.tid)
+
+    def take(self, idx: np.ndarray) -> "Leaves":
+        """The rows idx, as a new Leaves."""
+        return Leaves(**{f.name: getattr(self, f.name)[idx] for f in fields(self)})
+
+    @staticmethod
+    def concat(parts: list["Leaves"]) -> "Leaves":
+        """Rows of all parts, in order."""
+        return Leaves(
+            **{f.name: np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(Leaves)}
+        )
+
+    @staticmethod
+    def empty(n_models: int, n_classes: int, n_scan: int) -> "Leaves":
+        """No hypotheses."""
+        i = np.zeros(0, dtype=np.int64)
+        f = np.zeros(0)
+        b = np.zeros(0, dtype=bool)
+        return Leaves(
+            tid=i, x=np.zeros((0, n_models, 4)), P=np.zeros((0, n_models, 4, 4)),
+            mu=np.zeros((0, n_models)), score=f, evidence=f, max_score=f, hits=i, misses=i, age=i,
+            last_hit=f, confirmed=b, hit_bits=i, missed_now=b, cls=np.zeros((0, n_classes)),
+            hist=np.zeros((0, n_scan), dtype=np.int64),
+        )
+
+    def combined(self) -> tuple[np.ndarray, np.ndarray]:
+        """Moment-matched state (h, 4) and covariance (h, 4, 4) over the models."""
+        return combine(self.x, self.P, self.mu)
+
+
+@dataclass(frozen=True)
+class PairUpdates:
+    """Kalman updates and score gains of every gated (hypothesis, detection) pair."""
+
+    leaf: np.ndarray  # (p,) row in the predicted leaves
+    det: np.ndarray  # (p,) detection index
+    x: np.ndarray  # (p, M, 4) posterior
+    P: np.ndarray  # (p, M, 4, 4)
+    mu: np.ndarray  # (p, M)
+    gain: np.ndarray  # (p,) hit increment Delta L
+    index: np.ndarray  # (h, m) pair number or -1 when not gated
+
+
+def predict_leaves(leaves: Leaves, motion: MotionModel, dt: float) -> Leaves:
+    """All hypotheses predicted to the new stamp; mu becomes the predicted mode probabilities."""
+    x, P, cbar = motion.predict(leaves.x, leaves.P, leaves.mu, dt)
+    out = Leaves(**{f.name: getattr(leaves, f.name) for f in fields(leaves)})
+    out.x, out.P, out.mu = x, P, cbar
+    return out
+
+
+def hypothesise(
+    pred: Leaves,
+    z: np.ndarray,
+    mask: np.ndarray,
+    p_d: np.ndarray,
+    motion: MotionModel,
+    cfg: TrackerConfig,
+) -> PairUpdates:
+    """Update every gated pair at once: posterior state and Delta L = ln(P_D/lambda_FA) + ln N(z)."""
+    leaf, det = np.nonzero(mask)
+    x, P, mu, loglik = motion.update(pred.x[leaf], pred.P[leaf], pred.mu[leaf], z[det])
+    index = np.full(mask.shape, -1, dtype=np.int64)
+    index[leaf, det] = np.arange(len(leaf))
+    gain = scoring.hit_increment(loglik, cfg.association, p_d[leaf])
+    return PairUpdates(leaf, det, x, P, mu, gain, index)
+
+
+def branch(
+    pred: Leaves,
+    parent: np.ndarray,
+    det: np.ndarray,
+    pairs: PairUpdates,
+    det_lik: np.ndarray,
+    det_gid: np.ndarray,
+    miss: np.ndarray,
+    stamp: float,
+    cfg: TrackerConfig,
+) -> Leaves:
+    """Children of predicted leaves `parent`: a hit on detection det[i], or a miss where det[i] < 0."""
+    out = pred.take(parent)
+    hit = det >= 0
+    p = pairs.index[parent[hit], det[hit]]
+    out.x[hit], out.P[hit], out.mu[hit] = pairs.x[p], pairs.P[p], pairs.mu[p]
+    gain = miss[parent].astype(float)
+    gain[hit] = pairs.gain[p]
+    out.score = out.score + gain
+    out.evidence = np.minimum(out.evidence + gain, cfg.lifecycle.score_cap)
+    out.max_score = np.maximum(out.max_score, out.score)
+    out.hits = out.hits + hit
+    out.misses = out.misses + ~hit
+    out.age = out.age + 1
+    out.last_hit = np.where(hit, stamp, out.last_hit)
+    out.hit_bits = ((out.hit_bits << 1) | hit) & HIT_BITS_MASK
+    out.missed_now = ~hit
+    if hit.any():
+        out.cls[hit] = classes.update_posterior(out.cls[hit], det_lik[det[hit]], cfg.classes)
+    used = np.full(len(parent), MISS, dtype=np.int64)
+    used[hit] = det_gid[det[hit]]
+    out.hist = np.concatenate([out.hist[:, 1:], used[:, None]], axis=1)
+    return out
+
+
+def births(
+    z: np.ndarray,
+    det_lik: np.ndarray,
+    det_gid: np.ndarray,
+    tids: np.ndarray,
+    stamp: float,
+    motion: MotionModel,
+    cfg: TrackerConfig,
+) -> Leaves:
+    """One new track per detection, with score ln(lambda_B / lambda_FA)."""
+    n = len(z)
+    x, P, mu = motion.birth(z)
+    s = np.full(n, scoring.birth_score(cfg.association))
+    hist = np.full((n, cfg.association.n_scan), NOT_BORN, dtype=np.int64)
+    hist[:, -1] = det_gid
+    return Leaves(
+        tid=tids.astype(np.int64), x=x, P=P, mu=mu, score=s, evidence=s.copy(), max_score=s.copy(),
+        hits=np.ones(n, dtype=np.int64), misses=np.zeros(n, dtype=np.int64),
+        age=np.ones(n, dtype=np.int64), last_hit=np.full(n, stamp),
+        confirmed=np.zeros(n, dtype=bool), hit_bits=np.ones(n, dtype=np.int64),
+        missed_now=np.zeros(n, dtype=bool), cls=classes.initial_posterior(det_lik),
+        hist=hist,
+    )

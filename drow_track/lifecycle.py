@@ -1,0 +1,58 @@
+"""Track lifecycle: tentative -> confirmed -> coasting -> deleted.
+
+Confirmation by LLR score (L >= confirm_score) or M of N hits; no minimum speed. Deletion by
+score drop below the track's maximum, by time since the last hit (mature tracks coast longer)
+and by position-covariance growth.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .config import LifecycleConfig
+from .hypotheses import Leaves
+from .types import TrackStatus
+
+
+def _popcount(bits: np.ndarray) -> np.ndarray:
+    out = np.zeros(len(bits), dtype=np.int64)
+    b = bits.copy()
+    while b.any():
+        out += b & 1
+        b >>= 1
+    return out
+
+
+def confirm(leaves: Leaves, cfg: LifecycleConfig) -> None:
+    """Mark leaves confirmed once the score (or the M-of-N hit window) says so; stays confirmed."""
+    if cfg.confirm_mode == "score":
+        now = leaves.score >= cfg.confirm_score
+    else:
+        now = _popcount(leaves.hit_bits & ((1 << cfg.confirm_n) - 1)) >= cfg.confirm_m
+    leaves.confirmed |= now
+
+
+def max_position_std(P: np.ndarray) -> np.ndarray:
+    """sqrt of the largest eigenvalue of each 2x2 position block of P (h, 4, 4)."""
+    a, b, d = P[:, 0, 0], P[:, 0, 1], P[:, 1, 1]
+    lam = 0.5 * (a + d) + np.sqrt(0.25 * (a - d) ** 2 + b * b)
+    return np.sqrt(lam)
+
+
+def dead(leaves: Leaves, P: np.ndarray, stamp: float, cfg: LifecycleConfig) -> np.ndarray:
+    """Which leaves are deleted now (P: combined covariances (h, 4, 4))."""
+    drop = leaves.max_score - leaves.score
+    by_score = np.where(
+        leaves.confirmed, drop > cfg.confirmed_score_drop, drop > cfg.tentative_score_drop
+    )
+    coast = np.where(leaves.hits >= cfg.mature_hits, cfg.coast_mature_s, cfg.coast_young_s)
+    by_time = leaves.confirmed & (stamp - leaves.last_hit > coast)
+    by_cov = max_position_std(P) > cfg.max_position_std
+    return by_score | by_time | by_cov
+
+
+def status(leaves: Leaves) -> list[TrackStatus]:
+    """TrackStatus of each leaf: tentative, confirmed, or coasting (confirmed, missed this scan)."""
+    names = (TrackStatus.TENTATIVE, TrackStatus.CONFIRMED, TrackStatus.COASTING)
+    code = leaves.confirmed.astype(np.int64) * (1 + leaves.missed_now)
+    return [names[c] for c in code.tolist()]

@@ -1,0 +1,45 @@
+"""Log-likelihood-ratio track score increments (Blackman's track score)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .config import AssociationConfig
+
+
+def hit_increment(
+    loglik: np.ndarray, cfg: AssociationConfig, p_d: np.ndarray | float | None = None
+) -> np.ndarray:
+    """Delta L for a hit: ln(P_D / lambda_FA) + ln N(z; Hx, S) = ln(P_D/lambda_FA) - (d2 + ln|2 pi S|)/2.
+
+    p_d overrides the configured P_D (per hypothesis, e.g. for occluded tracks).
+    """
+    p_d = cfg.detection_prob if p_d is None else p_d
+    return np.log(np.asarray(p_d) / cfg.clutter_density) + loglik
+
+
+def miss_increment(cfg: AssociationConfig, p_d: np.ndarray | float | None = None) -> np.ndarray:
+    """Delta L for a miss: ln(1 - P_D P_G)."""
+    p_d = cfg.detection_prob if p_d is None else p_d
+    return np.log(1.0 - np.asarray(p_d) * cfg.gate_prob)
+
+
+def birth_score(cfg: AssociationConfig) -> float:
+    """Initial score of a track started on one detection: ln(lambda_B / lambda_FA)."""
+    return math.log(cfg.birth_density / cfg.clutter_density)
+
+
+def value(score: np.ndarray) -> np.ndarray:
+    """A track's contribution to a global hypothesis' score: max(L, 0).
+
+    A track whose LLR is negative is, in that hypothesis, better explained as false alarms; it
+    contributes 0 (its detections are clutter) but stays in the tree so that it can recover.
+    """
+    return np.maximum(score, 0.0)
+
+
+def confidence(score: np.ndarray) -> np.ndarray:
+    """Track confidence in [0, 1]: the score read as log-odds of existence, sigmoid(L)."""
+    return 0.5 * (1.0 + np.tanh(0.5 * np.asarray(score, dtype=float)))

@@ -1,0 +1,86 @@
+import json
+import math
+
+import pytest
+
+from drow_track.cli import main
+from drow_track.io_jsonl import (FormatError, detection_record, read_detections, read_tracks,
+                                 write_jsonl)
+from drow_track.scenarios import scenario
+from drow_track.types import Detection
+
+CLASSES = ("wheelchair", "walker", "person")
+
+
+def write_scenario(path, sc, pose=None):
+    with open(path, "w") as f:
+        for k, (t, dets) in enumerate(zip(sc.stamps, sc.scans)):
+            write_jsonl(f, detection_record(k, float(t), dets, "laser" if pose else "odom", pose))
+
+
+def test_detections_round_trip(tmp_path):
+    sc = scenario("crossing", seed=0, duration=1.0)
+    p = tmp_path / "d.jsonl"
+    write_scenario(p, sc)
+    scans = read_detections(p, CLASSES)
+    assert [s.stamp for s in scans] == [float(t) for t in sc.stamps]
+    assert [s.detections for s in scans] == sc.scans
+
+
+def test_pose_moves_detections_into_odom(tmp_path):
+    p = tmp_path / "d.jsonl"
+    with open(p, "w") as f:
+        write_jsonl(f, detection_record(0, 0.0, [Detection(1.0, 0.0, 0.9, {"walker": 0.8})], "laser",
+                                        [2.0, 1.0, math.pi / 2]))
+    d = read_detections(p, CLASSES)[0].detections[0]
+    assert d.x == pytest.approx(2.0) and d.y == pytest.approx(2.0) and d.cls == "walker"
+
+
+@pytest.mark.parametrize("bad, msg", [
+    ("{not json", "not valid JSON"),
+    ('{"seq": 1, "stamp": 0.1, "detections": [{"x": NaN, "y": 0, "score": 0.5}]}', "x must be a finite"),
+    ('{"seq": 1, "stamp": 0.1, "detections": [{"x": 1, "y": 0, "score": 0.5, "class": "dog"}]}', "'dog'"),
+    ('{"seq": 1, "detections": []}', "'stamp'"),
+])
+def test_malformed_line_names_file_and_line(tmp_path, bad, msg):
+    p = tmp_path / "d.jsonl"
+    good = '{"seq": 0, "stamp": 0.0, "frame_id": "odom", "detections": []}'
+    p.write_text(good + "\n" + bad + "\n")
+    with pytest.raises(FormatError) as e:
+        read_detections(p, CLASSES)
+    assert f"{p}:2:" in str(e.value) and msg in str(e.value)
+
+
+def test_unknown_class_can_be_dropped(tmp_path):
+    p = tmp_path / "d.jsonl"
+    p.write_text('{"seq": 1, "stamp": 0.1, "detections": [{"x": 1, "y": 0, "score": 0.5, "class": "dog"},'
+                 ' {"x": 2, "y": 0, "score": 0.5, "class": "person"}]}\n')
+    assert len(read_detections(p, CLASSES, drop_unknown=True)[0].detections) == 1
+
+
+def test_cli_end_to_end_with_plot(tmp_path):
+    sc = scenario("crossing", seed=1)
+    det = tmp_path / "d.jsonl"
+    write_scenario(det, sc, pose=[0.0, 0.0, 0.0])
+    out, png = tmp_path / "t.jsonl", tmp_path / "t.png"
+    assert main(["--detections", str(det), "--out", str(out), "--plot", str(png)]) == 0
+    recs = read_tracks(out)
+    assert len(recs) == len(sc.stamps)
+    ids = {t["id"] for r in recs for t in r["tracks"]}
+    assert 2 <= len(ids) <= 4
+    t = recs[-1]["tracks"][0]
+    assert recs[-1]["frame_id"] == "odom" and len(t["cov"]) == 4 and len(t["cov"][0]) == 4
+    assert t["status"] in ("confirmed", "coasting") and t["class"] in CLASSES
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    tent = tmp_path / "t2.jsonl"
+    assert main(["--detections", str(det), "--out", str(tent), "--include-tentative"]) == 0
+    n_all = sum(len(r["tracks"]) for r in read_tracks(tent))
+    assert n_all > sum(len(r["tracks"]) for r in recs)
+    assert any(t["status"] == "tentative" for r in read_tracks(tent) for t in r["tracks"])
+
+
+def test_cli_bad_input_exit_code(tmp_path, capsys):
+    det = tmp_path / "d.jsonl"
+    det.write_text("oops\n")
+    assert main(["--detections", str(det), "--out", str(tmp_path / "o.jsonl")]) == 2
+    assert f"{det}:1:" in capsys.readouterr().err
