@@ -1,0 +1,135 @@
+"""`drow-eval`: the paper's precision/recall protocol on annotated scans, with a report.
+
+Main form::
+
+    drow-eval --data PATH --out DIR [--model CKPT | --detections FILE_OR_DIR] [--config YAML]
+
+PATH is a DROW-format split folder or an MCAP log with annotation topics. Detections come from
+`drow-detect`'s JSON Lines (`--detections`) or from running a checkpoint (`--model`; without
+either, the shipped default model). Writes DIR/metrics.json, DIR/report.md and PNG figures.
+
+Further forms are subcommands, ``drow-eval NAME ...``, registered in `SUBCOMMANDS`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from drow_detect.yaml_config import config_from_mapping
+from evaluation.config import load_evaluation_config
+from evaluation.frames import (EvalFrames, annotated_classes, detection_files, drow_frames,
+                               drow_recordings, drow_scans, is_mcap, join_by_stamp, join_drow,
+                               mcap_frames, mcap_scans, read_detection_lines, run_detector)
+from evaluation.plots import write_plots
+from evaluation.report import evaluate, metrics, report_markdown, write_metrics
+
+log = logging.getLogger("drow-eval")
+
+SUBCOMMANDS: dict[str, Callable[[list[str]], int]] = {}
+"""name -> handler(argv) of `drow-eval NAME ...` forms (e.g. a future ``ablations``)."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="drow-eval",
+        description="Single-scan precision/recall evaluation (DROW protocol): PR curves, AP, "
+                    "peak-F1 and EER per class and class-agnostic at several match radii, "
+                    "precision/recall against distance; writes metrics.json, report.md, PNGs.",
+        epilog=("other forms: drow-eval " + " | ".join(sorted(SUBCOMMANDS)) + " ...")
+        if SUBCOMMANDS else None)
+    p.add_argument("--data", required=True, type=Path,
+                   help="DROW-format split folder, or an MCAP log with annotation topics")
+    p.add_argument("--out", required=True, type=Path, help="output folder (created)")
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--model", type=Path, default=None,
+                     help="detector checkpoint to run on the annotated scans "
+                          "(default when --detections is not given: the shipped model)")
+    src.add_argument("--detections", type=Path, default=None,
+                     help="drow-detect JSON Lines file, or a folder of *.jsonl files")
+    p.add_argument("--config", type=Path, default=None,
+                   help="evaluation YAML (default: config/evaluation.yaml)")
+    p.add_argument("--classes", nargs="+", default=None,
+                   help="classes to evaluate (default: config; with a model, its classes)")
+    p.add_argument("--threshold", type=float, default=None,
+                   help="score threshold of the distance figures (default: peak-F1 threshold)")
+    p.add_argument("--scan-topic", default=None,
+                   help="MCAP LaserScan topic to run the model on (default: all of them)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress output")
+    return p
+
+
+def load_frames(args: argparse.Namespace, cfg) -> tuple[EvalFrames, str]:
+    """Annotated frames with their detections, and a description of where detections came from."""
+    tol = cfg.stamp_tolerance_s
+    mcap = is_mcap(args.data)
+    recordings = None if mcap else drow_recordings(args.data)
+    frames = mcap_frames(args.data) if mcap else drow_frames(recordings)
+    wanted = tuple(args.classes) if args.classes else cfg.classes
+    if args.detections is not None:
+        source = ", ".join(str(f) for f in detection_files(args.detections))
+        lines = read_detection_lines(args.detections)
+        dets = (join_by_stamp(frames, lines, tol) if mcap
+                else join_drow(frames, lines, tol))
+    else:
+        from drow_detect.detector import Detector  # lazily: only this path needs torch
+        detector = Detector.load(args.model)
+        source = str(args.model) if args.model is not None else "default model"
+        if not args.classes:
+            wanted = tuple(c for c in wanted if c in detector.classes)
+        scans = (mcap_scans(args.data, frames, tol, args.scan_topic) if mcap
+                 else drow_scans(recordings, frames))
+        dets = run_detector(detector, scans, len(frames), cfg.detector_batch_scans,
+                            progress=not args.quiet)
+    classes = annotated_classes(frames, wanted)
+    return EvalFrames.build(classes, ((f.label, f.annotations, d)
+                                      for f, d in zip(frames, dets))), source
+
+
+def run(args: argparse.Namespace) -> int:
+    cfg = load_evaluation_config(args.config)
+    overrides = cfg.model_dump(mode="json")
+    if args.threshold is not None:
+        overrides["distance"]["threshold"] = args.threshold
+    if args.classes:
+        overrides["classes"] = list(args.classes)
+    cfg = config_from_mapping(type(cfg), overrides, "command line")
+    t0 = time.perf_counter()
+    frames, source = load_frames(args, cfg)
+    t1 = time.perf_counter()
+    result = evaluate(frames, cfg)
+    t2 = time.perf_counter()
+    args.out.mkdir(parents=True, exist_ok=True)
+    m = metrics(result, str(args.data), source)
+    write_metrics(args.out / "metrics.json", m)
+    plots = {} if args.no_plots else write_plots(result, args.out)
+    (args.out / "report.md").write_text(report_markdown(result, m, plots))
+    head = m[f"radius_{cfg.headline_radius:g}"]["agnostic"]
+    if not args.quiet:
+        print(f"drow-eval: {result.n_frames} frames, loading {t1 - t0:.1f} s, evaluation "
+              f"{t2 - t1:.2f} s; agnostic at {cfg.headline_radius:g} m: AP {head['ap']}, "
+              f"peak-F1 {head['peak_f1']}, EER {head['eer']}; wrote {args.out}")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in SUBCOMMANDS:
+        return SUBCOMMANDS[argv[0]](argv[1:])
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
+                        format="%(name)s: %(message)s")
+    try:
+        return run(args)
+    except (ValueError, OSError, RuntimeError) as exc:  # format, config and data errors
+        print(f"drow-eval: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,450 @@
+"""Annotated frames and their detections as flat arrays, from DROW folders, MCAP logs and JSONL.
+
+`EvalFrames` holds every annotated frame's ground-truth centres and detections in flat arrays
+with per-frame offsets, so the matcher walks frames without Python objects per detection.
+
+Joining detections (`drow-detect` JSON Lines, one line per scan) to annotated frames: by `seq`
+for DROW-format data, the line's stamp checked against the scan's (within `stamp_tolerance_s`),
+which also tells apart recordings of a split that share seqs; for MCAP logs by stamp within
+`stamp_tolerance_s` and equal `frame_id`. An annotated frame without a detections line is an
+error: silently counting it as "no detections" would bias recall.
+
+Classes: a detection counts for class c when its `class` (the argmax) is c; its score for c is
+``score * p(c) / sum(p)`` (its `probs` renormalised, so probabilities given either as a
+distribution or as joint values give the same number), or `score` when it has no `probs`.
+Detections of a class outside the evaluated ones are ignored.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from drow_detect.data.drow_dataset import Recording, read_split
+from drow_detect.data.ground_truth import CLASSES, Annotations
+from drow_detect.data.mcap_io import McapLog
+
+
+class EvalDataError(ValueError):
+    """Evaluation inputs are malformed or do not fit together; the message says where."""
+
+
+@dataclass(frozen=True)
+class DetArrays:
+    """Detections of one scan: xy (n, 2), score (n,), class name per detection, probs (n, K)
+    over `CLASSES` (NaN row: none given)."""
+
+    xy: np.ndarray
+    score: np.ndarray
+    cls: tuple[str, ...]
+    probs: np.ndarray
+
+    @classmethod
+    def empty(cls) -> "DetArrays":
+        return cls(np.zeros((0, 2)), np.zeros(0), (), np.zeros((0, len(CLASSES))))
+
+    @classmethod
+    def from_detections(cls, dets: Sequence[Any]) -> "DetArrays":
+        """From objects with x, y, score, cls and probs (e.g. `drow_detect.detector.Detection`)."""
+        if not dets:
+            return cls.empty()
+        probs = np.full((len(dets), len(CLASSES)), np.nan)
+        for i, d in enumerate(dets):
+            if d.probs:
+                probs[i] = [float(d.probs.get(c, 0.0)) for c in CLASSES]
+        return cls(np.array([[d.x, d.y] for d in dets], dtype=np.float64),
+                   np.array([d.score for d in dets], dtype=np.float64),
+                   tuple(d.cls for d in dets), probs)
+
+
+@dataclass(frozen=True)
+class AnnotatedFrame:
+    """One annotated scan: a label for messages, its identity and its annotations."""
+
+    label: str
+    seq: int | None
+    stamp: float | None
+    frame_id: str
+    annotations: Annotations
+
+
+@dataclass(frozen=True)
+class EvalFrames:
+    """All frames of an evaluation as flat arrays; rows of frame f are ``start[f]:start[f+1]``.
+
+    gt_cls / det_cls index `classes`; det_class_score (D, C) is each detection's score for each
+    evaluated class (see the module doc).
+    """
+
+    classes: tuple[str, ...]
+    labels: tuple[str, ...]
+    gt_xy: np.ndarray
+    gt_cls: np.ndarray
+    gt_start: np.ndarray
+    det_xy: np.ndarray
+    det_score: np.ndarray
+    det_cls: np.ndarray
+    det_class_score: np.ndarray
+    det_start: np.ndarray
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.labels)
+
+    @property
+    def gt_frame(self) -> np.ndarray:
+        return np.repeat(np.arange(self.n_frames), np.diff(self.gt_start))
+
+    @property
+    def det_frame(self) -> np.ndarray:
+        return np.repeat(np.arange(self.n_frames), np.diff(self.det_start))
+
+    @classmethod
+    def build(cls, classes: Sequence[str], frames: Iterable[tuple[str, Annotations, DetArrays]]
+              ) -> "EvalFrames":
+        """From (label, annotations, detections) per frame, keeping only `classes`."""
+        classes = tuple(classes)
+        k_of = {c: CLASSES.index(c) for c in classes}
+        labels: list[str] = []
+        gxy, gcls, gn, dxy, dscore, dcls, dcs, dn = [], [], [], [], [], [], [], []
+        for label, ann, det in frames:
+            labels.append(label)
+            n = 0
+            for ci, c in enumerate(classes):
+                xy = ann.xy(c)
+                gxy.append(xy)
+                gcls.append(np.full(len(xy), ci, dtype=np.intp))
+                n += len(xy)
+            gn.append(n)
+            keep = np.array([c in k_of for c in det.cls], dtype=bool)
+            ci = np.array([classes.index(c) for c in det.cls if c in k_of], dtype=np.intp)
+            score = det.score[keep]
+            probs = det.probs[keep]
+            total = probs.sum(axis=1) if probs.size else np.zeros(len(score))
+            cols = np.array([k_of[c] for c in classes], dtype=np.intp)
+            has = np.isfinite(total) & (total > 0)
+            frac = np.where(has[:, None], probs[:, cols] / np.where(has, total, 1.0)[:, None],
+                            1.0)
+            dxy.append(det.xy[keep])
+            dscore.append(score)
+            dcls.append(ci)
+            dcs.append(score[:, None] * frac)
+            dn.append(len(score))
+        c_n = len(classes)
+        return cls(
+            classes, tuple(labels),
+            np.concatenate(gxy).reshape(-1, 2) if gxy else np.zeros((0, 2)),
+            np.concatenate(gcls) if gcls else np.zeros(0, np.intp),
+            np.concatenate([[0], np.cumsum(gn, dtype=np.intp)]).astype(np.intp),
+            np.concatenate(dxy).reshape(-1, 2) if dxy else np.zeros((0, 2)),
+            np.concatenate(dscore) if dscore else np.zeros(0),
+            np.concatenate(dcls) if dcls else np.zeros(0, np.intp),
+            np.concatenate(dcs).reshape(-1, c_n) if dcs else np.zeros((0, c_n)),
+            np.concatenate([[0], np.cumsum(dn, dtype=np.intp)]).astype(np.intp))
+
+
+# -- detections JSON Lines ------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class DetLine:
+    """One parsed line of a detections file, with where it came from."""
+
+    seq: int | None
+    stamp: float
+    frame_id: str
+    dets: DetArrays
+    where: str
+
+
+def _number(v: Any, what: str) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ValueError(f"{what} must be a number, got {v!r}")
+    v = float(v)
+    if not math.isfinite(v):
+        raise ValueError(f"{what} is not finite")
+    return v
+
+
+def parse_detections_line(text: str) -> tuple[int | None, float, str, DetArrays]:
+    """(seq, stamp, frame_id, detections) of one JSON line; ValueError says what is wrong."""
+    try:
+        d = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"not JSON: {exc}") from None
+    if not isinstance(d, dict):
+        raise ValueError("a line must be a JSON object")
+    seq = d.get("seq")
+    if seq is not None and (isinstance(seq, bool) or not isinstance(seq, int)):
+        raise ValueError(f"seq must be an integer or null, got {seq!r}")
+    if "stamp" not in d:
+        raise ValueError("missing 'stamp'")
+    stamp = _number(d["stamp"], "stamp")
+    frame_id = d.get("frame_id", "")
+    if not isinstance(frame_id, str):
+        raise ValueError(f"frame_id must be a string, got {frame_id!r}")
+    raw = d.get("detections")
+    if not isinstance(raw, list):
+        raise ValueError("'detections' must be a list")
+    n = len(raw)
+    xy = np.zeros((n, 2))
+    score = np.zeros(n)
+    probs = np.full((n, len(CLASSES)), np.nan)
+    names = []
+    for i, det in enumerate(raw):
+        what = f"detection {i}"
+        if not isinstance(det, dict):
+            raise ValueError(f"{what} must be an object")
+        for key in ("x", "y", "score", "class"):
+            if key not in det:
+                raise ValueError(f"{what}: missing '{key}'")
+        xy[i] = _number(det["x"], f"{what}: x"), _number(det["y"], f"{what}: y")
+        score[i] = _number(det["score"], f"{what}: score")
+        name = det["class"]
+        if name not in CLASSES:
+            raise ValueError(f"{what}: unknown class {name!r} (known: {', '.join(CLASSES)})")
+        names.append(name)
+        p = det.get("probs")
+        if p:
+            if not isinstance(p, dict):
+                raise ValueError(f"{what}: probs must be an object class -> probability")
+            for c, v in p.items():
+                if c not in CLASSES:
+                    raise ValueError(f"{what}: probs has unknown class {c!r}")
+                v = _number(v, f"{what}: probs[{c}]")
+                if v < 0:
+                    raise ValueError(f"{what}: probs[{c}] is negative")
+            probs[i] = [float(p.get(c, 0.0)) for c in CLASSES]
+    return seq, stamp, frame_id, DetArrays(xy, score, tuple(names), probs)
+
+
+def detection_files(path: str | Path) -> list[Path]:
+    """The file itself, or every ``*.jsonl`` of a folder (sorted)."""
+    path = Path(path)
+    if path.is_dir():
+        files = sorted(path.glob("*.jsonl"))
+        if not files:
+            raise FileNotFoundError(f"{path}: no *.jsonl detection files in this folder")
+        return files
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such detections file")
+    return [path]
+
+
+def read_detection_lines(path: str | Path) -> Iterator[DetLine]:
+    """Every line of a detections file (or folder of them); errors name the file and line."""
+    for file in detection_files(path):
+        with file.open() as fp:
+            for lineno, line in enumerate(fp, 1):
+                if not line.strip():
+                    continue
+                try:
+                    seq, stamp, frame_id, dets = parse_detections_line(line)
+                except ValueError as exc:
+                    raise EvalDataError(f"{file}:{lineno}: bad detections line: {exc}") from None
+                yield DetLine(seq, stamp, frame_id, dets, f"{file}:{lineno}")
+
+
+# -- annotated frames -----------------------------------------------------------------------
+
+
+def is_mcap(path: str | Path) -> bool:
+    return Path(path).suffix.lower() == ".mcap"
+
+
+def drow_recordings(split: str | Path) -> list[Recording]:
+    """The recordings of a DROW-format split folder."""
+    return read_split(split)
+
+
+def _recording_stamps(rec: Recording) -> dict[int, float]:
+    """seq -> stamp of every scan of a recording, parsing only the first two csv columns."""
+    out = {}
+    with rec.csv_path.open("rb") as f:
+        for lineno, line in enumerate(f, 1):
+            head = line.split(b",", 2)
+            if len(head) < 3:
+                continue
+            try:
+                out[int(head[0])] = float(head[1])
+            except ValueError:
+                raise EvalDataError(f"{rec.csv_path}:{lineno}: bad seq or stamp") from None
+    return out
+
+
+def drow_frames(recordings: Sequence[Recording]) -> list[AnnotatedFrame]:
+    """Annotated frames of DROW recordings (by recording, then seq), stamps from the csv."""
+    out = []
+    for rec in recordings:
+        stamps = _recording_stamps(rec)
+        for seq in sorted(rec.annotations):
+            if seq not in stamps:
+                raise EvalDataError(f"{rec.csv_path}: annotated seq {seq} has no scan")
+            out.append(AnnotatedFrame(f"{rec.stem}:{seq}", seq, stamps[seq], "laser",
+                                      rec.annotations[seq]))
+    return out
+
+
+def mcap_frames(path: str | Path) -> list[AnnotatedFrame]:
+    """Annotated frames of an MCAP log with annotation topics (stamp order as in the log)."""
+    frames = [AnnotatedFrame(f"{frame_id}@{stamp:.6f}", ann.seq, stamp, frame_id, ann)
+              for stamp, frame_id, ann in McapLog(path).annotations()]
+    if not frames:
+        raise EvalDataError(f"{path}: no annotation topics (/ground_truth/annotations/<class>)")
+    return frames
+
+
+def join_drow(frames: Sequence[AnnotatedFrame], lines: Iterable[DetLine],
+              tolerance: float) -> list[DetArrays]:
+    """Detections of each annotated DROW frame: the line with its seq, checked (and, where
+    recordings share seqs, chosen) by the scan stamp within `tolerance` seconds."""
+    by_seq: dict[int, list[DetLine]] = {}
+    for ln in lines:
+        if ln.seq is None:
+            raise EvalDataError(f"{ln.where}: seq is null; DROW frames are joined by seq")
+        by_seq.setdefault(ln.seq, []).append(ln)
+    out, missing, off = [], [], []
+    for fr in frames:
+        cands = by_seq.get(fr.seq, [])  # type: ignore[arg-type]
+        near = [c for c in cands if abs(c.stamp - fr.stamp) <= tolerance]  # type: ignore[operator]
+        if len(near) > 1:
+            raise EvalDataError(f"{fr.label}: {len(near)} detection lines with its seq and stamp "
+                                f"({near[0].where}, {near[1].where})")
+        if near:
+            out.append(near[0].dets)
+        elif cands:
+            off.append(f"{fr.label} (scan stamp {fr.stamp:.6f}, {cands[0].where} has "
+                       f"{cands[0].stamp:.6f})")
+        else:
+            missing.append(fr.label)
+    if missing or off:
+        raise EvalDataError(
+            f"{len(missing) + len(off)} of {len(frames)} annotated frames have no detections "
+            f"line" + (f" (first: {missing[0]})" if missing else "")
+            + (f"; {len(off)} only with another stamp, i.e. from another recording "
+               f"(first: {off[0]})" if off else ""))
+    return out
+
+
+def join_by_stamp(frames: Sequence[AnnotatedFrame], lines: Iterable[DetLine],
+                  tolerance: float) -> list[DetArrays]:
+    """Detections of each annotated frame: the line of the same frame_id nearest in stamp,
+    within `tolerance` seconds."""
+    per_frame_id: dict[str, list[DetLine]] = {}
+    for ln in lines:
+        per_frame_id.setdefault(ln.frame_id, []).append(ln)
+    index = {}
+    for fid, lns in per_frame_id.items():
+        lns.sort(key=lambda x: x.stamp)
+        index[fid] = (np.array([x.stamp for x in lns]), lns)
+    out, missing = [], []
+    for fr in frames:
+        got = index.get(fr.frame_id)
+        if got is None:
+            missing.append(fr.label)
+            continue
+        st, lns = got
+        k = int(np.searchsorted(st, fr.stamp))
+        best = min((j for j in (k - 1, k) if 0 <= j < len(st)),
+                   key=lambda j: abs(st[j] - fr.stamp))  # type: ignore[operator]
+        if abs(st[best] - fr.stamp) > tolerance:  # type: ignore[operator]
+            missing.append(fr.label)
+            continue
+        out.append(lns[best].dets)
+    if missing:
+        raise EvalDataError(f"{len(missing)} of {len(frames)} annotated frames have no "
+                            f"detections line within {tolerance * 1e3:g} ms and with the same "
+                            f"frame_id (first: {missing[0]})")
+    return out
+
+
+def annotated_classes(frames: Sequence[AnnotatedFrame], wanted: Sequence[str]) -> tuple[str, ...]:
+    """The classes of `wanted` that every frame annotates (a class absent from a frame's
+    annotations was not annotated there and cannot be evaluated on it)."""
+    have = set(CLASSES)
+    for fr in frames:
+        have &= set(fr.annotations.centres)
+    out = tuple(c for c in wanted if c in have)
+    if not out:
+        raise EvalDataError(f"none of the classes {list(wanted)} is annotated on every frame")
+    return out
+
+
+# -- detections computed on the fly ---------------------------------------------------------
+
+
+def drow_scans(recordings: Sequence[Recording], frames: Sequence[AnnotatedFrame]) -> Iterator[Any]:
+    """The scans of `drow_frames(recordings)`, in the same order (streamed from the csv files)."""
+    it = iter(frames)
+    for rec in recordings:
+        for scan, _ in rec.annotated_scans():
+            fr = next(it, None)
+            if fr is None or fr.label != f"{rec.stem}:{scan.seq}":
+                raise EvalDataError(f"{rec.csv_path}: annotated seq "
+                                    f"{fr.seq if fr else '?'} has no scan in the csv file")
+            yield scan
+    rest = next(it, None)
+    if rest is not None:
+        raise EvalDataError(f"{rest.label}: annotated seq has no scan in its csv file")
+
+
+def mcap_scans(path: str | Path, frames: Sequence[AnnotatedFrame], tolerance: float,
+               topic: str | None = None) -> list[Any]:
+    """For each annotated frame the scan of the same frame_id nearest in stamp (within
+    `tolerance`), from `topic` or from every LaserScan topic of the log."""
+    log = McapLog(path)
+    topics = [topic] if topic is not None else log.scan_topics()
+    if not topics:
+        raise EvalDataError(f"{path}: no LaserScan topic to run the detector on")
+    want: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    for fid in {fr.frame_id for fr in frames}:
+        idx = np.array([i for i, fr in enumerate(frames) if fr.frame_id == fid])
+        st = np.array([frames[i].stamp for i in idx], dtype=np.float64)
+        order = np.argsort(st)
+        want[fid] = st[order], idx[order]
+    found: list[Any] = [None] * len(frames)
+    best = np.full(len(frames), np.inf)
+    for t in topics:
+        for scan in log.scans(t):
+            got = want.get(scan.frame_id)
+            if got is None:
+                continue
+            st, idx = got
+            k = int(np.searchsorted(st, scan.stamp))
+            for j in (k - 1, k):
+                if 0 <= j < len(st):
+                    dt = abs(st[j] - scan.stamp)
+                    if dt <= tolerance and dt < best[idx[j]]:
+                        best[idx[j]] = dt
+                        found[idx[j]] = scan
+    missing = [frames[i].label for i, s in enumerate(found) if s is None]
+    if missing:
+        raise EvalDataError(f"{path}: {len(missing)} annotated frames have no scan of the same "
+                            f"frame_id within {tolerance * 1e3:g} ms (first: {missing[0]})")
+    return found
+
+
+def run_detector(detector: Any, scans: Iterable[Any], n: int, batch: int,
+                 progress: bool = False) -> list[DetArrays]:
+    """`detector.detect_batch` over `scans` in batches of `batch` scans."""
+    from tqdm import tqdm
+    out: list[DetArrays] = []
+    buf: list[Any] = []
+    bar = tqdm(total=n, desc="detecting", unit="scan", disable=not progress)
+    for scan in scans:
+        buf.append(scan)
+        if len(buf) >= batch:
+            out.extend(DetArrays.from_detections(d) for d in detector.detect_batch(buf))
+            bar.update(len(buf))
+            buf = []
+    if buf:
+        out.extend(DetArrays.from_detections(d) for d in detector.detect_batch(buf))
+        bar.update(len(buf))
+    bar.close()
+    return out

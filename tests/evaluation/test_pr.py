@@ -1,0 +1,180 @@
+"""PR curves, AP, peak-F1 and EER: hand-worked examples, an independent trapezoid, brute force."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.optimize import linear_sum_assignment
+
+from eval_builders import HAND_FRAMES, annotations, dets
+from drow_detect.data.ground_truth import CLASSES
+from evaluation.frames import DetArrays, EvalFrames
+from evaluation.matching import distances
+from evaluation.pr import (PRCurve, average_precision, equal_error_rate, match_frames, peak_f1,
+                           pr_curve, summary)
+
+RADII = (0.1, 0.3, 0.5, 0.7, 0.9)
+
+
+def hand_curves():
+    frames = EvalFrames.build(CLASSES, HAND_FRAMES)
+    return {name: mm.curve(0.5) for name, mm in match_frames(frames, RADII).items()}
+
+
+def test_hand_example_agnostic():
+    c = hand_curves()["agnostic"]
+    # t = 0.9: {d1}: 1 TP; t = 0.8: + d2 (dup), d4: 2 TP; t = 0.7: + d5: 2 TP; t = 0.6: + d3: 3
+    assert c.thresholds.tolist() == [0.9, 0.8, 0.7, 0.6]
+    assert c.tp.tolist() == [1, 2, 2, 3]
+    assert c.n_kept.tolist() == [1, 3, 4, 5]
+    np.testing.assert_allclose(c.precision, [1, 2 / 3, 1 / 2, 3 / 5])
+    np.testing.assert_allclose(c.recall, [1 / 3, 2 / 3, 2 / 3, 1])
+    # AP: [0, 1/3] at 1, then trapezoids: 1/3 + 5/18 + 0 + 11/60 = 143/180
+    assert average_precision(c) == pytest.approx(143 / 180, abs=1e-12)
+    # F1: 1/2, 2/3, 4/7, 3/4; |P - R| least at the second point (0): EER 2/3
+    assert peak_f1(c) == (pytest.approx(0.75), 3)
+    assert equal_error_rate(c) == (pytest.approx(2 / 3), 1)
+    s = summary(c)
+    assert s["n_gt"] == 3 and s["n_det"] == 5 and s["threshold_at_peak_f1"] == 0.6
+
+
+def test_hand_example_per_class():
+    curves = hand_curves()
+    w = curves["wheelchair"]
+    # wheelchair scores: d1 0.9, d2 0.8, d4 0.8, d3 0.6 * 0.5 = 0.3; GT W1, W2
+    np.testing.assert_allclose(w.thresholds, [0.9, 0.8, 0.3])
+    assert w.tp.tolist() == [1, 2, 2]
+    np.testing.assert_allclose(w.precision, [1, 2 / 3, 1 / 2])
+    np.testing.assert_allclose(w.recall, [1 / 2, 1, 1])
+    assert average_precision(w) == pytest.approx(11 / 12, abs=1e-12)
+    assert peak_f1(w)[0] == pytest.approx(0.8)
+    assert equal_error_rate(w)[0] == pytest.approx(5 / 6)
+    # walker: only d5, in the empty frame: a false positive; the walker K1 is missed
+    k = curves["walker"]
+    assert k.tp.tolist() == [0] and k.n_gt == 1 and k.n_det == 1
+    assert average_precision(k) == 0.0 and peak_f1(k)[0] == 0.0 and equal_error_rate(k)[0] == 0
+    # person: annotated, never present, never detected: undefined, not zero
+    p = summary(curves["person"])
+    assert p["ap"] is None and p["peak_f1"] is None and p["eer"] is None and p["n_gt"] == 0
+
+
+def test_radius_changes_the_example():
+    frames = EvalFrames.build(CLASSES, HAND_FRAMES)
+    mm = match_frames(frames, RADII)["agnostic"]
+    # at 0.1 m only d1 (0.1 from W1) and d3 (0.1 from K1) match; d4 is 0.2 from W2
+    assert mm.curve(0.1).tp.tolist() == [1, 1, 1, 2]
+    assert mm.curve(0.9).tp.tolist() == [1, 2, 2, 3]
+
+
+def test_ties_within_a_frame_do_not_depend_on_order():
+    # two detections with equal score near one centre, one near another; any order, same curve
+    base = [(0.0, 0.0, 0.5, "person"), (0.1, 0.0, 0.5, "person"), (1.0, 0.0, 0.5, "person"),
+            (1.05, 0.0, 0.4, "person")]
+    ann = annotations(0, {"person": [(0.05, 0.0), (1.0, 0.0)]})
+    results = set()
+    for perm in ([0, 1, 2, 3], [3, 2, 1, 0], [1, 0, 3, 2], [2, 3, 0, 1]):
+        fr = EvalFrames.build(CLASSES, [("x", ann, dets(*[base[i] for i in perm]))])
+        c = match_frames(fr, (0.3,))["agnostic"].curve(0.3)
+        results.add((tuple(c.thresholds), tuple(c.tp), tuple(c.n_kept)))
+    assert results == {((0.5, 0.4), (2, 2), (3, 4))}
+
+
+def test_all_tied_perfect_detector_has_ap_one():
+    fr = EvalFrames.build(CLASSES, [("x", annotations(0, {"walker": [(1, 0), (3, 0)]}),
+                                     dets((1, 0, 0.5, "walker"), (3, 0, 0.5, "walker")))])
+    c = match_frames(fr, (0.5,))["agnostic"].curve(0.5)
+    assert len(c) == 1 and average_precision(c) == 1.0 and peak_f1(c)[0] == 1.0
+
+
+def test_no_detections_with_ground_truth_is_zero():
+    fr = EvalFrames.build(CLASSES, [("x", annotations(0, {"walker": [(1, 0)]}), DetArrays.empty())])
+    s = summary(match_frames(fr, (0.5,))["agnostic"].curve(0.5))
+    assert (s["ap"], s["peak_f1"], s["eer"], s["n_gt"], s["n_det"]) == (0.0, 0.0, 0.0, 1, 0)
+
+
+def test_ap_equals_independent_trapezoid_on_random_curves():
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        n = int(rng.integers(1, 200))
+        scores = np.round(rng.random(n), 2)  # many ties
+        gains = (rng.random(n) < 0.6).astype(np.int8)
+        n_gt = int(gains.sum() + rng.integers(0, 20)) or 1
+        c = pr_curve(scores, gains, n_gt)
+        # independent: numpy's trapezoid over the points, the curve extended to recall 0
+        r = np.concatenate([[0.0], c.recall])
+        p = np.concatenate([[c.precision[0]], c.precision])
+        assert average_precision(c) == pytest.approx(np.trapezoid(p, r), abs=1e-12)
+        # and from first principles: precision/recall recomputed at every distinct threshold
+        loop_ap, prev_r, prev_p = 0.0, 0.0, None
+        for t in sorted(set(scores.tolist()), reverse=True):
+            kept = scores >= t
+            tp = int(gains[kept].sum())
+            pr, rc = tp / kept.sum(), tp / n_gt
+            prev_p = pr if prev_p is None else prev_p
+            loop_ap += (rc - prev_r) * (pr + prev_p) / 2
+            prev_r, prev_p = rc, pr
+        assert average_precision(c) == pytest.approx(loop_ap, abs=1e-12)
+
+
+def test_peak_f1_and_eer_hand_case():
+    c = PRCurve(np.array([0.9, 0.5, 0.2]), np.array([1.0, 0.8, 0.4]), np.array([0.2, 0.6, 0.9]),
+                np.array([1, 3, 4]), np.array([1, 4, 10]), 5, 10)
+    # F1: 2*.2/1.2 = 1/3, 2*.48/1.4 = 0.6857, 2*.36/1.3 = 0.5538; |P-R|: .8, .2, .5
+    assert peak_f1(c) == (pytest.approx(0.96 / 1.4), 1)
+    assert equal_error_rate(c) == (pytest.approx(0.7), 1)
+    # AP: 0.2 * 1 + 0.4 * 0.9 + 0.3 * 0.6 = 0.74
+    assert average_precision(c) == pytest.approx(0.74)
+
+
+def reference_curve(frames: EvalFrames, name: str, radius: float):
+    """Re-match every frame from scratch at every threshold with scipy's Hungarian method."""
+    if name == "agnostic":
+        d_keep, score, g_keep = np.ones(frames.det_score.size, bool), frames.det_score, None
+    else:
+        ci = frames.classes.index(name)
+        d_keep, score = frames.det_cls == ci, frames.det_class_score[:, ci]
+        g_keep = frames.gt_cls == ci
+    g_keep = np.ones(frames.gt_cls.size, bool) if g_keep is None else g_keep
+    df, gf = frames.det_frame, frames.gt_frame
+    n_gt = int(g_keep.sum())
+    points = []
+    for t in sorted(set(score[d_keep].tolist()), reverse=True):
+        tp = kept = 0
+        for f in range(frames.n_frames):
+            dm = d_keep & (df == f) & (score >= t)
+            gm = g_keep & (gf == f)
+            kept += int(dm.sum())
+            if dm.any() and gm.any():
+                dist = distances(frames.det_xy[dm], frames.gt_xy[gm])
+                r, c = linear_sum_assignment(np.where(dist <= radius, 0.0, 1.0))
+                tp += int((dist[r, c] <= radius).sum())
+        points.append((t, tp, kept, tp / kept, tp / n_gt if n_gt else np.nan))
+    return points
+
+
+def test_curves_equal_rematching_every_threshold_on_random_data():
+    rng = np.random.default_rng(11)
+    items = []
+    for i in range(60):
+        k = int(rng.integers(0, 5))
+        objs = {c: [tuple(p) for p in rng.uniform(0, 3, (k, 2))[rng.integers(0, 3, k) == ci]]
+                for ci, c in enumerate(CLASSES)}
+        ann = annotations(i, objs)
+        m = int(rng.integers(0, 7))
+        ds = []
+        for _ in range(m):
+            x, y = rng.uniform(0, 3, 2)
+            p = rng.dirichlet([1, 1, 1])
+            ds.append((x, y, round(float(rng.random()), 1), CLASSES[int(np.argmax(p))],
+                       dict(zip(CLASSES, p))))
+        items.append((f"f{i}", ann, dets(*ds)))
+    frames = EvalFrames.build(CLASSES, items)
+    mm = match_frames(frames, RADII)
+    for name in ("agnostic", *CLASSES):
+        for radius in (0.3, 0.9):
+            c = mm[name].curve(radius)
+            ref = reference_curve(frames, name, radius)
+            assert len(ref) == len(c) > 0
+            for k, (t, tp, kept, p, r) in enumerate(ref):
+                assert (c.thresholds[k], c.tp[k], c.n_kept[k]) == (t, tp, kept)
+                assert c.precision[k] == pytest.approx(p) and c.recall[k] == pytest.approx(r)
