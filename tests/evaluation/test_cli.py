@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from eval_builders import HAND_FRAMES
+from tests.evaluation.eval_builders import HAND_FRAMES
 from drow_detect.data.drow_dataset import DrowRecordingWriter
 from drow_detect.data.ground_truth import CLASSES, Annotations
 from drow_detect.data.mcap_io import McapLogWriter

@@ -11,7 +11,7 @@ import json
 import numpy as np
 import pytest
 
-from eval_builders import HAND_FRAMES
+from tests.evaluation.eval_builders import HAND_FRAMES
 from drow_detect.data.drow_dataset import DrowRecordingWriter
 from drow_detect.scan import Scan
 from evaluation.cli import main

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from eval_builders import HAND_FRAMES, annotations, dets
+from tests.evaluation.eval_builders import HAND_FRAMES, annotations, dets
 from drow_detect.data.ground_truth import CLASSES
 from evaluation.distance import bin_edges, bin_of, distance_curve
 from evaluation.frames import EvalFrames

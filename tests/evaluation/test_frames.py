@@ -8,7 +8,7 @@ import re
 import numpy as np
 import pytest
 
-from eval_builders import annotations, dets
+from tests.evaluation.eval_builders import annotations, dets
 from evaluation.frames import EvalDataError, EvalFrames, parse_detections_line, read_detection_lines
 
 GOOD = {"seq": 17, "stamp": 1.31, "frame_id": "laser", "detections": [

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
 
-from eval_builders import HAND_FRAMES, annotations, dets
+from tests.evaluation.eval_builders import HAND_FRAMES, annotations, dets
 from drow_detect.data.ground_truth import CLASSES
 from evaluation.frames import DetArrays, EvalFrames
 from evaluation.matching import distances

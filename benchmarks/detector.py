@@ -1,0 +1,170 @@
+"""Per-scan time of the DROW detector's stages at 450 beams, beside a plain eager-PyTorch baseline.
+
+A synthetic S300 scan (a room's walls, a few leg-sized discs and a wheelchair-sized block) goes
+through a randomly initialised network (random batch-norm statistics) whose voting threshold T is
+set so that about `--vote-fraction` of the windows vote, so the voting does realistic work. All
+timings are medians over `--repeats` rounds; the stages and the baseline are interleaved in every
+round so that load from other processes hits them alike.
+
+    python benchmarks/detector.py [--repeats 200] [--threads 2] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from drow_detect.config import DetectorConfig  # noqa: E402
+from drow_detect.detector import Detector  # noqa: E402
+from drow_detect.fast import fast_network  # noqa: E402
+from drow_detect.network import DrowNet  # noqa: E402
+from drow_detect.scan import Scan  # noqa: E402
+from drow_detect.targets import offsets_to_xy  # noqa: E402
+from drow_detect.voting import vote  # noqa: E402
+
+FLOP_PER_SCAN = 2 * 2.672e6 * 450
+
+
+def synthetic_scan(seed: int = 0) -> Scan:
+    """Walls of a 9 x 7 m room, four legs (two people) and a 0.6 m wheelchair, 1 cm noise."""
+    rng = np.random.default_rng(seed)
+    scan = Scan.drow(np.zeros(450))
+    ang = scan.angles
+    c, s = np.cos(ang), np.sin(ang)
+    with np.errstate(divide="ignore"):
+        walls = np.stack([np.where(c > 0, 6.0 / c, np.inf), np.where(c < 0, -3.0 / c, np.inf),
+                          np.where(s > 0, 3.5 / s, np.inf), np.where(s < 0, -3.5 / s, np.inf)])
+    r = walls.min(axis=0)
+    discs = [(2.0, 0.9, 0.07), (2.1, 1.2, 0.07), (3.5, -1.2, 0.08), (3.6, -0.9, 0.08),
+             (1.5, -2.0, 0.3)]
+    for x, y, rad in discs:
+        d = math.hypot(x, y)
+        off = ang - math.atan2(y, x)
+        across = d * np.sin(off)
+        hit = (np.abs(across) < rad) & (np.cos(off) > 0)
+        depth = d * np.cos(off) - np.sqrt(np.maximum(rad ** 2 - across ** 2, 0.0))
+        r = np.where(hit & (depth < r), depth, r)
+    r = r + rng.normal(0.0, 0.01, r.shape)
+    r[rng.choice(450, 5, replace=False)] = np.nan  # a few dropped returns
+    return Scan.drow(r)
+
+
+def random_net(n_classes: int, seed: int = 0) -> DrowNet:
+    torch.manual_seed(seed)
+    net = DrowNet(n_classes)
+    with torch.no_grad():
+        for m in net.modules():
+            if isinstance(m, torch.nn.BatchNorm1d):
+                m.running_mean.uniform_(-0.5, 0.5)
+                m.running_var.uniform_(0.5, 2.0)
+                m.weight.uniform_(0.5, 1.5)
+                m.bias.uniform_(-0.2, 0.2)
+        torch.nn.init.normal_(net.head.weight, std=0.1)
+    return net.eval()
+
+
+def median_ms(ts: list[float]) -> float:
+    return 1e3 * float(np.median(ts))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=200)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--vote-fraction", type=float, default=0.05)
+    ap.add_argument("--json", action="store_true", help="print one JSON object")
+    args = ap.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    load_before = os.getloadavg()[0]
+
+    config = DetectorConfig()
+    net = random_net(len(config.classes))
+    scan = synthetic_scan()
+    probe = Detector(net, config)
+    _, wins = probe.windows([scan])
+    probs, _ = probe.run_network(wins[0][scan.valid])
+    threshold = float(np.quantile(1.0 - probs[:, 0], 1.0 - args.vote_fraction))
+    config = config.model_copy(update={"voting": config.voting.model_copy(
+        update={"threshold": threshold})})
+    det = Detector(net, config)
+    baseline_net = random_net(len(config.classes))   # the same weights, plain eager module
+    x_all = torch.from_numpy(wins[0][:, None, :].copy())
+    traced_net = fast_network(baseline_net, prefer="traced")  # frozen TorchScript, for context
+
+    def stage_cutout():
+        return det.windows([scan])
+
+    def stage_network(windows):
+        return det.run_network(windows)
+
+    def stage_voting(r, probs, offsets):
+        keep = scan.valid
+        xy = offsets_to_xy(r[keep], scan.angles[keep], offsets)
+        return det.to_detections(vote(xy, probs, det.classes, config.voting))
+
+    def baseline():
+        with torch.no_grad():
+            return baseline_net(x_all)
+
+    def traced():
+        with torch.inference_mode():
+            return traced_net(x_all)
+
+    times: dict[str, list[float]] = {k: [] for k in ("cutout", "network", "voting", "total",
+                                                     "baseline", "traced")}
+    n_det = n_votes = 0
+    for i in range(args.repeats + 5):
+        t0 = time.perf_counter()
+        filled, w = stage_cutout()
+        t1 = time.perf_counter()
+        probs, offsets = stage_network(w[0][scan.valid])
+        t2 = time.perf_counter()
+        dets = stage_voting(filled[0], probs, offsets)
+        t3 = time.perf_counter()
+        det.detect(scan)
+        t4 = time.perf_counter()
+        baseline()
+        t5 = time.perf_counter()
+        traced()
+        t6 = time.perf_counter()
+        if i >= 5:  # warm-up rounds dropped
+            for k, dt in zip(times, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t6 - t5)):
+                times[k].append(dt)
+        n_det, n_votes = len(dets), int((1 - probs[:, 0] > threshold).sum())
+
+    res = {f"{k}_ms": median_ms(v) for k, v in times.items()}
+    res.update(beams=scan.n_beams, windows_run=int(scan.valid.sum()), votes=n_votes,
+               detections=n_det, threads=torch.get_num_threads(), repeats=args.repeats,
+               gflops_network=FLOP_PER_SCAN / 1e9 / (res["network_ms"] / 1e3),
+               gflops_baseline=FLOP_PER_SCAN / 1e9 / (res["baseline_ms"] / 1e3),
+               load_average=load_before)
+    if args.json:
+        print(json.dumps(res))
+        return 0
+    print(f"DROW detector, {scan.n_beams} beams ({res['windows_run']} windows run), "
+          f"{n_votes} votes, {n_det} detections, {res['threads']} threads, "
+          f"median of {args.repeats}")
+    print(f"{'stage':<28}{'ms/scan':>10}")
+    for key, name in (("cutout", "cutout"), ("network", "network (fast)"),
+                      ("voting", "voting + detections"), ("total", "total detect(scan)"),
+                      ("baseline", "baseline: eager PyTorch net"),
+                      ("traced", "  (frozen TorchScript net)")):
+        print(f"{name:<28}{res[key + '_ms']:>10.2f}")
+    print(f"network {res['gflops_network']:.0f} GFLOP/s, baseline {res['gflops_baseline']:.0f} "
+          f"GFLOP/s ({FLOP_PER_SCAN / 1e9:.2f} GFLOP per 450-beam scan); "
+          f"1-min load average {load_before:.2f} on {os.cpu_count()} CPUs")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,47 @@
+# DROW detector configuration (drow_detect.config.DetectorConfig; these values are its defaults).
+# Paper symbols: l, n, H (cutout); T, w_c, sigma (voting).
+
+# Detected classes, in network output order after the background logit.
+# The paper's model is [wheelchair, walker]; names from: wheelchair, walker, person.
+classes: [wheelchair, walker, person]
+
+cutout:
+  window_width: 1.66        # l: real-world window width (m) around each beam; half angle atan(0.5 l / r)
+  n_samples: 48             # n: evenly spaced samples per window
+  depth_clamp: 1.0          # H: values clamped to [r - H, r + H] (m), then (x - r) / H in [-1, 1]
+  padding_depth: 29.99      # depth (m) for no-return beams (0, NaN, inf, out of range) and outside the FOV
+  resampling: linear        # linear: interpolate beams; area: average beams per sample bin when the window spans more beams than samples
+  centre: true              # ablation: subtract the centre depth r
+  clamp: true               # ablation: clamp to [r - H, r + H]
+  fixed_angular_window: false  # ablation: no resampling, the n beams around the beam
+  raw: false                # ablation: raw depths in metres (no clamp, centring or division by H)
+
+network:
+  dropout: 0.25             # dropout after each hidden convolution (training only)
+  batch_norm_eps: 1.0e-5    # batch-norm epsilon
+
+labels:
+  radius:                   # a window takes the class of the closest annotated centre within this radius (m)
+    wheelchair: 0.6
+    walker: 0.4
+    person: 0.35
+
+voting:
+  threshold: 0.5            # T: a window votes when 1 - p(background) > T
+  class_weights:            # w_c: class votes weigh w_c p(c) / sum_i w_i p(i) (paper: bg 0.38, wheelchair 0.60, walker 0.49)
+    background: 0.38
+    wheelchair: 0.60
+    walker: 0.49
+    person: 0.49            # not in the paper: untuned, to be tuned on the validation split
+  cell_size: 0.1            # grid cell size (m)
+  blur_sigma: 2.93          # sigma: Gaussian blur of the vote grids (cells)
+  blur_truncate: 4.0        # blur kernel radius = round(truncate * sigma) cells
+  nms_size: 3               # side (cells) of the neighbourhood a local maximum must dominate
+  min_peak: 0.5             # least blurred agnostic value to detect, in votes (a lone vote of weight 1 peaks at 1)
+  score_scale: 5.0          # score = 1 - exp(-v / score_scale), v = blurred agnostic value in votes
+  skip_no_return: true      # windows centred on a no-return beam are not run and never vote
+
+inference:
+  fast: true                # folded batch-norm, frozen channels-last GEMM network (same results within float tolerance)
+  num_threads: 0            # torch intra-op threads set by the Detector; 0 keeps torch's setting
+  max_batch_windows: 8192   # windows per network call

@@ -1,0 +1,73 @@
+"""DROW checkpoints: the weights with everything needed to use them, as plain data.
+
+A checkpoint is a dict ``{"format_version", "classes", "config", "state_dict"}`` saved with
+`torch.save`; ``config`` is the full `DetectorConfig` as plain data (cutout, network, labels,
+voting, inference). It loads with ``torch.load(weights_only=True)`` onto the CPU, whatever device
+it was saved from.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import torch
+from torch import nn
+
+from drow_detect.config import DetectorConfig
+from drow_detect.yaml_config import ConfigError, config_from_mapping
+
+FORMAT_VERSION = 1
+
+
+class CheckpointError(ValueError):
+    """A checkpoint file is malformed, of another format version, or for another class set."""
+
+
+def save_checkpoint(path: str | Path, model: nn.Module, config: DetectorConfig) -> Path:
+    """Write `model`'s weights (moved to CPU) with `config` to `path`; returns the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    state = {k: v.detach().cpu().clone() for k, v in model.state_dict().items()}
+    torch.save({
+        "format_version": FORMAT_VERSION,
+        "classes": list(config.classes),
+        "config": config.model_dump(mode="json"),
+        "state_dict": state,
+    }, path)
+    return path
+
+
+def load_checkpoint(path: str | Path, classes: Sequence[str] | None = None
+                    ) -> tuple[dict[str, torch.Tensor], DetectorConfig]:
+    """(state_dict on CPU, config) of a checkpoint; refuses another format or class set.
+
+    `classes`, if given, must equal the checkpoint's classes in order.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no DROW checkpoint at {path}")
+    try:
+        data = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # pickle/zip errors come in many types
+        raise CheckpointError(f"{path}: not a loadable DROW checkpoint: {exc}") from exc
+    if not isinstance(data, dict):
+        raise CheckpointError(f"{path}: a DROW checkpoint is a dict, got {type(data).__name__}")
+    missing = [k for k in ("format_version", "classes", "config", "state_dict") if k not in data]
+    if missing:
+        raise CheckpointError(f"{path}: not a DROW checkpoint, missing key(s) {missing}")
+    if data["format_version"] != FORMAT_VERSION:
+        raise CheckpointError(f"{path}: checkpoint format_version {data['format_version']!r}, "
+                              f"this code reads version {FORMAT_VERSION}")
+    stored = [str(c) for c in data["classes"]]
+    if classes is not None and list(classes) != stored:
+        raise CheckpointError(f"{path}: checkpoint is for classes {stored}, "
+                              f"but classes {list(classes)} were asked for")
+    try:
+        config = config_from_mapping(DetectorConfig, data["config"], f"{path} [config]")
+    except ConfigError as exc:
+        raise CheckpointError(str(exc)) from None
+    if list(config.classes) != stored:
+        raise CheckpointError(f"{path}: 'classes' {stored} disagrees with its config's "
+                              f"classes {list(config.classes)}")
+    return dict(data["state_dict"]), config

@@ -1,0 +1,144 @@
+"""Typed configuration of the DROW detector: cutout, network, labels, voting, inference.
+
+Defaults equal the shipped ``config/detector.yaml``; the paper's symbols are l, n, H (cutout),
+T, w_c, sigma (voting). `load_detector_config` reads the YAML and rejects unknown keys and wrong
+types with a `ConfigError` naming the file and the key.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+from pydantic import Field, field_validator, model_validator
+
+from drow_detect.data.ground_truth import CLASSES
+from drow_detect.yaml_config import FrozenConfig, load_config, repo_config_dir
+
+BACKGROUND = "background"
+"""Name of the background output (index 0 of the class logits)."""
+
+
+class CutoutConfig(FrozenConfig):
+    """Preprocessing of one window per beam (paper: l, n, H)."""
+
+    window_width: float = Field(1.66, gt=0)
+    """l: real-world width (m) of the window around each beam."""
+    n_samples: int = Field(48, ge=2)
+    """n: samples per window."""
+    depth_clamp: float = Field(1.0, gt=0)
+    """H: window values are clamped to [r - H, r + H] (m) and divided by H."""
+    padding_depth: float = Field(29.99, gt=0)
+    """Depth (m) used for no-return beams and for samples outside the field of view."""
+    resampling: Literal["linear", "area"] = "linear"
+    """linear: interpolate between beams; area: average the beams in each sample's bin when the
+    window spans more beams than samples (linear otherwise)."""
+    centre: bool = True
+    """Subtract the centre beam's depth r (ablation switch)."""
+    clamp: bool = True
+    """Clamp to [r - H, r + H] (ablation switch)."""
+    fixed_angular_window: bool = False
+    """Ablation: no resampling; the window is the n beams around the beam, whatever r is."""
+    raw: bool = False
+    """Ablation: raw depths in metres (no clamp, no centring, no division by H)."""
+
+
+class NetworkConfig(FrozenConfig):
+    """The paper's 1-D CNN; only the regularisation is configurable."""
+
+    dropout: float = Field(0.25, ge=0, lt=1)
+    """Dropout probability after each hidden convolution (training only)."""
+    batch_norm_eps: float = Field(1e-5, gt=0)
+
+
+class LabelConfig(FrozenConfig):
+    """Training labels: a window takes the class of the closest centre within its class radius."""
+
+    radius: dict[str, float] = {"wheelchair": 0.6, "walker": 0.4, "person": 0.35}
+    """Per-class association radius (m) between the beam's point and an annotated centre."""
+
+
+class VotingConfig(FrozenConfig):
+    """Votes -> grids -> blur -> local maxima (paper: T, w_c, sigma)."""
+
+    threshold: float = Field(0.5, ge=0, lt=1)
+    """T: a window votes when its object probability 1 - p(background) exceeds T."""
+    class_weights: dict[str, float] = {
+        BACKGROUND: 0.38, "wheelchair": 0.60, "walker": 0.49, "person": 0.49}
+    """w_c: class vote weights, renormalised w_c p(c) / sum_i w_i p(i) over background + classes."""
+    cell_size: float = Field(0.1, gt=0)
+    """Grid cell size (m)."""
+    blur_sigma: float = Field(2.93, gt=0)
+    """sigma: Gaussian blur of the vote grids, in cells."""
+    blur_truncate: float = Field(4.0, gt=0)
+    """The blur kernel reaches out to round(truncate * sigma) cells (scipy's `truncate`)."""
+    nms_size: int = Field(3, ge=1)
+    """Side (cells) of the square neighbourhood a local maximum must dominate."""
+    min_peak: float = Field(0.5, ge=0)
+    """Smallest blurred agnostic value (in votes: a lone vote of weight 1 peaks at 1) to detect."""
+    score_scale: float = Field(5.0, gt=0)
+    """Detection score = 1 - exp(-v / score_scale), v the blurred agnostic value in votes."""
+    skip_no_return: bool = True
+    """Windows centred on a no-return beam are not run and never vote (their label is always
+    background: no annotated centre lies within a label radius of the padding depth)."""
+
+
+class InferenceConfig(FrozenConfig):
+    """How the network is run (never changes results beyond float tolerance)."""
+
+    fast: bool = True
+    """Batch-norm folded into the convolutions and a frozen channels-last GEMM network."""
+    num_threads: int = Field(0, ge=0)
+    """torch intra-op threads to set when a Detector is built; 0 leaves torch's setting."""
+    max_batch_windows: int = Field(8192, ge=1)
+    """Windows per network call (bounds memory when many scans are batched)."""
+
+
+class DetectorConfig(FrozenConfig):
+    """The whole detector: class set and every stage's section."""
+
+    classes: tuple[str, ...] = ("wheelchair", "walker", "person")
+    """Detected classes, in output order (after the background logit)."""
+    cutout: CutoutConfig = CutoutConfig()
+    network: NetworkConfig = NetworkConfig()
+    labels: LabelConfig = LabelConfig()
+    voting: VotingConfig = VotingConfig()
+    inference: InferenceConfig = InferenceConfig()
+
+    @field_validator("classes")
+    @classmethod
+    def _known_unique_classes(cls, v: tuple[str, ...]) -> tuple[str, ...]:
+        if not v:
+            raise ValueError("at least one class is needed")
+        unknown = [c for c in v if c not in CLASSES]
+        if unknown:
+            raise ValueError(f"unknown class(es) {unknown} (known: {', '.join(CLASSES)})")
+        if len(set(v)) != len(v):
+            raise ValueError(f"classes repeat: {list(v)}")
+        return v
+
+    @model_validator(mode="after")
+    def _sections_cover_classes(self) -> "DetectorConfig":
+        missing = [c for c in self.classes if c not in self.labels.radius]
+        if missing:
+            raise ValueError(f"key 'labels.radius' lacks class(es) {missing}")
+        needed = (BACKGROUND, *self.classes)
+        missing = [c for c in needed if c not in self.voting.class_weights]
+        if missing:
+            raise ValueError(f"key 'voting.class_weights' lacks {missing}")
+        return self
+
+    @property
+    def n_outputs(self) -> int:
+        """Network outputs per window: background + classes logits, then dx, dy."""
+        return 1 + len(self.classes) + 2
+
+
+def default_config_path() -> Path:
+    """The shipped YAML: ``config/detector.yaml`` of the checkout."""
+    return repo_config_dir() / "detector.yaml"
+
+
+def load_detector_config(path: str | Path | None = None) -> DetectorConfig:
+    """Read a detector YAML (default: the shipped one) into a frozen `DetectorConfig`."""
+    return load_config(DetectorConfig, default_config_path() if path is None else path)

@@ -1,0 +1,174 @@
+"""DROW preprocessing: one depth-normalised window ("cutout") per beam, vectorised.
+
+For the beam i at depth r the window spans the half angle ``atan(0.5 * l / r)`` on each side
+(the public DROW code's choice; the exact chord angle would be ``2 * asin(l / (2 r))``), sampled at
+n evenly spaced angles (first and last sample on the window's edges, increasing angle, so a
+scanner with a negative increment yields the same windows as a mirrored-index one). Samples
+outside the field of view and no-return beams read the padding depth. Values are clamped to
+[r - H, r + H], centred by subtracting r and divided by H, giving [-1, 1].
+
+Everything works in fractional beam-index space, ``u = i + dtheta / angle_increment``, so any beam
+count, field of view and sign of the increment is handled and ``angle_min`` plays no part.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from drow_detect.config import CutoutConfig
+from drow_detect.scan import Scan
+
+
+def fill_no_return(ranges: np.ndarray, padding_depth: float) -> np.ndarray:
+    """Ranges as float64 with 0, negative, NaN and +-inf replaced by the padding depth."""
+    r = np.asarray(ranges, dtype=np.float64)
+    with np.errstate(invalid="ignore"):
+        ok = np.isfinite(r) & (r > 0.0)
+    return np.where(ok, r, padding_depth)
+
+
+def half_angle(depth: np.ndarray, window_width: float) -> np.ndarray:
+    """Half the window's angle at `depth`: ``atan(0.5 * l / r)`` (public DROW code)."""
+    return np.arctan(0.5 * window_width / depth)
+
+
+def sample_indices(depth: np.ndarray, angle_increment: np.ndarray | float,
+                   cfg: CutoutConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Fractional beam indices (..., N, n) of every window's samples, and the sample spacing
+    in beams (..., N) (its absolute value; the bin width for area resampling)."""
+    n_beams = depth.shape[-1]
+    inc = np.asarray(angle_increment, dtype=np.float64)
+    inc = inc.reshape(inc.shape + (1,) * (depth.ndim - inc.ndim))  # broadcast over beams
+    beam = np.arange(n_beams, dtype=np.float64)
+    n = cfg.n_samples
+    if cfg.fixed_angular_window:
+        offsets = (np.arange(n, dtype=np.float64) - n // 2)
+        u = beam[:, None] + offsets * np.sign(inc)[..., None]
+        u = np.broadcast_to(u, depth.shape + (n,))
+        return u, np.ones(depth.shape)
+    # Sample offsets in beams: alpha / inc * linspace(-1, 1, n), increasing angle.
+    scale = half_angle(depth, cfg.window_width) / inc            # (..., N) beams per unit
+    grid = np.linspace(-1.0, 1.0, n)
+    u = beam[:, None] + scale[..., None] * grid
+    spacing = np.abs(scale) * (2.0 / (n - 1))
+    return u, spacing
+
+
+def _gather_linear(f: np.ndarray, u: np.ndarray, row_scan: np.ndarray, pad: float) -> np.ndarray:
+    """Linear interpolation of the scans `f` (B, N) at fractional indices u (K, n), row k of u
+    sampling scan ``row_scan[k]``; padding outside [0, N - 1]."""
+    n_beams = f.shape[-1]
+    # value at k and slope to k + 1 (the last beam's slope only ever gets weight 0)
+    slope = np.zeros(f.shape)
+    np.subtract(f[:, 1:], f[:, :-1], out=slope[:, :-1])
+    idx = u.astype(np.intp)          # truncation; negative u are outside and overwritten below
+    np.clip(idx, 0, n_beams - 1, out=idx)
+    frac = u - idx
+    idx += (row_scan * n_beams)[:, None]
+    out = np.take(slope.reshape(-1), idx)
+    out *= frac
+    out += np.take(f.reshape(-1), idx)
+    outside = u < 0.0
+    outside |= u > n_beams - 1
+    out[outside] = pad
+    return out
+
+
+def _gather_area(f: np.ndarray, u: np.ndarray, width: np.ndarray, row_scan: np.ndarray,
+                 pad: float) -> np.ndarray:
+    """Mean of the piecewise-constant beams (beam k covers [k - 0.5, k + 0.5], padding beyond)
+    over the bins [u - width/2, u + width/2] (u (K, n), width (K,)), from cumulative sums."""
+    n_beams = f.shape[-1]
+    csum = np.zeros((f.shape[0], n_beams + 1))
+    np.cumsum(f, axis=-1, out=csum[:, 1:])
+    c_flat, f_flat = csum.reshape(-1), f.reshape(-1)
+    f_base = (row_scan * n_beams)[:, None]
+    c_base = f_base + row_scan[:, None]             # rows of csum are N + 1 long
+    half = 0.5 * width[:, None]
+
+    def integral(x: np.ndarray) -> np.ndarray:
+        # F(x) = integral from -0.5 to x of the beams; the padding beyond the field of view
+        # is added by the caller.
+        t = np.clip(x, -0.5, n_beams - 0.5)
+        t += 0.5                                        # t in [0, N]
+        k = t.astype(np.intp)
+        np.minimum(k, n_beams - 1, out=k)
+        t -= k                                          # fraction of beam k covered
+        t *= np.take(f_flat, k + f_base)
+        t += np.take(c_flat, k + c_base)
+        return t
+
+    lo, hi = u - half, u + half
+    total = integral(hi)
+    total -= integral(lo)
+    # padding outside the field of view: lengths of [lo, hi] below -0.5 and above N - 0.5
+    beyond = np.maximum(hi - (n_beams - 0.5), 0.0)
+    beyond += np.maximum(-0.5 - lo, 0.0)
+    beyond *= pad
+    total += beyond
+    total /= 2.0 * half
+    return total
+
+
+def cutout_windows(ranges: np.ndarray, angle_increment: float | np.ndarray,
+                   cfg: CutoutConfig) -> np.ndarray:
+    """Windows (..., N, n) float32 of ranges (N,) or (B, N), one increment per scan.
+
+    No-return readings (0, NaN, inf) become the padding depth; pass `Scan.filled` ranges to also
+    honour a scan's [range_min, range_max].
+    """
+    f = fill_no_return(ranges, cfg.padding_depth)
+    if f.ndim not in (1, 2) or f.shape[-1] == 0:
+        raise ValueError(f"ranges must be (N,) or (B, N) with N > 0, got {f.shape}")
+    pad = cfg.padding_depth
+    u, spacing = sample_indices(f, angle_increment, cfg)
+    shape = u.shape
+    f2 = f.reshape(-1, f.shape[-1])
+    n_beams, n = f2.shape[1], shape[-1]
+    u = u.reshape(-1, n)
+    row_scan = np.repeat(np.arange(f2.shape[0]), n_beams)
+    if cfg.resampling == "area" and not cfg.fixed_angular_window:
+        wide = spacing.reshape(-1) > 1.0   # the window spans more beams than samples
+    else:
+        wide = np.zeros(u.shape[0], dtype=bool)
+    if not wide.any():
+        win = _gather_linear(f2, u, row_scan, pad)
+    elif wide.all():
+        win = _gather_area(f2, u, spacing.reshape(-1), row_scan, pad)
+    else:
+        win = np.empty(u.shape)
+        narrow = ~wide
+        win[narrow] = _gather_linear(f2, u[narrow], row_scan[narrow], pad)
+        win[wide] = _gather_area(f2, u[wide], spacing.reshape(-1)[wide], row_scan[wide], pad)
+    out = np.empty(u.shape, dtype=np.float32)
+    if cfg.raw:
+        out[...] = win
+        return out.reshape(shape)
+    r = f2.reshape(-1, 1)
+    h = cfg.depth_clamp
+    win -= r                      # clamping to [r - H, r + H] == clamping win - r to [-H, H]
+    if cfg.clamp:
+        np.clip(win, -h, h, out=win)
+    if not cfg.centre:
+        win += r
+    np.multiply(win, 1.0 / h, out=out, casting="same_kind")
+    return out.reshape(shape)
+
+
+def scan_cutouts(scan: Scan, cfg: CutoutConfig) -> np.ndarray:
+    """Windows (N, n) of one scan (its out-of-range readings read as padding)."""
+    return cutout_windows(scan.filled(cfg.padding_depth), scan.angle_increment, cfg)
+
+
+def batch_cutouts(scans: Sequence[Scan], cfg: CutoutConfig) -> np.ndarray:
+    """Windows (B, N, n) of scans with the same beam count (increments may differ)."""
+    if not scans:
+        raise ValueError("batch_cutouts needs at least one scan")
+    n = scans[0].n_beams
+    if any(s.n_beams != n for s in scans):
+        raise ValueError(f"batch_cutouts needs equal beam counts, got {sorted({s.n_beams for s in scans})}")
+    ranges = np.stack([s.filled(cfg.padding_depth) for s in scans])
+    inc = np.array([s.angle_increment for s in scans])
+    return cutout_windows(ranges, inc, cfg)

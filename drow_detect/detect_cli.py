@@ -1,0 +1,87 @@
+"""`drow-detect`: run the DROW detector over a DROW-format folder or an MCAP log.
+
+Writes one JSON line per scan (seq, stamp, frame id, detections in the laser frame) and, with
+``--plot DIR``, PNG drawings of some scans with their detections (and annotations, if known).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from itertools import islice
+from pathlib import Path
+from typing import Iterator
+
+from tqdm import tqdm
+
+from drow_detect.data.drow_dataset import CSV_SUFFIX, read_recording, read_split
+from drow_detect.data.ground_truth import Annotations
+from drow_detect.data.mcap_io import McapLog
+from drow_detect.detections_io import ScanDetections, dumps_line
+from drow_detect.detector import Detector
+from drow_detect.scan import Scan
+
+
+def iter_scans(path: Path, topic: str | None) -> Iterator[tuple[Scan, Annotations | None]]:
+    """Every scan at `path` with its annotations where it has some."""
+    if path.suffix == ".mcap":
+        for scan in McapLog(path).scans(topic):
+            yield scan, None
+        return
+    recordings = ([read_recording(path)] if path.name.endswith(CSV_SUFFIX)
+                  else read_split(path))
+    for rec in recordings:
+        for scan in rec.scans():
+            yield scan, rec.annotations.get(scan.seq)  # type: ignore[arg-type]
+
+
+def _batches(it: Iterator, n: int) -> Iterator[list]:
+    while batch := list(islice(it, n)):
+        yield batch
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="drow-detect", description=__doc__)
+    p.add_argument("input", type=Path, help="DROW split folder, <stem>.bag.csv, or .mcap log")
+    p.add_argument("--out", type=Path, required=True, help="detections JSON Lines file")
+    p.add_argument("--model", type=Path, help="checkpoint (default: the shipped model)")
+    p.add_argument("--topic", help="LaserScan topic of an MCAP log (needed if it has several)")
+    p.add_argument("--device", default="cpu", help="cpu (default) or cuda")
+    p.add_argument("--batch", type=int, default=8, help="scans per network call")
+    p.add_argument("--plot", type=Path, metavar="DIR", help="write PNGs of scans here")
+    p.add_argument("--plot-every", type=int, default=100, metavar="N",
+                   help="with --plot: draw every N-th scan and every annotated one (default 100)")
+    p.add_argument("--max-scans", type=int, help="stop after this many scans")
+    args = p.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        detector = Detector.load(args.model, device=args.device)
+        scans = iter_scans(args.input, args.topic)
+        if args.max_scans is not None:
+            scans = islice(scans, args.max_scans)
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        n = n_det = 0
+        with args.out.open("w") as fp, tqdm(unit="scan", desc="drow-detect") as bar:
+            for batch in _batches(iter(scans), max(args.batch, 1)):
+                results = detector.detect_batch([s for s, _ in batch])
+                for (scan, ann), dets in zip(batch, results):
+                    fp.write(dumps_line(ScanDetections(scan.seq, scan.stamp, scan.frame_id,
+                                                       tuple(dets))) + "\n")
+                    if args.plot and (ann is not None or n % max(args.plot_every, 1) == 0):
+                        from drow_detect.plot import plot_detections
+
+                        name = f"{scan.frame_id.strip('/').replace('/', '_')}_{scan.seq:06d}.png"
+                        plot_detections(args.plot / name, scan, dets, ann, min_score=0.3)
+                    n += 1
+                    n_det += len(dets)
+                bar.update(len(batch))
+    except (FileNotFoundError, ValueError, RuntimeError) as exc:
+        print(f"drow-detect: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"drow-detect: {n} scans, {n_det} detections -> {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,167 @@
+"""The DROW detector: Scan -> cutouts -> CNN -> votes -> grid blur + maxima -> Detections.
+
+`Detector` wraps a trained `DrowNet` with its `DetectorConfig`; `Detector.load` builds one from a
+checkpoint (default: the weights shipped inside the package). Detections are in the scan's own
+(laser) frame.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from drow_detect.checkpoint import load_checkpoint
+from drow_detect.config import DetectorConfig, VotingConfig
+from drow_detect.cutout import cutout_windows
+from drow_detect.fast import fast_network
+from drow_detect.network import DrowNet
+from drow_detect.scan import Scan
+from drow_detect.targets import offsets_to_xy
+from drow_detect.voting import GridDetections, vote
+from drow_detect.yaml_config import config_from_mapping
+
+DEFAULT_WEIGHTS = Path(__file__).resolve().parent / "weights" / "default.pt"
+"""Where the shipped default model lives (inside the package, loads on the CPU)."""
+
+
+@dataclass(frozen=True)
+class Detection:
+    """One detected object: laser-frame centre (m), score in [0, 1), class and class beliefs."""
+
+    x: float
+    y: float
+    score: float
+    cls: str
+    probs: dict[str, float] = field(default_factory=dict)
+
+    def to_json(self) -> dict:
+        return {"x": self.x, "y": self.y, "score": self.score, "class": self.cls,
+                "probs": dict(self.probs)}
+
+    @classmethod
+    def from_json(cls, d: dict) -> "Detection":
+        return cls(float(d["x"]), float(d["y"]), float(d["score"]), str(d["class"]),
+                   {str(k): float(v) for k, v in d.get("probs", {}).items()})
+
+
+def _device(device: str | torch.device) -> torch.device:
+    dev = torch.device(device)
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise RuntimeError(f"device '{device}' asked for, but CUDA is not available here")
+    return dev
+
+
+class Detector:
+    """Single-scan DROW detection with a trained network (CPU unless a CUDA device is asked for)."""
+
+    def __init__(self, model: DrowNet, config: DetectorConfig | None = None,
+                 device: str | torch.device = "cpu") -> None:
+        self.config = config if config is not None else DetectorConfig()
+        self.classes: tuple[str, ...] = self.config.classes
+        if getattr(model, "n_classes", None) != len(self.classes):
+            raise ValueError(f"model has {getattr(model, 'n_classes', '?')} classes, config has "
+                             f"{len(self.classes)}: {list(self.classes)}")
+        if getattr(model, "n_samples", None) != self.config.cutout.n_samples:
+            raise ValueError(f"model takes windows of {getattr(model, 'n_samples', '?')} samples, "
+                             f"config cutout.n_samples is {self.config.cutout.n_samples}")
+        self.device = _device(device)
+        if self.config.inference.num_threads > 0:
+            torch.set_num_threads(self.config.inference.num_threads)
+        self.model = model.eval().to(self.device)
+        if self.config.inference.fast and self.device.type == "cpu":
+            self.net: torch.nn.Module = fast_network(self.model)
+        else:
+            self.net = self.model
+
+    # -- construction -------------------------------------------------------------------
+
+    @classmethod
+    def load(cls, path: str | Path | None = None, classes: Sequence[str] | None = None,
+             device: str | torch.device = "cpu", voting: VotingConfig | None = None) -> "Detector":
+        """A detector from a checkpoint (None: the shipped default), optionally with another
+        voting section; refuses a checkpoint for another class set than `classes`."""
+        if path is None:
+            path = DEFAULT_WEIGHTS
+            if not path.is_file():
+                raise FileNotFoundError(
+                    f"the default DROW model {path} does not exist yet (no trained weights are "
+                    f"shipped so far); pass the path of a checkpoint written by save_checkpoint")
+        state, config = load_checkpoint(path, classes)
+        if voting is not None:  # re-validated: the voting section must cover the classes
+            data = config.model_dump(mode="json")
+            data["voting"] = voting.model_dump(mode="json")
+            config = config_from_mapping(DetectorConfig, data, f"{path} [config, voting override]")
+        model = DrowNet.from_config(config)
+        model.load_state_dict(state)
+        return cls(model, config, device)
+
+    # -- the stages (public so that benchmarks and training can time and reuse them) -----
+
+    def windows(self, scans: Sequence[Scan]) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """Per scan its filled ranges (N,) and windows (N, n), batched over equal beam counts."""
+        cfg = self.config.cutout
+        filled = [s.filled(cfg.padding_depth) for s in scans]
+        wins: list[np.ndarray | None] = [None] * len(scans)
+        by_count: dict[int, list[int]] = {}
+        for i, s in enumerate(scans):
+            by_count.setdefault(s.n_beams, []).append(i)
+        for idx in by_count.values():
+            ranges = np.stack([filled[i] for i in idx])
+            inc = np.array([scans[i].angle_increment for i in idx])
+            batch = cutout_windows(ranges, inc, cfg)
+            for j, i in enumerate(idx):
+                wins[i] = batch[j]
+        return filled, wins  # type: ignore[return-value]
+
+    def run_network(self, windows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Class probabilities (M, 1 + C) and offsets (M, 2) of windows (M, n)."""
+        n_cls = 1 + len(self.classes)
+        m = windows.shape[0]
+        if m == 0:
+            return np.zeros((0, n_cls)), np.zeros((0, 2))
+        step = self.config.inference.max_batch_windows
+        outs = []
+        with torch.inference_mode():
+            x_all = torch.from_numpy(np.ascontiguousarray(windows, dtype=np.float32))
+            for start in range(0, m, step):
+                x = x_all[start:start + step].unsqueeze(1).to(self.device)
+                outs.append(self.net(x).reshape(x.shape[0], -1).float().cpu())
+            out = torch.cat(outs) if len(outs) > 1 else outs[0]
+            probs = torch.softmax(out[:, :n_cls], dim=1)
+        return probs.numpy().astype(np.float64), out[:, n_cls:].numpy().astype(np.float64)
+
+    def to_detections(self, det: GridDetections) -> list[Detection]:
+        """`Detection` objects, named classes, from the voting arrays of one scan."""
+        out = []
+        for (x, y), s, p, k in zip(det.xy, det.score, det.probs, det.label):
+            out.append(Detection(float(x), float(y), float(s), self.classes[int(k)],
+                                 {c: float(v) for c, v in zip(self.classes, p)}))
+        return out
+
+    # -- detection ------------------------------------------------------------------------
+
+    def detect(self, scan: Scan) -> list[Detection]:
+        """Detections of one scan, by decreasing score."""
+        return self.detect_batch([scan])[0]
+
+    def detect_batch(self, scans: Sequence[Scan]) -> list[list[Detection]]:
+        """Detections of each scan; one network call for all their windows."""
+        if not scans:
+            return []
+        filled, wins = self.windows(scans)
+        keep = [s.valid if self.config.voting.skip_no_return else np.ones(s.n_beams, bool)
+                for s in scans]
+        probs, offsets = self.run_network(np.concatenate([w[k] for w, k in zip(wins, keep)]))
+        result = []
+        start = 0
+        for scan, r, k in zip(scans, filled, keep):
+            stop = start + int(k.sum())
+            xy = offsets_to_xy(r[k], scan.angles[k], offsets[start:stop])
+            result.append(self.to_detections(
+                vote(xy, probs[start:stop], self.classes, self.config.voting)))
+            start = stop
+        return result

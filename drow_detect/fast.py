@@ -1,0 +1,170 @@
+"""Fast CPU inference of a trained `DrowNet`: same outputs as eval-mode eager, within float tolerance.
+
+Batch-norm is folded into the preceding (bias-free) convolution, ``W' = W * g / sqrt(v + eps)``,
+``b' = beta - m * g / sqrt(v + eps)``; dropout vanishes in inference. Three implementations, the
+first that works (and agrees with the folded reference on a probe batch) is used:
+
+1. `FusedDrowNet`: channels-last (NHWC) all the way. The first layer (one input channel, where
+   oneDNN's convolution reaches ~4 GFLOP/s and costs a third of the whole net) is an explicit
+   5-tap im2col GEMM; the four big convolutions are oneDNN convolutions with prepacked weights
+   and the ReLU fused in (``torch.ops.mkldnn._convolution_pointwise``, the kernel torch's own
+   compiler emits on CPU); max-pools are an elementwise maximum of even and odd positions; the
+   output layer is a GEMM over the flattened last feature map.
+2. The folded net as 1xk 2-D convolutions, traced, frozen and optimised for inference.
+3. The folded eager net.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from drow_detect.network import DrowNet, POOL_AFTER
+
+
+def fold_batch_norm(net: DrowNet) -> list[tuple[torch.Tensor, torch.Tensor]]:
+    """(weight (C_out, C_in, k), bias (C_out,)) of every convolution with its BN folded in."""
+    layers = list(net.features)
+    folded: list[tuple[torch.Tensor, torch.Tensor]] = []
+    for i, m in enumerate(layers):
+        if isinstance(m, nn.Conv1d):
+            bn = layers[i + 1]
+            if not isinstance(bn, nn.BatchNorm1d):
+                raise TypeError("every hidden convolution of DrowNet must be followed by BatchNorm1d")
+            scale = bn.weight / torch.sqrt(bn.running_var + bn.eps)
+            w = m.weight * scale[:, None, None]
+            b = bn.bias - bn.running_mean * scale
+            if m.bias is not None:
+                b = b + m.bias * scale
+            folded.append((w.detach().clone(), b.detach().clone()))
+    head_b = net.head.bias if net.head.bias is not None else torch.zeros(net.head.out_channels)
+    folded.append((net.head.weight.detach().clone(), head_b.detach().clone()))
+    return folded
+
+
+class FoldedDrowNet(nn.Module):
+    """The inference-only DrowNet: folded 1xk convolutions, ReLU, max-pools; (B, 1, n) -> (B, out)."""
+
+    def __init__(self, net: DrowNet) -> None:
+        super().__init__()
+        self.convs = nn.ModuleList()
+        for w, b in fold_batch_norm(net):
+            conv = nn.Conv2d(w.shape[1], w.shape[0], (1, w.shape[2]))
+            with torch.no_grad():
+                conv.weight.copy_(w[:, :, None, :])
+                conv.bias.copy_(b)
+            self.convs.append(conv)
+        self.n_hidden = len(self.convs) - 1
+
+    def forward(self, windows: torch.Tensor) -> torch.Tensor:
+        h = windows.reshape(windows.shape[0], 1, 1, windows.shape[-1])
+        for i in range(self.n_hidden):
+            h = F.relu(self.convs[i](h))
+            if i in POOL_AFTER:
+                h = F.max_pool2d(h, (1, 2))
+        return self.convs[self.n_hidden](h).flatten(1)
+
+
+class FusedDrowNet(nn.Module):
+    """Folded DrowNet in NHWC with oneDNN conv+ReLU kernels; (B, 1, n) or (B, n) -> (B, out)."""
+
+    def __init__(self, net: DrowNet, plan_batch: int = 450) -> None:
+        super().__init__()
+        layers = fold_batch_norm(net)
+        self.n_samples = net.n_samples
+        w0, b0 = layers[0]                                   # (64, 1, 5)
+        self.k0 = w0.shape[2]
+        self.c0 = w0.shape[0]
+        # (k0 + 1, 64): the taps, then the bias (met by a column of ones in the im2col matrix)
+        self.w0 = torch.cat([w0.reshape(self.c0, self.k0).t(), b0[None, :]]).contiguous()
+        conv = torch.ops.mkldnn._convolution_pointwise
+        reorder = torch.ops.mkldnn._reorder_convolution_weight
+        self._conv = conv
+        self.hidden: list[tuple[torch.Tensor, torch.Tensor, bool]] = []
+        length = self.n_samples - self.k0 + 1
+        for i, (w, b) in enumerate(layers[1:-1], start=1):
+            w4 = w[:, :, None, :].contiguous()
+            packed = reorder(w4, [0, 0], [1, 1], [1, 1], 1, [plan_batch, w.shape[1], 1, length])
+            self.hidden.append((packed, b.contiguous(), i in POOL_AFTER))
+            length = length - w.shape[2] + 1
+            if i in POOL_AFTER:
+                length //= 2
+        wh, bh = layers[-1]                                  # (out, 256, 3)
+        self.head_len = wh.shape[2]
+        if length != self.head_len:
+            raise ValueError(f"feature map length {length} != output kernel {self.head_len}")
+        # row index k * C + c matches the NHWC flattening of the last feature map
+        self.wh = wh.permute(2, 1, 0).reshape(-1, wh.shape[0]).contiguous()
+        self.bh = bh.contiguous()
+
+    def forward(self, windows: torch.Tensor) -> torch.Tensor:
+        b = windows.shape[0]
+        x = windows.reshape(b, self.n_samples)
+        lo = self.n_samples - self.k0 + 1
+        cols = torch.ones(b, lo, self.k0 + 1)
+        cols[:, :, : self.k0] = x.unfold(1, self.k0, 1)            # (B, L, k0) taps
+        h = torch.mm(cols.view(b * lo, self.k0 + 1), self.w0).relu_()   # (B * L, C) = NHWC
+        length, chans = lo, self.c0
+        for w, bias, pool in self.hidden:
+            nchw = h.view(b, 1, length, chans).permute(0, 3, 1, 2)      # channels-last view
+            out = self._conv(nchw, w, bias, [0, 0], [1, 1], [1, 1], 1, "relu", [], "")
+            chans, length = out.shape[1], out.shape[3]
+            h = out.permute(0, 2, 3, 1).reshape(b, length, chans)       # NHWC, no copy
+            if pool:
+                length //= 2
+                h = torch.maximum(h[:, 0:2 * length:2], h[:, 1:2 * length:2])
+        return torch.addmm(self.bh, h.reshape(b, length * chans), self.wh)
+
+
+def _agrees(candidate: nn.Module, reference: nn.Module, n_samples: int) -> bool:
+    """Whether `candidate` runs and matches `reference` on a random probe batch."""
+    gen = torch.Generator().manual_seed(0)
+    probe = torch.rand(13, 1, n_samples, generator=gen) * 2 - 1
+    with torch.inference_mode():
+        want = reference(probe)
+        got = candidate(probe)
+    tol = 1e-4 * max(1.0, float(want.abs().max()))
+    return got.shape == want.shape and bool(torch.allclose(got, want, atol=tol, rtol=1e-4))
+
+
+def fast_network(net: DrowNet, example_batch: int = 64, prefer: str = "fused") -> nn.Module:
+    """The fastest implementation of `net` that agrees with the folded reference on this machine.
+
+    `prefer`: "fused" (try `FusedDrowNet` first), "traced" (skip it) or "folded" (eager only).
+    """
+    folded = FoldedDrowNet(net.cpu()).eval()
+    if prefer == "folded":
+        return folded
+    if prefer == "fused":
+        try:
+            fused = FusedDrowNet(net).eval()
+            if _agrees(fused, folded, net.n_samples):
+                return fused
+        except (RuntimeError, AttributeError, ValueError):  # op missing in this torch build
+            pass
+    return traced_network(net, folded, example_batch)
+
+
+def traced_network(net: DrowNet, folded: nn.Module, example_batch: int = 64) -> nn.Module:
+    """`net` folded, traced, frozen and optimised for CPU inference (any batch size).
+
+    TorchScript is deprecated in recent torch; should tracing fail, the folded eager module is
+    returned (same results, somewhat slower).
+    """
+    example = torch.zeros(example_batch, 1, net.n_samples)
+    with torch.inference_mode(False), torch.no_grad(), warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        try:
+            traced = torch.jit.optimize_for_inference(torch.jit.trace(folded, example))
+            if _agrees(traced, folded, net.n_samples):
+                return traced
+            warnings.warn("the traced DROW net disagrees with the eager one; using the eager net",
+                          RuntimeWarning, stacklevel=2)
+            return folded
+        except (RuntimeError, AttributeError) as exc:  # pragma: no cover - torch-version dependent
+            warnings.warn(f"TorchScript optimisation failed ({exc}); using the folded eager net",
+                          RuntimeWarning, stacklevel=2)
+            return folded

@@ -1,0 +1,74 @@
+"""The DROW network (seed paper, public v1 code): a small 1-D CNN over one window per beam.
+
+Valid (unpadded) convolutions take a 48-sample window down to one output vector:
+48 -5-> 44 -5-> 40 -pool-> 20 -5-> 16 -3-> 14 -pool-> 7 -5-> 3 -3-> 1.
+Each hidden convolution is followed by batch-norm, ReLU and dropout; the output convolution
+gives ``1 + n_classes`` class logits (background first) and the offsets (dx, dy) in metres, and
+starts at zero (weights and bias), so an untrained net predicts uniform classes and no offset.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from drow_detect.config import DetectorConfig
+
+HIDDEN: tuple[tuple[int, int], ...] = ((64, 5), (64, 5), (128, 5), (128, 3), (256, 5))
+"""(channels, kernel) of the hidden convolutions; max-pool 2 after the 2nd and the 4th."""
+POOL_AFTER: frozenset[int] = frozenset({1, 3})
+OUT_KERNEL = 3
+
+
+def output_length(n_samples: int) -> int:
+    """Length of the network's output for windows of `n_samples` (1 for the paper's 48)."""
+    length = n_samples
+    for i, (_, k) in enumerate(HIDDEN):
+        length -= k - 1
+        if i in POOL_AFTER:
+            length //= 2
+    return length - (OUT_KERNEL - 1)
+
+
+class DrowNet(nn.Module):
+    """Windows (B, 1, n) -> (B, 1 + n_classes + 2): class logits then (dx, dy)."""
+
+    def __init__(self, n_classes: int, n_samples: int = 48, dropout: float = 0.25,
+                 batch_norm_eps: float = 1e-5) -> None:
+        super().__init__()
+        if n_classes < 1:
+            raise ValueError(f"DrowNet needs at least one class, got {n_classes}")
+        if output_length(n_samples) != 1:
+            raise ValueError(f"DrowNet's valid convolutions need windows of 48 or 49 samples "
+                             f"(one output per window), got n = {n_samples}")
+        self.n_classes = n_classes
+        self.n_samples = n_samples
+        layers: list[nn.Module] = []
+        c_in = 1
+        for i, (c_out, k) in enumerate(HIDDEN):
+            layers += [nn.Conv1d(c_in, c_out, k, bias=False),
+                       nn.BatchNorm1d(c_out, eps=batch_norm_eps),
+                       nn.ReLU(inplace=True),
+                       nn.Dropout(dropout)]
+            if i in POOL_AFTER:
+                layers.append(nn.MaxPool1d(2))
+            c_in = c_out
+        self.features = nn.Sequential(*layers)
+        self.head = nn.Conv1d(c_in, 1 + n_classes + 2, OUT_KERNEL)
+        nn.init.zeros_(self.head.weight)
+        nn.init.zeros_(self.head.bias)
+
+    @classmethod
+    def from_config(cls, config: DetectorConfig) -> "DrowNet":
+        return cls(len(config.classes), config.cutout.n_samples, config.network.dropout,
+                   config.network.batch_norm_eps)
+
+    def forward(self, windows: torch.Tensor) -> torch.Tensor:
+        if windows.dim() == 2:
+            windows = windows.unsqueeze(1)
+        return self.head(self.features(windows)).squeeze(-1)
+
+
+def split_outputs(out: torch.Tensor, n_classes: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """(class logits (B, 1 + n_classes), offsets (B, 2)) from the network output."""
+    return out[:, : 1 + n_classes], out[:, 1 + n_classes:]

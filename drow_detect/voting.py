@@ -1,0 +1,137 @@
+"""DROW voting: windows vote for object centres on a grid; blurred local maxima are detections.
+
+A window votes when its object probability ``1 - p(background)`` exceeds T. Its vote adds
+``p(object)`` to a class-agnostic grid and ``q_c = w_c p(c) / sum_i w_i p(i)`` (i over background
+and classes) to each class grid. Grids are blurred with a Gaussian (sigma in cells, scipy's
+sampled, truncated, normalised kernel, zero outside); local maxima of the blurred agnostic grid
+are detections at the cell centre. Their class is the class grid with the largest blurred value
+there, their class probabilities those values normalised to sum 1.
+
+Score: with ``v`` the blurred agnostic value in votes (a lone vote of weight 1 peaks at v = 1),
+``score = 1 - exp(-v / score_scale)``: in [0, 1), and monotone in the evidence (more votes, or
+more confident ones, nearer the cell, give a higher score).
+
+Speed: votes are split into groups too far apart to interact (no blurred mass or maximum of one
+reaches the other) and each group gets a grid over its own bounding box. The blur is separable,
+so the blurred grid is computed straight from the votes as one small matrix product (equal to
+`scipy.ndimage.gaussian_filter` of the vote grid with ``mode="constant"``); the class grids are
+only evaluated at the detected cells.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import maximum_filter
+
+from drow_detect.config import BACKGROUND, VotingConfig
+
+
+@dataclass(frozen=True)
+class GridDetections:
+    """Detections of one scan as arrays: xy (D, 2) laser frame, score (D,), probs (D, C)."""
+
+    xy: np.ndarray
+    score: np.ndarray
+    probs: np.ndarray
+
+    @property
+    def label(self) -> np.ndarray:
+        """Index into the class list of each detection's class."""
+        return np.argmax(self.probs, axis=1) if len(self.probs) else np.zeros(0, dtype=np.intp)
+
+    @classmethod
+    def empty(cls, n_classes: int) -> "GridDetections":
+        return cls(np.zeros((0, 2)), np.zeros(0), np.zeros((0, n_classes)))
+
+
+def blur_kernel(cfg: VotingConfig) -> np.ndarray:
+    """The 1-D kernel scipy's `gaussian_filter` uses: radius ``int(truncate * sigma + 0.5)``."""
+    radius = int(cfg.blur_truncate * cfg.blur_sigma + 0.5)
+    x = np.arange(-radius, radius + 1, dtype=np.float64)
+    k = np.exp(-0.5 * (x / cfg.blur_sigma) ** 2)
+    return k / k.sum()
+
+
+def class_vote_weights(probs: np.ndarray, classes: Sequence[str], cfg: VotingConfig) -> np.ndarray:
+    """q (M, C): ``w_c p(c) / sum_i w_i p(i)`` over background + classes, the background dropped."""
+    w = np.array([cfg.class_weights[BACKGROUND]] + [cfg.class_weights[c] for c in classes])
+    wp = probs * w
+    total = wp.sum(axis=1, keepdims=True)
+    return wp[:, 1:] / np.where(total > 0, total, 1.0)
+
+
+def _groups(cells: np.ndarray, gap: int) -> list[np.ndarray]:
+    """Index sets of votes whose cells are more than `gap` apart (in x, then in y) from the rest."""
+    out = []
+    order = np.argsort(cells[:, 0], kind="stable")
+    splits = np.nonzero(np.diff(cells[order, 0]) > gap)[0] + 1
+    for part in np.split(order, splits):
+        sub = part[np.argsort(cells[part, 1], kind="stable")]
+        inner = np.nonzero(np.diff(cells[sub, 1]) > gap)[0] + 1
+        out.extend(np.split(sub, inner))
+    return out
+
+
+def _kernel_rows(pos: np.ndarray, size: int, kernel: np.ndarray) -> np.ndarray:
+    """(V, size): kernel weight of each vote (cell index `pos`) at every cell of one axis."""
+    radius = len(kernel) // 2
+    d = np.arange(size)[None, :] - pos[:, None] + radius
+    inside = (d >= 0) & (d <= 2 * radius)
+    return np.where(inside, kernel[np.clip(d, 0, 2 * radius)], 0.0)
+
+
+def vote(xy: np.ndarray, probs: np.ndarray, classes: Sequence[str],
+         cfg: VotingConfig) -> GridDetections:
+    """Detections from the votes of one scan's windows.
+
+    xy (M, 2): each window's predicted centre (laser frame, m); probs (M, 1 + C): its softmax
+    (background first). Detections come sorted by decreasing score.
+    """
+    n_classes = len(classes)
+    probs = np.asarray(probs, dtype=np.float64)
+    xy = np.asarray(xy, dtype=np.float64)
+    p_obj = 1.0 - probs[:, 0]
+    voting = (p_obj > cfg.threshold) & np.isfinite(xy).all(axis=1)
+    if not voting.any():
+        return GridDetections.empty(n_classes)
+    xy, probs, p_obj = xy[voting], probs[voting], p_obj[voting]
+    q = class_vote_weights(probs, classes, cfg)
+    cells = np.floor(xy / cfg.cell_size).astype(np.int64)
+    kernel = blur_kernel(cfg)
+    radius = len(kernel) // 2
+    unit_peak = kernel[radius] ** 2          # blurred peak of a lone vote of weight 1
+    half_nms = cfg.nms_size // 2
+    margin = radius + half_nms + 1
+    found_xy, found_v, found_p = [], [], []
+    for idx in _groups(cells, gap=2 * margin):
+        c = cells[idx]
+        lo = c.min(axis=0) - margin
+        shape = tuple(int(s) for s in c.max(axis=0) - lo + margin + 1)
+        local = c - lo
+        # Separable blur straight from the votes: blurred = Ax^T diag(p) Ay, with Ax[v, i] the
+        # kernel weight of vote v at row i (zero beyond the kernel's radius). This equals
+        # scipy's gaussian_filter(mode="constant") of the vote grid, without building it.
+        ax = _kernel_rows(local[:, 0], shape[0], kernel)
+        ay = _kernel_rows(local[:, 1], shape[1], kernel)
+        blurred = (ax * p_obj[idx, None]).T @ ay
+        peaks = (blurred == maximum_filter(blurred, size=cfg.nms_size, mode="constant")) & (
+            blurred >= max(cfg.min_peak * unit_peak, 1e-12))
+        pi, pj = np.nonzero(peaks)
+        if pi.size == 0:
+            continue
+        # Blurred class grids at the peaks only, from the same kernel rows.
+        cls_val = (ax[:, pi] * ay[:, pj]).T @ q[idx]              # (D, C)
+        total = cls_val.sum(axis=1, keepdims=True)
+        found_p.append(cls_val / np.where(total > 0, total, 1.0))
+        found_v.append(blurred[pi, pj] / unit_peak)
+        found_xy.append((np.stack([pi, pj], axis=1) + lo + 0.5) * cfg.cell_size)
+    if not found_v:
+        return GridDetections.empty(n_classes)
+    v = np.concatenate(found_v)
+    order = np.argsort(-v, kind="stable")
+    score = 1.0 - np.exp(-v / cfg.score_scale)
+    return GridDetections(np.concatenate(found_xy)[order], score[order],
+                          np.concatenate(found_p)[order])

@@ -1,0 +1,26 @@
+"""Helpers of the detector tests: a randomly initialised DrowNet with non-trivial BN."""
+
+from __future__ import annotations
+
+import torch
+
+from drow_detect.network import DrowNet
+
+
+def random_net(n_classes: int = 3, seed: int = 0) -> DrowNet:
+    """A DrowNet in eval mode with random weights, non-zero head and random BN statistics."""
+    gen = torch.Generator().manual_seed(seed)
+    net = DrowNet(n_classes)
+    with torch.no_grad():
+        for m in net.modules():
+            if isinstance(m, torch.nn.BatchNorm1d):
+                n = m.num_features
+                m.running_mean.copy_(torch.rand(n, generator=gen) * 2 - 1)
+                m.running_var.copy_(torch.rand(n, generator=gen) * 1.5 + 0.5)
+                m.weight.copy_(torch.rand(n, generator=gen) + 0.5)
+                m.bias.copy_(torch.rand(n, generator=gen) - 0.5)
+        net.head.weight.copy_(torch.randn(net.head.weight.shape, generator=gen) * 0.05)
+        net.head.bias.copy_(torch.randn(net.head.bias.shape, generator=gen) * 0.1)
+    return net.eval()
+
+

@@ -1,0 +1,73 @@
+import numpy as np
+import pytest
+import torch
+
+from tests.detect.helpers import random_net
+from drow_detect import detector as detector_mod
+from drow_detect.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from drow_detect.config import DetectorConfig, VotingConfig
+from drow_detect.detector import Detector
+
+
+def test_round_trip(tmp_path):
+    net = random_net(2, seed=3)
+    cfg = DetectorConfig(classes=("wheelchair", "walker"),
+                         voting=VotingConfig(threshold=0.3, class_weights={
+                             "background": 0.38, "wheelchair": 0.6, "walker": 0.49}))
+    path = save_checkpoint(tmp_path / "m.pt", net, cfg)
+    raw = torch.load(path, weights_only=True)
+    assert set(raw) == {"format_version", "classes", "config", "state_dict"}
+    assert raw["classes"] == ["wheelchair", "walker"] and isinstance(raw["config"], dict)
+    state, cfg2 = load_checkpoint(path)
+    assert cfg2 == cfg
+    det = Detector.load(path, classes=("wheelchair", "walker"))
+    assert det.config == cfg
+    x = np.random.default_rng(0).uniform(-1, 1, (40, 48)).astype(np.float32)
+    with torch.inference_mode():
+        ref = net(torch.from_numpy(x)[:, None])
+    np.testing.assert_allclose(det.model(torch.from_numpy(x)[:, None]).detach().numpy(),
+                               ref.numpy(), atol=1e-6)
+    # voting may be overridden at load time
+    det = Detector.load(path, voting=VotingConfig(threshold=0.7, class_weights=cfg.voting.class_weights))
+    assert det.config.voting.threshold == 0.7
+    with pytest.raises(ValueError, match="class_weights"):   # must cover the checkpoint's classes
+        Detector.load(path, voting=VotingConfig(class_weights={"background": 1.0, "walker": 1.0}))
+
+
+def test_refuses_other_class_set(tmp_path):
+    path = save_checkpoint(tmp_path / "m.pt", random_net(2),
+                           DetectorConfig(classes=("wheelchair", "walker"),
+                                          voting=VotingConfig(class_weights={
+                                              "background": 1.0, "wheelchair": 1.0, "walker": 1.0})))
+    with pytest.raises(CheckpointError) as e:
+        Detector.load(path, classes=("wheelchair", "walker", "person"))
+    msg = str(e.value)
+    assert str(path) in msg and "['wheelchair', 'walker']" in msg
+    assert "['wheelchair', 'walker', 'person']" in msg
+
+
+def test_refuses_wrong_version_and_junk(tmp_path):
+    path = save_checkpoint(tmp_path / "m.pt", random_net(3), DetectorConfig())
+    data = torch.load(path, weights_only=True)
+    data["format_version"] = 99
+    torch.save(data, tmp_path / "v99.pt")
+    with pytest.raises(CheckpointError, match="format_version 99"):
+        load_checkpoint(tmp_path / "v99.pt")
+    (tmp_path / "junk.pt").write_text("not a checkpoint")
+    with pytest.raises(CheckpointError, match="junk.pt"):
+        load_checkpoint(tmp_path / "junk.pt")
+    with pytest.raises(FileNotFoundError):
+        load_checkpoint(tmp_path / "missing.pt")
+
+
+def test_default_weights_missing_is_clear(tmp_path, monkeypatch):
+    monkeypatch.setattr(detector_mod, "DEFAULT_WEIGHTS", tmp_path / "weights" / "default.pt")
+    with pytest.raises(FileNotFoundError, match="does not exist yet"):
+        Detector.load()
+
+
+def test_cuda_only_when_available():
+    if torch.cuda.is_available():
+        pytest.skip("CUDA present: the refusal cannot be checked here")
+    with pytest.raises(RuntimeError, match="CUDA is not available"):
+        Detector(random_net(3), DetectorConfig(), device="cuda")

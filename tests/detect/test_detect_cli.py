@@ -1,0 +1,68 @@
+import json
+
+import numpy as np
+
+from drow_detect.checkpoint import save_checkpoint
+from drow_detect.config import DetectorConfig
+from drow_detect.data.drow_dataset import DrowRecordingWriter
+from drow_detect.data.ground_truth import Annotations
+from drow_detect.data.mcap_io import McapLogWriter
+from drow_detect.detect_cli import main
+from drow_detect.detections_io import read_jsonl
+from drow_detect.detector import Detector
+from drow_detect.scan import DROW_N_BEAMS, Scan
+from tests.detect.helpers import random_net
+
+
+def _scans(n):
+    rng = np.random.default_rng(0)
+    return [Scan.drow(rng.uniform(1.0, 8.0, DROW_N_BEAMS), stamp=50.0 + i / 13, seq=i)
+            for i in range(n)]
+
+
+def test_detect_cli_on_drow_folder_matches_the_library(tmp_path):
+    ckpt = save_checkpoint(tmp_path / "m.pt", random_net(3), DetectorConfig())
+    scans = _scans(5)
+    with DrowRecordingWriter(tmp_path / "test", "rec") as w:
+        for s in scans:
+            w.add(s, annotations=Annotations(s.seq, {c: np.zeros((0, 2)) for c in
+                                                     ("wheelchair", "walker", "person")})
+                  if s.seq == 2 else None)
+    out = tmp_path / "dets.jsonl"
+    assert main([str(tmp_path / "test"), "--out", str(out), "--model", str(ckpt),
+                 "--plot", str(tmp_path / "png"), "--plot-every", "4"]) == 0
+    lines = list(read_jsonl(out))
+    assert [l.seq for l in lines] == [0, 1, 2, 3, 4] and lines[0].frame_id == "laser"
+    first = json.loads(out.read_text().splitlines()[0])
+    assert set(first) == {"seq", "stamp", "frame_id", "detections"}
+    # the CLI's detections equal the library's on the scans as read back from the files
+    det = Detector.load(ckpt)
+    from drow_detect.data.drow_dataset import read_split
+    back = list(read_split(tmp_path / "test")[0].scans())
+    for line, ref in zip(lines, det.detect_batch(back)):
+        assert len(line.detections) == len(ref)
+        for a, b in zip(line.detections, ref):
+            assert (a.x, a.y, a.cls) == (b.x, b.y, b.cls)
+    assert sorted(p.name for p in (tmp_path / "png").iterdir()) == [
+        "laser_000000.png", "laser_000002.png", "laser_000004.png"]  # every 4th + annotated
+
+
+def test_detect_cli_on_mcap_needs_a_topic_when_several(tmp_path, capsys):
+    ckpt = save_checkpoint(tmp_path / "m.pt", random_net(3), DetectorConfig())
+    log = tmp_path / "two.mcap"
+    with McapLogWriter(log) as w:
+        for s in _scans(3):
+            w.write_scan("/front", s)
+            w.write_scan("/back", s.replace(frame_id="back"))
+    out = tmp_path / "d.jsonl"
+    assert main([str(log), "--out", str(out), "--model", str(ckpt)]) == 2
+    assert "choose a LaserScan topic" in capsys.readouterr().err
+    assert main([str(log), "--out", str(out), "--model", str(ckpt), "--topic", "/back"]) == 0
+    lines = list(read_jsonl(out))
+    assert len(lines) == 3 and {l.frame_id for l in lines} == {"back"}
+
+
+def test_detect_cli_without_shipped_model_or_bad_input_errors(tmp_path, capsys):
+    assert main([str(tmp_path / "missing"), "--out", str(tmp_path / "d.jsonl"),
+                 "--model", str(tmp_path / "nope.pt")]) == 2
+    assert "nope.pt" in capsys.readouterr().err

@@ -1,0 +1,60 @@
+import numpy as np
+import pytest
+import torch
+
+from tests.detect.helpers import random_net
+from drow_detect.config import DetectorConfig, InferenceConfig
+from drow_detect.detector import Detector
+from drow_detect.fast import FoldedDrowNet, FusedDrowNet, fast_network
+from drow_detect.scan import Scan
+
+
+@pytest.mark.parametrize("n_classes", [2, 3])
+def test_fast_paths_equal_eager(n_classes):
+    net = random_net(n_classes, seed=n_classes)
+    x = torch.randn(300, 1, 48).clamp(-1, 1)
+    with torch.inference_mode():
+        ref = net(x)
+        assert ref.abs().max() > 0.1                 # a non-trivial output
+        folded = FoldedDrowNet(net).eval()(x)
+        np.testing.assert_allclose(folded.numpy(), ref.numpy(), atol=1e-4)
+        impls = {"default": fast_network(net), "fused": FusedDrowNet(net),
+                 "traced": fast_network(net, prefer="traced"),
+                 "folded": fast_network(net, prefer="folded")}
+        assert isinstance(impls["default"], FusedDrowNet)
+        assert isinstance(impls["traced"], torch.jit.ScriptModule)
+        for name, impl in impls.items():
+            for b in (1, 5, 300):       # any batch size, not only the planned/traced one
+                np.testing.assert_allclose(impl(x[:b]).numpy(), ref[:b].numpy(), atol=1e-4,
+                                           err_msg=name)
+
+
+def test_fast_detector_equals_reference_detector():
+    net = random_net(3, seed=5)
+    rng = np.random.default_rng(0)
+    r = 3.0 + rng.normal(0, 0.3, 450)
+    r[100:120] = np.nan
+    scan = Scan.drow(r)
+    cfg = DetectorConfig(voting=DetectorConfig().voting.model_copy(update={"threshold": 0.0}))
+    fast = Detector(net, cfg)
+    slow = Detector(net, cfg.model_copy(update={"inference": InferenceConfig(fast=False)}))
+    assert not isinstance(slow.net, torch.jit.ScriptModule)
+    w = fast.windows([scan])[1][0]
+    pf, of = fast.run_network(w)
+    ps, os_ = slow.run_network(w)
+    np.testing.assert_allclose(pf, ps, atol=1e-5)
+    np.testing.assert_allclose(of, os_, atol=1e-5)
+    df, ds = fast.detect(scan), slow.detect(scan)
+    assert len(df) == len(ds) > 0
+    for a, b in zip(df, ds):
+        assert a.cls == b.cls and abs(a.x - b.x) < 1e-9 and abs(a.y - b.y) < 1e-9
+        assert abs(a.score - b.score) < 1e-4
+
+
+def test_chunked_network_calls_equal_one_call():
+    net = random_net(3, seed=7)
+    w = np.random.default_rng(1).uniform(-1, 1, (1000, 48)).astype(np.float32)
+    one = Detector(net, DetectorConfig())
+    chunked = Detector(net, DetectorConfig(inference=InferenceConfig(max_batch_windows=97)))
+    for a, b in zip(one.run_network(w), chunked.run_network(w)):
+        np.testing.assert_allclose(a, b, atol=1e-6)

@@ -1,0 +1,54 @@
+import pytest
+import torch
+
+from drow_detect.config import DetectorConfig
+from drow_detect.network import DrowNet, output_length, split_outputs
+
+
+def test_parameter_count_paper_model():
+    n = sum(p.numel() for p in DrowNet(2).parameters())
+    assert 270_000 <= n <= 290_000  # the paper's ~0.28 M (1.1 MB)
+
+
+@pytest.mark.parametrize("classes", [("wheelchair", "walker"), ("wheelchair", "walker", "person"),
+                                     ("person",)])
+def test_output_width_follows_classes_and_starts_at_zero(classes):
+    cfg = DetectorConfig(classes=classes)
+    net = DrowNet.from_config(cfg).eval()
+    out = net(torch.randn(7, 1, 48))
+    assert out.shape == (7, cfg.n_outputs) == (7, 1 + len(classes) + 2)
+    assert torch.count_nonzero(out) == 0
+    logits, off = split_outputs(out, len(classes))
+    assert logits.shape == (7, 1 + len(classes)) and off.shape == (7, 2)
+
+
+def test_valid_convolution_lengths():
+    net = DrowNet(2).eval()
+    lengths = []
+    for m in list(net.features) + [net.head]:
+        if isinstance(m, (torch.nn.Conv1d, torch.nn.MaxPool1d)):
+            m.register_forward_hook(lambda mod, i, o: lengths.append(o.shape[-1]))
+    net(torch.randn(2, 1, 48))
+    assert lengths == [44, 40, 20, 16, 14, 7, 3, 1]
+    kernels = [m.kernel_size[0] for m in net.modules() if isinstance(m, torch.nn.Conv1d)]
+    channels = [m.out_channels for m in net.modules() if isinstance(m, torch.nn.Conv1d)]
+    assert kernels == [5, 5, 5, 3, 5, 3] and channels == [64, 64, 128, 128, 256, 5]
+    assert all(m.p == 0.25 for m in net.modules() if isinstance(m, torch.nn.Dropout))
+    assert output_length(48) == 1
+
+
+def test_other_window_length_refused():
+    with pytest.raises(ValueError, match="48"):
+        DrowNet(2, n_samples=32)
+
+
+def test_training_mode_uses_dropout_and_batch_norm():
+    torch.manual_seed(0)
+    net = DrowNet(2)
+    torch.nn.init.normal_(net.head.weight)
+    x = torch.randn(16, 1, 48)
+    net.train()
+    a, b = net(x), net(x)
+    assert not torch.allclose(a, b)  # dropout active
+    net.eval()
+    assert torch.equal(net(x), net(x))
