@@ -1,0 +1,22 @@
+# drow-train configuration (drow_detect.train_config.TrainConfig; these values are its defaults).
+# Paths are relative to the working directory.
+
+train_data: [out/data/train]      # DROW split folders, recordings or annotated MCAP logs
+val_data: [out/data/val]          # validation data, evaluated after every epoch
+detector_config: config/detector.yaml  # classes, cutout, network and voting the model is built with
+seed: 0                           # seeds data sampling, augmentation and weight init
+epochs: 20                        # epochs of training
+batches_per_epoch: 200            # batches per epoch (batches are sampled, so an epoch is a budget)
+batch_size: 1024                  # windows per batch (the paper: 1024)
+object_fraction: 0.3              # share of each batch drawn from windows near an object
+flip: true                        # random left-right flip of window and target (dx negated)
+target_noise: 0.05                # std s of the multiplicative offset-target noise (1 + N(0, s^2))
+offset_weight: 1.0                # weight of the offset RMSE against the class NLL
+optimiser:
+  name: adadelta                  # adadelta (the paper) or adam
+  lr: 1.0                         # learning rate (AdaDelta: a scale on its step)
+  rho: 0.95                       # AdaDelta rho (the paper: 0.95)
+  eps: 1.0e-7                     # AdaDelta epsilon (the paper: 1e-7)
+  weight_decay: 0.0               # L2 weight decay
+val_max_windows: 200000           # validation windows (a fixed random subset) per epoch
+num_threads: 0                    # torch intra-op threads; 0 keeps torch's default

@@ -1,0 +1,59 @@
+"""Typed configuration of `drow-train` (defaults equal the shipped ``config/train.yaml``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+from pydantic import Field
+
+from drow_detect.yaml_config import FrozenConfig, load_config, repo_config_dir
+
+
+class OptimiserConfig(FrozenConfig):
+    """AdaDelta as in the paper (rho 0.95, eps 1e-7); Adam as an option."""
+
+    name: Literal["adadelta", "adam"] = "adadelta"
+    lr: float = Field(1.0, gt=0)
+    """Learning rate (AdaDelta's is a scale on its own step, 1.0 as in the paper)."""
+    rho: float = Field(0.95, gt=0, lt=1)
+    eps: float = Field(1e-7, gt=0)
+    weight_decay: float = Field(0.0, ge=0)
+
+
+class TrainConfig(FrozenConfig):
+    """What to train on and how: data, batches, augmentation, budget, checkpoints."""
+
+    train_data: tuple[str, ...] = ("out/data/train",)
+    """DROW split folders, recordings or MCAP logs with annotations to train on."""
+    val_data: tuple[str, ...] = ("out/data/val",)
+    """Validation data (evaluated after every epoch)."""
+    detector_config: str = "config/detector.yaml"
+    """Detector config (classes, cutout, network, voting) the model is built and saved with."""
+    seed: int = 0
+    epochs: int = Field(20, ge=1)
+    batches_per_epoch: int = Field(200, ge=1)
+    batch_size: int = Field(1024, ge=1)
+    """Windows per batch (the paper: 1024)."""
+    object_fraction: float = Field(0.3, ge=0, le=1)
+    """Share of each batch drawn from object windows, so batches always hold enough of them."""
+    flip: bool = True
+    """Random left-right flip of window and target (dx negated)."""
+    target_noise: float = Field(0.05, ge=0)
+    """Std of the multiplicative noise on the offset targets: (dx, dy) * (1 + N(0, s^2))."""
+    offset_weight: float = Field(1.0, ge=0)
+    """Weight of the offset RMSE against the class NLL in the loss."""
+    optimiser: OptimiserConfig = OptimiserConfig()
+    val_max_windows: int = Field(200_000, ge=1)
+    """Cap on validation windows (a fixed random subset) to keep validation quick."""
+    num_threads: int = Field(0, ge=0)
+    """torch intra-op threads; 0 keeps torch's default."""
+
+
+def default_train_config_path() -> Path:
+    return repo_config_dir() / "train.yaml"
+
+
+def load_train_config(path: str | Path | None = None) -> TrainConfig:
+    """Read a training config (default: the shipped ``config/train.yaml``)."""
+    return load_config(TrainConfig, path or default_train_config_path())

@@ -1,0 +1,230 @@
+"""Training of the DROW network: windows and targets from annotated scans, loss, AdaDelta loop.
+
+The loss is the paper's: negative log-likelihood of the softmax over (background, classes) plus
+the RMSE of the offsets, counted only for windows near an object. Batches are sampled so that a
+fixed share comes from object windows; windows are flipped left-right at random (dx negated) and
+offset targets get small multiplicative noise. Each epoch ends with a validation pass and
+checkpoints (`last.pt`, `best.pt` by validation loss); `train_state.pt` allows resuming.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from tqdm import tqdm
+
+from drow_detect.checkpoint import save_checkpoint
+from drow_detect.config import DetectorConfig, load_detector_config
+from drow_detect.cutout import scan_cutouts
+from drow_detect.data.sources import annotated_scans
+from drow_detect.network import DrowNet, split_outputs
+from drow_detect.targets import window_targets
+from drow_detect.train_config import TrainConfig
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class WindowSet:
+    """All training windows of some annotated scans with their labels and offset targets."""
+
+    windows: np.ndarray  # (M, n) float32
+    labels: np.ndarray  # (M,) int64, 0 = background, 1 + k = classes[k]
+    offsets: np.ndarray  # (M, 2) float32, (dx, dy); zero for background
+    n_scans: int
+
+    def __len__(self) -> int:
+        return int(self.labels.shape[0])
+
+    def class_counts(self, classes: tuple[str, ...]) -> dict[str, int]:
+        counts = np.bincount(self.labels, minlength=1 + len(classes))
+        return {"background": int(counts[0]), **{c: int(counts[1 + k])
+                                                 for k, c in enumerate(classes)}}
+
+
+def build_windows(sources: Iterable[str | Path], config: DetectorConfig,
+                  progress: bool = False) -> WindowSet:
+    """Cut every annotated scan of `sources` into windows with labels and offsets.
+
+    Windows centred on a no-return beam are left out when the detector skips them at inference
+    (`voting.skip_no_return`), so training sees what inference runs on.
+    """
+    wins, labs, offs = [], [], []
+    n_scans = 0
+    radius = config.labels.radius
+    for source in sources:
+        it = annotated_scans(source)
+        for scan, ann in tqdm(it, desc=f"windows {Path(source).name}", unit="scan",
+                              disable=not progress, leave=False):
+            w = scan_cutouts(scan, config.cutout)
+            r = scan.filled(config.cutout.padding_depth)
+            lab, off = window_targets(r, scan.angles, ann, config.classes, radius)
+            keep = scan.valid if config.voting.skip_no_return else slice(None)
+            wins.append(w[keep])
+            labs.append(lab[keep])
+            offs.append(off[keep].astype(np.float32))
+            n_scans += 1
+    if not n_scans:
+        raise ValueError(f"no annotated scans in {list(map(str, sources))}")
+    return WindowSet(np.concatenate(wins), np.concatenate(labs), np.concatenate(offs), n_scans)
+
+
+def drow_loss(out: torch.Tensor, labels: torch.Tensor, offsets: torch.Tensor, n_classes: int,
+              offset_weight: float = 1.0) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """(total, nll, rmse): class NLL over all windows + RMSE of offsets over object windows."""
+    logits, pred = split_outputs(out, n_classes)
+    nll = F.cross_entropy(logits, labels)
+    fg = labels > 0
+    if bool(fg.any()):
+        rmse = torch.sqrt(F.mse_loss(pred[fg], offsets[fg]) + 1e-12)
+    else:
+        rmse = torch.zeros((), dtype=out.dtype, device=out.device)
+    return nll + offset_weight * rmse, nll, rmse
+
+
+def make_optimiser(model: torch.nn.Module, cfg: TrainConfig) -> torch.optim.Optimizer:
+    o = cfg.optimiser
+    if o.name == "adadelta":
+        return torch.optim.Adadelta(model.parameters(), lr=o.lr, rho=o.rho, eps=o.eps,
+                                    weight_decay=o.weight_decay)
+    return torch.optim.Adam(model.parameters(), lr=o.lr, eps=o.eps, weight_decay=o.weight_decay)
+
+
+class BatchSampler:
+    """Draws batches with a fixed share of object windows, flips and target noise applied."""
+
+    def __init__(self, data: WindowSet, cfg: TrainConfig, rng: np.random.Generator) -> None:
+        self.data, self.cfg, self.rng = data, cfg, rng
+        self.fg = np.flatnonzero(data.labels > 0)
+        self.bg = np.flatnonzero(data.labels == 0)
+        if len(self.fg) == 0:
+            raise ValueError("training data has no windows near an annotated object")
+        if len(self.bg) == 0:
+            raise ValueError("training data has no background windows")
+
+    def sample(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        cfg, rng = self.cfg, self.rng
+        n_fg = int(round(cfg.batch_size * cfg.object_fraction))
+        idx = np.concatenate([rng.choice(self.fg, n_fg),
+                              rng.choice(self.bg, cfg.batch_size - n_fg)])
+        win = self.data.windows[idx].copy()
+        off = self.data.offsets[idx].copy()
+        if cfg.flip:
+            flip = rng.random(len(idx)) < 0.5
+            win[flip] = win[flip, ::-1]
+            off[flip, 0] *= -1.0
+        if cfg.target_noise > 0:
+            off *= (1.0 + cfg.target_noise * rng.standard_normal((len(idx), 1))).astype(np.float32)
+        return (torch.from_numpy(win), torch.from_numpy(self.data.labels[idx]),
+                torch.from_numpy(off))
+
+
+@torch.no_grad()
+def evaluate_windows(model: DrowNet, data: WindowSet, n_classes: int, offset_weight: float,
+                     idx: np.ndarray, chunk: int = 8192) -> dict[str, float]:
+    """Validation loss terms and window accuracies on the windows `idx` of `data`."""
+    model.eval()
+    tot = nll_sum = sq_sum = 0.0
+    n_fg = correct = fg_found = 0
+    for start in range(0, len(idx), chunk):
+        j = idx[start:start + chunk]
+        out = model(torch.from_numpy(data.windows[j]))
+        lab = torch.from_numpy(data.labels[j])
+        off = torch.from_numpy(data.offsets[j])
+        logits, pred = split_outputs(out, n_classes)
+        nll_sum += float(F.cross_entropy(logits, lab, reduction="sum"))
+        fg = lab > 0
+        sq_sum += float(((pred[fg] - off[fg]) ** 2).sum())
+        n_fg += int(fg.sum())
+        guess = logits.argmax(1)
+        correct += int((guess == lab).sum())
+        fg_found += int((guess[fg] > 0).sum())
+    nll = nll_sum / max(len(idx), 1)
+    rmse = math.sqrt(sq_sum / max(2 * n_fg, 1))
+    tot = nll + offset_weight * rmse
+    return {"loss": tot, "nll": nll, "rmse": rmse, "accuracy": correct / max(len(idx), 1),
+            "object_recall": fg_found / max(n_fg, 1)}
+
+
+STATE_FILE = "train_state.pt"
+
+
+def train(cfg: TrainConfig, out_dir: str | Path, resume: bool = False, progress: bool = True,
+          detector_config: DetectorConfig | None = None) -> list[dict]:
+    """Train a DROW network as `cfg` says; checkpoints go to `out_dir`. Returns the history."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if cfg.num_threads:
+        torch.set_num_threads(cfg.num_threads)
+    det_cfg = detector_config or load_detector_config(cfg.detector_config)
+    n_classes = len(det_cfg.classes)
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    train_set = build_windows(cfg.train_data, det_cfg, progress)
+    val_set = build_windows(cfg.val_data, det_cfg, progress)
+    log.info("train windows %s from %d scans; val %d windows from %d scans",
+             train_set.class_counts(det_cfg.classes), train_set.n_scans, len(val_set),
+             val_set.n_scans)
+    val_idx = np.sort(np.random.default_rng(cfg.seed + 1).permutation(len(val_set))
+                      [: cfg.val_max_windows])
+    model = DrowNet.from_config(det_cfg)
+    optimiser = make_optimiser(model, cfg)
+    history: list[dict] = []
+    start_epoch = 0
+    state_path = out_dir / STATE_FILE
+    if resume:
+        if not state_path.is_file():
+            raise FileNotFoundError(f"{state_path}: nothing to resume from")
+        state = torch.load(state_path, map_location="cpu", weights_only=True)
+        model.load_state_dict(state["model"])
+        optimiser.load_state_dict(state["optimiser"])
+        rng.bit_generator.state = state["numpy_rng"]
+        torch.set_rng_state(state["torch_rng"])
+        history, start_epoch = state["history"], state["epoch"]
+    sampler = BatchSampler(train_set, cfg, rng)
+    best = min((h["val"]["loss"] for h in history), default=math.inf)
+    for epoch in range(start_epoch, cfg.epochs):
+        model.train()
+        t0 = time.perf_counter()
+        sums = np.zeros(3)
+        bar = tqdm(range(cfg.batches_per_epoch), desc=f"epoch {epoch + 1}/{cfg.epochs}",
+                   unit="batch", disable=not progress, leave=False)
+        for _ in bar:
+            win, lab, off = sampler.sample()
+            loss, nll, rmse = drow_loss(model(win), lab, off, n_classes, cfg.offset_weight)
+            optimiser.zero_grad(set_to_none=True)
+            loss.backward()
+            optimiser.step()
+            terms = [float(t.detach()) for t in (loss, nll, rmse)]
+            sums += terms
+            bar.set_postfix(loss=f"{terms[0]:.3f}")
+        train_terms = dict(zip(("loss", "nll", "rmse"), (sums / cfg.batches_per_epoch).tolist()))
+        val = evaluate_windows(model, val_set, n_classes, cfg.offset_weight, val_idx)
+        entry = {"epoch": epoch + 1, "train": train_terms, "val": val,
+                 "seconds": time.perf_counter() - t0}
+        history.append(entry)
+        save_checkpoint(out_dir / "last.pt", model, det_cfg)
+        if val["loss"] < best:
+            best = val["loss"]
+            save_checkpoint(out_dir / "best.pt", model, det_cfg)
+        torch.save({"model": model.state_dict(), "optimiser": optimiser.state_dict(),
+                    "numpy_rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
+                    "history": history, "epoch": epoch + 1}, state_path)
+        (out_dir / "history.json").write_text(json.dumps(history, indent=1))
+        msg = (f"epoch {epoch + 1}: train loss {train_terms['loss']:.4f} | val loss "
+               f"{val['loss']:.4f} nll {val['nll']:.4f} rmse {val['rmse']:.3f} acc "
+               f"{val['accuracy']:.3f} object recall {val['object_recall']:.3f} "
+               f"({entry['seconds']:.0f} s)")
+        if progress:
+            tqdm.write(msg)
+        log.info(msg)
+    return history

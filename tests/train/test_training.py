@@ -1,0 +1,116 @@
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from drow_detect.checkpoint import load_checkpoint
+from drow_detect.config import DetectorConfig
+from drow_detect.data.drow_dataset import DrowRecordingWriter
+from drow_detect.data.ground_truth import Annotations
+from drow_detect.scan import DROW_N_BEAMS, Scan
+from drow_detect.train_config import TrainConfig, load_train_config
+from drow_detect.train_cli import main as train_main
+from drow_detect.training import build_windows, drow_loss, train
+from drow_detect.yaml_config import repo_config_dir
+
+
+def _synthetic_split(folder, n_scans, seed):
+    """Scans of a wall at 6 m with disc-shaped objects (r 0.3 m) annotated as wheelchairs."""
+    rng = np.random.default_rng(seed)
+    ref = Scan.drow(np.zeros(DROW_N_BEAMS))
+    with DrowRecordingWriter(folder, f"synthetic-{seed}") as w:
+        for i in range(n_scans):
+            r = np.full(DROW_N_BEAMS, 6.0) + rng.normal(0, 0.01, DROW_N_BEAMS)
+            centres = []
+            for _ in range(2):
+                ro, po = rng.uniform(1.5, 4.5), rng.uniform(-1.5, 1.5)
+                cx, cy = ro * math.cos(po), ro * math.sin(po)
+                a = ref.angles
+                # ray/disc intersection: distance along each beam to a disc of radius 0.3
+                b = cx * np.cos(a) + cy * np.sin(a)
+                c = cx * cx + cy * cy - 0.09
+                disc = b * b - c
+                hit = (disc > 0) & (b > 0)
+                r = np.where(hit, np.minimum(r, b - np.sqrt(np.where(hit, disc, 0))), r)
+                centres.append((ro, po))
+            ann = Annotations(i, {"wheelchair": np.array(centres), "walker": np.zeros((0, 2)),
+                                  "person": np.zeros((0, 2))})
+            w.add(Scan.drow(r, stamp=i * 0.08, seq=i), annotations=ann)
+    return folder
+
+
+def test_train_config_defaults_equal_shipped_yaml():
+    assert load_train_config(repo_config_dir() / "train.yaml") == TrainConfig()
+
+
+def test_windows_and_targets_from_annotated_scans(tmp_path):
+    split = _synthetic_split(tmp_path / "train", 4, seed=1)
+    ws = build_windows([split], DetectorConfig())
+    assert ws.n_scans == 4 and ws.windows.shape == (4 * DROW_N_BEAMS, 48)
+    counts = ws.class_counts(DetectorConfig().classes)
+    assert counts["wheelchair"] > 20 and counts["walker"] == counts["person"] == 0
+    fg = ws.labels > 0
+    # object windows point at the object: |offset| stays within the label radius plus the disc
+    assert np.all(np.hypot(ws.offsets[fg, 0], ws.offsets[fg, 1]) < 0.6 + 1e-6)
+    assert np.all(ws.offsets[~fg] == 0)
+
+
+def test_loss_is_nll_plus_rmse_over_object_windows():
+    out = torch.zeros(4, 1 + 3 + 2)
+    out[:, 4:] = torch.tensor([[0.0, 0.0], [3.0, 4.0], [1.0, 1.0], [9.0, 9.0]])
+    labels = torch.tensor([1, 2, 0, 0])
+    offsets = torch.zeros(4, 2)
+    total, nll, rmse = drow_loss(out, labels, offsets, 3)
+    assert nll.item() == pytest.approx(math.log(4))  # zero logits: uniform over 4 outputs
+    # only the two object windows count: sqrt(mean(0, 0, 9, 16)) = sqrt(25 / 4)
+    assert rmse.item() == pytest.approx(2.5)
+    assert total.item() == pytest.approx(math.log(4) + 2.5)
+
+
+def _tiny_cfg(tmp_path, **kw):
+    base = dict(train_data=(str(tmp_path / "train"),), val_data=(str(tmp_path / "val"),),
+                epochs=3, batches_per_epoch=8, batch_size=128, seed=3, val_max_windows=2000)
+    base.update(kw)
+    return TrainConfig(**base)
+
+
+@pytest.fixture()
+def tiny_data(tmp_path):
+    _synthetic_split(tmp_path / "train", 12, seed=2)
+    _synthetic_split(tmp_path / "val", 4, seed=3)
+    return tmp_path
+
+
+def test_tiny_training_lowers_the_loss_and_saves_checkpoints(tiny_data):
+    torch.set_num_threads(1)
+    cfg = _tiny_cfg(tiny_data, epochs=4)
+    history = train(cfg, tiny_data / "run", progress=False)
+    assert len(history) == 4
+    assert history[-1]["val"]["loss"] < history[0]["val"]["loss"]
+    assert history[-1]["val"]["loss"] < math.log(4) + 0.3  # better than the zero-init output
+    state, det_cfg = load_checkpoint(tiny_data / "run" / "best.pt",
+                                     classes=["wheelchair", "walker", "person"])
+    assert det_cfg == DetectorConfig() and "head.weight" in state
+    assert (tiny_data / "run" / "history.json").is_file()
+
+
+def test_resume_continues_exactly(tiny_data):
+    torch.set_num_threads(1)
+    full = train(_tiny_cfg(tiny_data), tiny_data / "full", progress=False)
+    train(_tiny_cfg(tiny_data, epochs=2), tiny_data / "split", progress=False)
+    resumed = train(_tiny_cfg(tiny_data), tiny_data / "split", resume=True, progress=False)
+    assert [h["epoch"] for h in resumed] == [1, 2, 3]
+    assert resumed[-1]["val"]["loss"] == pytest.approx(full[-1]["val"]["loss"], rel=1e-5)
+    a, _ = load_checkpoint(tiny_data / "full" / "last.pt")
+    b, _ = load_checkpoint(tiny_data / "split" / "last.pt")
+    for k in a:
+        torch.testing.assert_close(a[k], b[k], rtol=1e-5, atol=1e-6)
+
+
+def test_cli_reports_config_errors(tmp_path, capsys):
+    bad = tmp_path / "train.yaml"
+    bad.write_text("epochs: many\n")
+    assert train_main(["--config", str(bad), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert str(bad) in err and "key 'epochs'" in err
