@@ -30,8 +30,16 @@ from evaluation.report import evaluate, metrics, report_markdown, write_metrics
 
 log = logging.getLogger("drow-eval")
 
-SUBCOMMANDS: dict[str, Callable[[list[str]], int]] = {}
-"""name -> handler(argv) of `drow-eval NAME ...` forms (e.g. a future ``ablations``)."""
+
+
+def _tune(argv: list[str]) -> int:
+    from evaluation.tune import main as tune_main  # lazily: needs torch and optuna
+
+    return tune_main(argv)
+
+
+SUBCOMMANDS: dict[str, Callable[[list[str]], int]] = {"tune": _tune}
+"""name -> handler(argv) of `drow-eval NAME ...` forms."""
 
 
 def build_parser() -> argparse.ArgumentParser:
