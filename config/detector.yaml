@@ -17,8 +17,10 @@ cutout:
   raw: false                # ablation: raw depths in metres (no clamp, centring or division by H)
 
 network:
-  dropout: 0.25             # dropout after each hidden convolution (training only)
+  architecture: cnn         # cnn: the paper's network; mlp: fully connected layers instead (ablation)
+  dropout: 0.25             # dropout after each hidden layer (training only)
   batch_norm_eps: 1.0e-5    # batch-norm epsilon
+  mlp_hidden: [256, 256]    # hidden widths of the MLP (architecture: mlp only)
 
 labels:
   radius:                   # a window takes the class of the closest annotated centre within this radius (m)

@@ -44,11 +44,15 @@ class CutoutConfig(FrozenConfig):
 
 
 class NetworkConfig(FrozenConfig):
-    """The paper's 1-D CNN; only the regularisation is configurable."""
+    """The paper's 1-D CNN (or, for the ablation study, an MLP over the same windows)."""
 
+    architecture: Literal["cnn", "mlp"] = "cnn"
+    """cnn: the paper's network; mlp: fully connected layers in its place (ablation)."""
     dropout: float = Field(0.25, ge=0, lt=1)
-    """Dropout probability after each hidden convolution (training only)."""
+    """Dropout probability after each hidden layer (training only)."""
     batch_norm_eps: float = Field(1e-5, gt=0)
+    mlp_hidden: tuple[int, ...] = (256, 256)
+    """Hidden layer widths of the MLP (architecture: mlp only)."""
 
 
 class LabelConfig(FrozenConfig):

@@ -18,7 +18,7 @@ from drow_detect.checkpoint import load_checkpoint
 from drow_detect.config import DetectorConfig, VotingConfig
 from drow_detect.cutout import cutout_windows
 from drow_detect.fast import fast_network
-from drow_detect.network import DrowNet
+from drow_detect.network import DrowNet, build_network
 from drow_detect.scan import Scan
 from drow_detect.targets import offsets_to_xy
 from drow_detect.voting import GridDetections, vote
@@ -58,7 +58,7 @@ def _device(device: str | torch.device) -> torch.device:
 class Detector:
     """Single-scan DROW detection with a trained network (CPU unless a CUDA device is asked for)."""
 
-    def __init__(self, model: DrowNet, config: DetectorConfig | None = None,
+    def __init__(self, model: torch.nn.Module, config: DetectorConfig | None = None,
                  device: str | torch.device = "cpu") -> None:
         self.config = config if config is not None else DetectorConfig()
         self.classes: tuple[str, ...] = self.config.classes
@@ -72,7 +72,8 @@ class Detector:
         if self.config.inference.num_threads > 0:
             torch.set_num_threads(self.config.inference.num_threads)
         self.model = model.eval().to(self.device)
-        if self.config.inference.fast and self.device.type == "cpu":
+        fast = self.config.inference.fast and self.device.type == "cpu"
+        if fast and isinstance(self.model, DrowNet):  # the MLP ablation runs eager
             self.net: torch.nn.Module = fast_network(self.model)
         else:
             self.net = self.model
@@ -95,7 +96,7 @@ class Detector:
             data = config.model_dump(mode="json")
             data["voting"] = voting.model_dump(mode="json")
             config = config_from_mapping(DetectorConfig, data, f"{path} [config, voting override]")
-        model = DrowNet.from_config(config)
+        model = build_network(config)
         model.load_state_dict(state)
         return cls(model, config, device)
 

@@ -72,3 +72,40 @@ class DrowNet(nn.Module):
 def split_outputs(out: torch.Tensor, n_classes: int) -> tuple[torch.Tensor, torch.Tensor]:
     """(class logits (B, 1 + n_classes), offsets (B, 2)) from the network output."""
     return out[:, : 1 + n_classes], out[:, 1 + n_classes:]
+
+
+class DrowMLP(nn.Module):
+    """Ablation: fully connected layers over the same windows, same outputs as `DrowNet`.
+
+    Hidden layers are Linear -> batch-norm -> ReLU -> dropout; the output layer starts at zero.
+    """
+
+    def __init__(self, n_classes: int, n_samples: int = 48, hidden: tuple[int, ...] = (256, 256),
+                 dropout: float = 0.25, batch_norm_eps: float = 1e-5) -> None:
+        super().__init__()
+        if n_classes < 1:
+            raise ValueError(f"DrowMLP needs at least one class, got {n_classes}")
+        self.n_classes = n_classes
+        self.n_samples = n_samples
+        layers: list[nn.Module] = []
+        width = n_samples
+        for h in hidden:
+            layers += [nn.Linear(width, h, bias=False), nn.BatchNorm1d(h, eps=batch_norm_eps),
+                       nn.ReLU(inplace=True), nn.Dropout(dropout)]
+            width = h
+        self.features = nn.Sequential(*layers)
+        self.head = nn.Linear(width, 1 + n_classes + 2)
+        nn.init.zeros_(self.head.weight)
+        nn.init.zeros_(self.head.bias)
+
+    def forward(self, windows: torch.Tensor) -> torch.Tensor:
+        return self.head(self.features(windows.reshape(windows.shape[0], -1)))
+
+
+def build_network(config: DetectorConfig) -> nn.Module:
+    """The network `config.network.architecture` names, sized for its classes and windows."""
+    net = config.network
+    if net.architecture == "mlp":
+        return DrowMLP(len(config.classes), config.cutout.n_samples, net.mlp_hidden,
+                       net.dropout, net.batch_norm_eps)
+    return DrowNet.from_config(config)

@@ -26,7 +26,7 @@ from drow_detect.checkpoint import save_checkpoint
 from drow_detect.config import DetectorConfig, load_detector_config
 from drow_detect.cutout import scan_cutouts
 from drow_detect.data.sources import annotated_scans
-from drow_detect.network import DrowNet, split_outputs
+from drow_detect.network import build_network, split_outputs
 from drow_detect.targets import window_targets
 from drow_detect.train_config import TrainConfig
 
@@ -129,7 +129,7 @@ class BatchSampler:
 
 
 @torch.no_grad()
-def evaluate_windows(model: DrowNet, data: WindowSet, n_classes: int, offset_weight: float,
+def evaluate_windows(model: torch.nn.Module, data: WindowSet, n_classes: int, offset_weight: float,
                      idx: np.ndarray, chunk: int = 8192) -> dict[str, float]:
     """Validation loss terms and window accuracies on the windows `idx` of `data`."""
     model.eval()
@@ -176,7 +176,7 @@ def train(cfg: TrainConfig, out_dir: str | Path, resume: bool = False, progress:
              val_set.n_scans)
     val_idx = np.sort(np.random.default_rng(cfg.seed + 1).permutation(len(val_set))
                       [: cfg.val_max_windows])
-    model = DrowNet.from_config(det_cfg)
+    model = build_network(det_cfg)
     optimiser = make_optimiser(model, cfg)
     history: list[dict] = []
     start_epoch = 0

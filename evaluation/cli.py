@@ -38,7 +38,13 @@ def _tune(argv: list[str]) -> int:
     return tune_main(argv)
 
 
-SUBCOMMANDS: dict[str, Callable[[list[str]], int]] = {"tune": _tune}
+def _ablations(argv: list[str]) -> int:
+    from evaluation.ablations import main as ablations_main  # lazily: trains networks
+
+    return ablations_main(argv)
+
+
+SUBCOMMANDS: dict[str, Callable[[list[str]], int]] = {"tune": _tune, "ablations": _ablations}
 """name -> handler(argv) of `drow-eval NAME ...` forms."""
 
 
@@ -72,29 +78,43 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def detector_frames(detector, data: Path, cfg, wanted: tuple[str, ...] | None = None,
+                    scan_topic: str | None = None, progress: bool = False) -> EvalFrames:
+    """Annotated frames of `data` with the detections `detector` computes on their scans.
+
+    `wanted` defaults to the configured classes the detector knows.
+    """
+    tol = cfg.stamp_tolerance_s
+    mcap = is_mcap(data)
+    recordings = None if mcap else drow_recordings(data)
+    frames = mcap_frames(data) if mcap else drow_frames(recordings)
+    if wanted is None:
+        wanted = tuple(c for c in cfg.classes if c in detector.classes)
+    scans = (mcap_scans(data, frames, tol, scan_topic) if mcap
+             else drow_scans(recordings, frames))
+    dets = run_detector(detector, scans, len(frames), cfg.detector_batch_scans,
+                        progress=progress)
+    classes = annotated_classes(frames, wanted)
+    return EvalFrames.build(classes, ((f.label, f.annotations, d)
+                                      for f, d in zip(frames, dets)))
+
+
 def load_frames(args: argparse.Namespace, cfg) -> tuple[EvalFrames, str]:
     """Annotated frames with their detections, and a description of where detections came from."""
-    tol = cfg.stamp_tolerance_s
-    mcap = is_mcap(args.data)
-    recordings = None if mcap else drow_recordings(args.data)
-    frames = mcap_frames(args.data) if mcap else drow_frames(recordings)
-    wanted = tuple(args.classes) if args.classes else cfg.classes
-    if args.detections is not None:
-        source = ", ".join(str(f) for f in detection_files(args.detections))
-        lines = read_detection_lines(args.detections)
-        dets = (join_by_stamp(frames, lines, tol) if mcap
-                else join_drow(frames, lines, tol))
-    else:
+    wanted = tuple(args.classes) if args.classes else None
+    if args.detections is None:
         from drow_detect.detector import Detector  # lazily: only this path needs torch
         detector = Detector.load(args.model)
         source = str(args.model) if args.model is not None else "default model"
-        if not args.classes:
-            wanted = tuple(c for c in wanted if c in detector.classes)
-        scans = (mcap_scans(args.data, frames, tol, args.scan_topic) if mcap
-                 else drow_scans(recordings, frames))
-        dets = run_detector(detector, scans, len(frames), cfg.detector_batch_scans,
-                            progress=not args.quiet)
-    classes = annotated_classes(frames, wanted)
+        return detector_frames(detector, args.data, cfg, wanted, args.scan_topic,
+                               progress=not args.quiet), source
+    mcap = is_mcap(args.data)
+    frames = mcap_frames(args.data) if mcap else drow_frames(drow_recordings(args.data))
+    source = ", ".join(str(f) for f in detection_files(args.detections))
+    lines = read_detection_lines(args.detections)
+    tol = cfg.stamp_tolerance_s
+    dets = join_by_stamp(frames, lines, tol) if mcap else join_drow(frames, lines, tol)
+    classes = annotated_classes(frames, wanted or cfg.classes)
     return EvalFrames.build(classes, ((f.label, f.annotations, d)
                                       for f, d in zip(frames, dets))), source
 

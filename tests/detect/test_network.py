@@ -52,3 +52,18 @@ def test_training_mode_uses_dropout_and_batch_norm():
     assert not torch.allclose(a, b)  # dropout active
     net.eval()
     assert torch.equal(net(x), net(x))
+
+
+def test_mlp_ablation_has_the_same_outputs_and_zero_head():
+    import torch
+
+    from drow_detect.config import DetectorConfig
+    from drow_detect.network import DrowMLP, build_network
+
+    cfg = DetectorConfig.model_validate({"network": {"architecture": "mlp"}})
+    net = build_network(cfg)
+    assert isinstance(net, DrowMLP) and net.n_classes == 3 and net.n_samples == 48
+    out = net.eval()(torch.randn(7, 1, 48))
+    assert out.shape == (7, 1 + 3 + 2) and torch.count_nonzero(out) == 0
+    n_params = sum(p.numel() for p in net.parameters())
+    assert n_params == 48 * 256 + 2 * 256 + 256 * 256 + 2 * 256 + 256 * 6 + 6

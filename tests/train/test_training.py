@@ -6,38 +6,12 @@ import torch
 
 from drow_detect.checkpoint import load_checkpoint
 from drow_detect.config import DetectorConfig
-from drow_detect.data.drow_dataset import DrowRecordingWriter
-from drow_detect.data.ground_truth import Annotations
-from drow_detect.scan import DROW_N_BEAMS, Scan
+from drow_detect.scan import DROW_N_BEAMS
 from drow_detect.train_config import TrainConfig, load_train_config
 from drow_detect.train_cli import main as train_main
 from drow_detect.training import build_windows, drow_loss, train
 from drow_detect.yaml_config import repo_config_dir
-
-
-def _synthetic_split(folder, n_scans, seed):
-    """Scans of a wall at 6 m with disc-shaped objects (r 0.3 m) annotated as wheelchairs."""
-    rng = np.random.default_rng(seed)
-    ref = Scan.drow(np.zeros(DROW_N_BEAMS))
-    with DrowRecordingWriter(folder, f"synthetic-{seed}") as w:
-        for i in range(n_scans):
-            r = np.full(DROW_N_BEAMS, 6.0) + rng.normal(0, 0.01, DROW_N_BEAMS)
-            centres = []
-            for _ in range(2):
-                ro, po = rng.uniform(1.5, 4.5), rng.uniform(-1.5, 1.5)
-                cx, cy = ro * math.cos(po), ro * math.sin(po)
-                a = ref.angles
-                # ray/disc intersection: distance along each beam to a disc of radius 0.3
-                b = cx * np.cos(a) + cy * np.sin(a)
-                c = cx * cx + cy * cy - 0.09
-                disc = b * b - c
-                hit = (disc > 0) & (b > 0)
-                r = np.where(hit, np.minimum(r, b - np.sqrt(np.where(hit, disc, 0))), r)
-                centres.append((ro, po))
-            ann = Annotations(i, {"wheelchair": np.array(centres), "walker": np.zeros((0, 2)),
-                                  "person": np.zeros((0, 2))})
-            w.add(Scan.drow(r, stamp=i * 0.08, seq=i), annotations=ann)
-    return folder
+from tests.synthetic import synthetic_split as _synthetic_split
 
 
 def test_train_config_defaults_equal_shipped_yaml():
