@@ -34,9 +34,24 @@ def time_steps(cfg: TrackerConfig, n: int, repeats: int) -> float:
     return float(np.median(per_step) * 1e3)
 
 
+def table(res: dict[str, dict[str, float]]) -> str:
+    """Targets x {MHT, GNN}: median ms per step and its ratio to the 5-target cost."""
+    labels = list(res)
+    head = f"{'targets':>7} | " + " | ".join(f"{lab.upper() + ' ms':>8}  {'x5':>5}" for lab in labels)
+    lines = [head, "-" * len(head)]
+    for n in TARGETS:
+        cells = []
+        for lab in labels:
+            ms, base = res[lab][str(n)], res[lab][str(TARGETS[0])]
+            cells.append(f"{ms:8.2f}  {ms / base:5.2f}")
+        lines.append(f"{n:>7} | " + " | ".join(cells))
+    return "\n".join(lines)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--json", action="store_true", help="print only the JSON result")
+    ap.add_argument("--json", action="store_true",
+                    help='print only {"mht": {"5": ms, ...}, "gnn": {...}}')
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
     cfg = TrackerConfig()
@@ -47,10 +62,9 @@ def main() -> None:
     if args.json:
         print(json.dumps(res))
         return
-    print(f"median ms per step, 20 clutter detections per scan (motion model: {cfg.motion.model})")
-    print("targets | " + " | ".join(f"{n:>6}" for n in TARGETS))
-    for label, row in res.items():
-        print(f"{label:>7} | " + " | ".join(f"{row[str(n)]:6.2f}" for n in TARGETS))
+    print(f"median ms per step, 20 clutter detections per scan (motion model: {cfg.motion.model}); "
+          f"x5 = cost / cost at {TARGETS[0]} targets")
+    print(table(res))
     ok = res["mht"]["20"] <= TARGET_MS_AT_20
     print(f"target <= {TARGET_MS_AT_20} ms at 20 targets (MHT): {'met' if ok else 'NOT met'}")
 

@@ -34,7 +34,7 @@ lifecycle:
   confirmed_score_drop: 60.0    # the same for confirmed tracks
   coast_young_s: 0.6            # delete a confirmed track unseen for this long (s) ...
   coast_mature_s: 2.0           # ... or this long once it has mature_hits hits
-  mature_hits: 15               # hits after which a track counts as mature
+  mature_hits: 15               # hits after which a track counts as mature: it coasts longer and also gates on each IMM model
   max_position_std: 1.5         # delete when sqrt of the largest position-covariance eigenvalue exceeds this (m)
 classes:
   names: [wheelchair, walker, person]  # the class set, by name

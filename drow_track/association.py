@@ -49,16 +49,21 @@ def _children_of(
             (float(value(score[r] + miss[r]).sum()), r, np.full(len(r), -1)) for _, r in prior
         ]
 
+    # the cost entries of every leaf of the cluster, computed once for all its parents
+    members = np.array(sorted({r for _, rows in prior for r in rows.tolist()}), dtype=np.int64)
+    sm = score[members]
+    vm = value(sm)
+    g = gain[np.ix_(members, dets)]
+    hit_cost = np.where(np.isfinite(g), vm[:, None] + v0 - value(sm[:, None] + g), np.inf)
+    miss_cost = vm - value(sm + miss[members])
+
     def gen(idx: int, s: float, rows: np.ndarray):
         n = len(rows)
         C = np.full((n, m + n), np.inf)
         if n:
-            sr = score[rows]
-            vr = value(sr)
-            g = gain[np.ix_(rows, dets)]
-            with np.errstate(invalid="ignore"):
-                C[:, :m] = np.where(np.isfinite(g), vr[:, None] + v0 - value(sr[:, None] + g), np.inf)
-            C[np.arange(n), m + np.arange(n)] = vr - value(sr + miss[rows])
+            loc = np.searchsorted(members, rows)
+            C[:, :m] = hit_cost[loc]
+            C[np.arange(n), m + np.arange(n)] = miss_cost[loc]
         base = s + m * v0
         if n == 1:  # one row: the k best assignments are its k cheapest entries
             order = np.argsort(C[0], kind="stable")[: cfg.k_best]
@@ -90,29 +95,21 @@ def assign(
     L0: float,
     cfg: AssociationConfig,
 ) -> Children:
-    """Children hypotheses of every cluster; identical (leaf, detection) children are built once."""
+    """Children hypotheses of the clusters in `priors`; identical (leaf, detection) children are built once."""
     order = np.argsort(det_cluster, kind="stable")
     bounds = np.searchsorted(det_cluster[order], np.arange(n_clusters + 1))
     ch = Children([], [], [], [])
     leaf_ids: dict[tuple[int, int], int] = {}
-    empty = [(0.0, np.zeros(0, dtype=np.int64))]
-    quiet: list[tuple[int, np.ndarray]] = []  # one hypothesis, no detection: every leaf misses
-    for c in range(n_clusters):
+    quiet: list[np.ndarray] = []  # one hypothesis, no detection: every leaf misses
+    for c, prior in priors.items():
         dets = order[bounds[c] : bounds[c + 1]]
-        prior = priors.get(c, empty)
         if len(dets) == 0 and len(prior) == 1:
-            quiet.append((c, prior[0][1]))
-            ch.hyps.append([])
-            continue
-        if c not in priors:  # detections no track gates: each starts a track
-            first = len(ch.birth_det)
-            ch.birth_det.extend(dets.tolist())
-            ch.hyps.append([(len(dets) * max(L0, 0.0), [], list(range(first, first + len(dets))))])
+            quiet.append(prior[0][1])
             continue
         birth_ids: dict[int, int] = {}
         hyps = []
+        m = len(dets)
         for hscore, rows, cols in _children_of(prior, dets, gain, miss, score, L0, cfg):
-            m = len(dets)
             kids = []
             taken = np.zeros(m, dtype=bool)
             for r, col in zip(rows.tolist(), cols.tolist()):
@@ -134,14 +131,83 @@ def assign(
             hyps.append((hscore, kids, born))
         ch.hyps.append(hyps)
     if quiet:  # batched: these leaves have a single child each, their miss
-        rows = np.concatenate([r for _, r in quiet])
+        rows = np.concatenate(quiet)
         first = len(ch.parent)
         ch.parent.extend(rows.tolist())
         ch.det.extend([-1] * len(rows))
         vals = value(score[rows] + miss[rows])
         start = 0
-        for c, r in quiet:
+        for r in quiet:
             end = start + len(r)
-            ch.hyps[c] = [(float(vals[start:end].sum()), list(range(first + start, first + end)), [])]
+            ch.hyps.append([(float(vals[start:end].sum()), list(range(first + start, first + end)), [])])
             start = end
     return ch
+
+
+@dataclass
+class SoloChildren:
+    """Children of single-track clusters with at most one detection, as arrays."""
+
+    parent: np.ndarray  # (c,) predicted row of each leaf child ...
+    det: np.ndarray  # (c,) ... and its detection index (-1 miss)
+    birth_det: np.ndarray  # (b,) births: detection index
+    solo: np.ndarray  # leaf-child ids that are again their cluster's only hypothesis and track
+    hyps: list[list[tuple[float, list[int], list[int]]]]  # the other clusters, as in Children
+
+
+def assign_solo(
+    rows: np.ndarray,
+    det: np.ndarray,
+    gain: np.ndarray,
+    miss: np.ndarray,
+    score: np.ndarray,
+    L0: float,
+    cfg: AssociationConfig,
+) -> SoloChildren:
+    """The k best children of clusters holding one leaf rows[i] and at most one detection det[i] (-1: none).
+
+    Vectorised `_children_of` for that case: with no detection the leaf misses; with one, the
+    children are the hit (score v(s + Delta L_hit)) and the miss with a birth (v(s + Delta L_miss)
+    + v(L_0)), best first, the second kept when k, `max_hypotheses` and `prune_log_ratio` allow.
+    """
+    quiet = det < 0
+    qr = rows[quiet]
+    r, d = rows[~quiet], det[~quiet]
+    n = len(r)
+    v0 = max(L0, 0.0)
+    sr = score[r]
+    vr = value(sr)
+    c_hit = vr + v0 - value(sr + gain[r, d])
+    c_miss = vr - value(sr + miss[r])
+    base = vr + v0
+    hit_first = c_hit <= c_miss
+    s1 = base - np.where(hit_first, c_hit, c_miss)
+    s2 = base - np.where(hit_first, c_miss, c_hit)
+    both = np.zeros(n, dtype=bool)
+    if cfg.k_best >= 2 and cfg.max_hypotheses >= 2:
+        both = ~(s2 < s1 - cfg.prune_log_ratio)
+    has_hit = hit_first | both
+    has_miss = ~hit_first | both
+    hit_rows = np.nonzero(has_hit)[0]
+    miss_rows = np.nonzero(has_miss)[0]
+    nq, nh = len(qr), len(hit_rows)
+    parent = np.concatenate([qr, r[hit_rows], r[miss_rows]])
+    det_out = np.concatenate([np.full(nq, -1), d[hit_rows], np.full(len(miss_rows), -1)])
+    hit_id = np.full(n, -1)
+    hit_id[hit_rows] = nq + np.arange(nh)
+    miss_id = np.full(n, -1)
+    miss_id[miss_rows] = nq + nh + np.arange(len(miss_rows))
+    birth_id = np.full(n, -1)
+    birth_id[miss_rows] = np.arange(len(miss_rows))
+    only_hit = hit_first & ~both
+    solo = np.concatenate([np.arange(nq), hit_id[only_hit]])
+    hyps = []
+    for i in np.nonzero(~only_hit)[0].tolist():
+        hit = (float(s1[i] if hit_first[i] else s2[i]), [int(hit_id[i])], [])
+        mis = (float(s2[i] if hit_first[i] else s1[i]), [int(miss_id[i])], [int(birth_id[i])])
+        if not both[i]:
+            hyps.append([mis])
+        else:
+            hyps.append([hit, mis] if hit_first[i] else [mis, hit])
+    return SoloChildren(parent.astype(np.int64), det_out.astype(np.int64),
+                        d[miss_rows].astype(np.int64), solo.astype(np.int64), hyps)

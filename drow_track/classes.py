@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -13,6 +13,12 @@ def likelihood_vector(probs: Mapping[str, float], cfg: ClassConfig) -> np.ndarra
     """The detection's class likelihood over cfg.names, floored at prob_floor (omitted classes too)."""
     v = np.array([probs.get(name, 0.0) for name in cfg.names], dtype=float)
     return np.maximum(v, cfg.prob_floor)
+
+
+def likelihood_matrix(probs: Sequence[Mapping[str, float]], cfg: ClassConfig) -> np.ndarray:
+    """`likelihood_vector` of many detections at once, (n, C)."""
+    v = np.array([[p.get(name, 0.0) for name in cfg.names] for p in probs], dtype=float)
+    return np.maximum(v.reshape(len(probs), len(cfg.names)), cfg.prob_floor)
 
 
 def initial_posterior(lik: np.ndarray) -> np.ndarray:

@@ -8,8 +8,8 @@ from __future__ import annotations
 from collections import defaultdict
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
+
+from .pruning import Cluster, Hyps
 
 
 def find_clusters(
@@ -29,42 +29,69 @@ def find_clusters(
     n_nodes = T + n_dets + len(old_ids)
     rows = np.concatenate([leaf_tree[gate_leaf], leaf_tree[li]])
     cols = np.concatenate([T + gate_det, T + n_dets + old_node])
-    g = coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(n_nodes, n_nodes))
-    n, labels = connected_components(g, directed=False)
+    n, labels = components(rows, cols, n_nodes)
     return labels[leaf_tree], labels[T : T + n_dets], n
 
 
+def components(a: np.ndarray, b: np.ndarray, n_nodes: int) -> tuple[int, np.ndarray]:
+    """Connected components of the undirected graph with edges a[i] -- b[i].
+
+    Min-label propagation with pointer jumping (the graphs are small and shallow); components
+    are numbered in the order of their lowest node, as `scipy.sparse.csgraph` numbers them.
+    """
+    label = np.arange(n_nodes)
+    while len(a):
+        low = np.minimum(label[a], label[b])
+        new = label.copy()
+        np.minimum.at(new, a, low)
+        np.minimum.at(new, b, low)
+        new = new[new]
+        if np.array_equal(new, label):
+            break
+        label = new
+    roots, labels = np.unique(label, return_inverse=True)
+    return len(roots), labels
+
+
 def prior_hypotheses(
-    prev: list[list[tuple[float, np.ndarray]]],
+    prev: Hyps,
     leaf_cluster: np.ndarray,
+    n_clusters: int,
     value: np.ndarray,
     cap: int,
-) -> dict[int, list[tuple[float, np.ndarray]]]:
+) -> tuple[np.ndarray, dict[int, Cluster]]:
     """Each new cluster's global hypotheses from the previous ones, best first.
 
     A previous cluster's hypotheses are projected onto the new clusters its trees fall in;
     where previous clusters merge, the projections are combined (cross product) and the
     `cap` best kept. A hypothesis' score is the sum of its leaves' values (`scoring.value`).
+    Returns the solo rows still alone in their new cluster (its only hypothesis, unchanged)
+    and the hypotheses of every other cluster that has leaves.
     """
-    parts: dict[int, list[dict[tuple, float]]] = defaultdict(list)
-    for hyps in prev:
-        if len(hyps) == 1 and len(hyps[0][1]) == 1:  # the common case: one track, one hypothesis
-            r = int(hyps[0][1][0])
-            parts[int(leaf_cluster[r])].append({(r,): float(value[r])})
+    solo_cl = leaf_cluster[prev.solo]
+    parts_per_cluster = np.bincount(solo_cl, minlength=n_clusters)
+    lc, vl = leaf_cluster.tolist(), value.tolist()  # the clusters are small: plain Python
+    projected: list[dict[int, dict[tuple, float]]] = []
+    for hyps in prev.multi:
+        row_lists = [rows.tolist() for _, rows in hyps]
+        labels = sorted({lc[r] for rows in row_lists for r in rows})
+        if not labels:
             continue
-        members = np.unique(np.concatenate([r for _, r in hyps])) if hyps else np.zeros(0, dtype=np.int64)
-        if len(members) == 0:
-            continue
-        labels = np.unique(leaf_cluster[members])
-        proj: dict[int, dict[tuple, float]] = {int(c): {} for c in labels}
-        for _, rows in hyps:
-            labs = leaf_cluster[rows]
+        proj: dict[int, dict[tuple, float]] = {c: {} for c in labels}
+        for rows in row_lists:
             for c in labels:
-                sub = rows[labs == c]
-                proj[int(c)][tuple(sub.tolist())] = float(value[sub].sum())
+                sub = tuple(r for r in rows if lc[r] == c)
+                proj[c][sub] = sum(vl[r] for r in sub)
+        parts_per_cluster[labels] += 1
+        projected.append(proj)
+    alone = parts_per_cluster[solo_cl] == 1
+    parts: dict[int, list[dict[tuple, float]]] = defaultdict(list)
+    for r in prev.solo[~alone].tolist():
+        parts[lc[r]].append({(r,): vl[r]})
+    for proj in projected:
         for c, d in proj.items():
             parts[c].append(d)
-    out: dict[int, list[tuple[float, np.ndarray]]] = {}
+    out: dict[int, Cluster] = {}
     for c, dicts in parts.items():
         combos: list[tuple[float, tuple]] = [(0.0, ())]
         for d in dicts:
@@ -73,4 +100,4 @@ def prior_hypotheses(
             combos.sort(key=lambda sr: -sr[0])
             del combos[cap:]
         out[c] = [(s, np.array(r, dtype=np.int64)) for s, r in combos]
-    return out
+    return prev.solo[alone], out

@@ -27,3 +27,17 @@ def gate(
     d2 = mahalanobis2(x, S, z)
     dist2 = ((z[None, :, :] - x[:, None, :2]) ** 2).sum(-1)
     return (d2 <= chi2) & (dist2 <= euclid * euclid), d2
+
+
+def gate_any_model(
+    x: np.ndarray, S: np.ndarray, z: np.ndarray, chi2: float, euclid: float
+) -> np.ndarray:
+    """Gate mask (h, m) of IMM hypotheses, per-model x (h, M, 4), S (h, M, 2, 2): inside any model's gate.
+
+    The moment-matched prediction of a target that starts to move from the near-stationary
+    model lies between the models, and its gate can miss a detection that the constant-velocity
+    model predicts well; the mixture likelihood of the score already weighs both models.
+    """
+    h, M = x.shape[:2]
+    inside, _ = gate(x.reshape(h * M, 4), S.reshape(h * M, 2, 2), z, chi2, euclid)
+    return inside.reshape(h, M, len(z)).any(axis=1)

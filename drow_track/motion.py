@@ -11,6 +11,7 @@ filterpy stays the reference implementation while this module runs the hot path.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -71,10 +72,12 @@ class MotionModel:
         """M: 1 for CV, 2 for the IMM."""
         return 1 if self.config.model == "cv" else 2
 
-    @property
+    @cached_property
     def R(self) -> np.ndarray:
-        """Measurement noise R = sigma_r^2 I."""
-        return np.eye(2) * self.config.measurement_std**2
+        """Measurement noise R = sigma_r^2 I (made once; read-only)."""
+        R = np.eye(2) * self.config.measurement_std**2
+        R.flags.writeable = False
+        return R
 
     def matrices(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """Stacked F (M, 4, 4) and Q (M, 4, 4) for a time step dt."""

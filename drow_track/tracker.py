@@ -13,11 +13,11 @@ from collections.abc import Sequence
 import numpy as np
 
 from . import lifecycle, scoring
-from .association import assign
-from .classes import likelihood_vector
+from .association import assign, assign_solo
+from .classes import likelihood_matrix
 from .clustering import find_clusters, prior_hypotheses
 from .config import TrackerConfig
-from .gating import gate
+from .gating import gate, gate_any_model
 from .hypotheses import Leaves, births, branch, hypothesise, predict_leaves
 from .motion import MotionModel
 from .occlusion import detection_probability
@@ -35,12 +35,15 @@ class Tracker:
         self.motion = MotionModel(self.config.motion)
         c = self.config
         self.leaves = Leaves.empty(self.motion.n_models, len(c.classes.names), c.association.n_scan)
-        self.hyps: Hyps = []
+        self.hyps = Hyps.empty()
         self.stamp: float | None = None
         self.out_of_order = 0  # scans refused because their stamp went backwards
-        self._next_id = 1
+        self._next_tid = 1  # internal track (tree) ids, one per hypothesised track, clutter included
+        self._next_id = 1  # public ids, given at confirmation
+        self._public: dict[int, int] = {}  # internal tid -> public id
         self._next_gid = 0
-        self._tracks: list[Track] = []
+        self._shown: Leaves | None = None  # the reported leaves, made into Tracks on demand
+        self._tracks: dict[bool, list[Track]] = {True: [], False: []}
 
     # ------------------------------------------------------------------ the loop
     def step(
@@ -76,7 +79,7 @@ class Tracker:
         leaves, hyps = self._lifecycle(children, hyps, stamp)
 
         self.leaves, self.hyps, self.stamp = leaves, hyps, stamp
-        self._tracks = self._report()
+        self._report()
         return self._select(include_tentative)
 
     # ------------------------------------------------------------------ the steps
@@ -86,19 +89,29 @@ class Tracker:
         z = np.array([(d.x, d.y) for d in dets], dtype=float).reshape(-1, 2)
         if not np.isfinite(z).all():
             raise ValueError("detection positions must be finite")
-        lik = np.array([likelihood_vector(d.probs, cfg.classes) for d in dets]).reshape(
-            len(dets), len(cfg.classes.names)
-        )
+        lik = likelihood_matrix([d.probs for d in dets], cfg.classes)
         gid = self._next_gid + np.arange(len(dets), dtype=np.int64)
         self._next_gid += len(dets)
         return z, lik, gid
 
     def _gate(self, pred: Leaves, z: np.ndarray, sensor) -> tuple[np.ndarray, np.ndarray]:
-        """Chi-square gate on the moment-matched prediction, with the Euclidean cap; P_D per leaf."""
+        """Chi-square gate with the Euclidean cap; P_D per leaf.
+
+        Young tracks gate on the moment-matched prediction. A mature track (`mature_hits`)
+        also accepts what any one of its motion models predicts: when a person who stood still
+        walks off, the constant-velocity model sees the first steps while the moment-matched
+        gate, pulled towards the stationary model, does not, and the track would be lost to a
+        new one. (For young tracks, mostly clutter, the wider gate only feeds ghosts.)
+        """
         xc, Pc = pred.combined()
         S, _, _ = self.motion.innovation(Pc)
         a = self.config.association
         mask, _ = gate(xc, S, z, a.gate_chi2, a.gate_euclid)
+        mature = pred.hits >= self.config.lifecycle.mature_hits
+        if pred.x.shape[1] > 1 and mature.any() and len(z):
+            m = np.nonzero(mature)[0]
+            Sm, _, _ = self.motion.innovation(pred.P[m])
+            mask[m] |= gate_any_model(pred.x[m], Sm, z, a.gate_chi2, a.gate_euclid)
         sensor_xy = None if sensor is None else np.asarray(sensor, dtype=float)[:2]
         p_d = detection_probability(xc[:, :2], pred.tid, pred.confirmed, sensor_xy,
                                     a.detection_prob, a.occluded_detection_prob,
@@ -106,27 +119,52 @@ class Tracker:
         return mask, p_d
 
     def _assign(self, pred, pairs, p_d, z, lik, gid, stamp) -> tuple[Leaves, Hyps]:
-        """Cluster, form each cluster's k best joint assignments (Murty), build the children."""
+        """Cluster, form each cluster's k best joint assignments (Murty), build the children.
+
+        The common clusters take array paths: a lone detection starts a track, and a cluster of
+        one track with at most one detection (`assign_solo`); the rest go through Murty.
+        """
         a = self.config.association
         m = len(z)
         gain = np.full((len(pred), m), -np.inf)
         gain[pairs.leaf, pairs.det] = pairs.gain
         leaf_cl, det_cl, ncl = find_clusters(pred.tid, pred.hist, pairs.leaf, pairs.det, m)
-        priors = prior_hypotheses(self.hyps, leaf_cl, scoring.value(pred.score), a.max_hypotheses)
+        v = scoring.value(pred.score)
+        solo, priors = prior_hypotheses(self.hyps, leaf_cl, ncl, v, a.max_hypotheses)
+        n_det = np.bincount(det_cl, minlength=ncl)
+        det_of = np.full(ncl, -1, dtype=np.int64)
+        det_of[det_cl] = np.arange(m)
+        simple = n_det[leaf_cl[solo]] <= 1
+        for r in solo[~simple].tolist():
+            priors[int(leaf_cl[r])] = [(float(v[r]), np.array([r], dtype=np.int64))]
+        has_leaf = np.zeros(ncl, dtype=bool)
+        has_leaf[leaf_cl] = True
+        lone = np.nonzero(~has_leaf[det_cl])[0]  # detections no track gates: each starts a track
+
         miss, L0 = scoring.miss_increment(a, p_d), scoring.birth_score(a)
         ch = assign(priors, det_cl, ncl, gain, miss, pred.score, L0, a)
-        kids = branch(pred, np.array(ch.parent, dtype=np.int64), np.array(ch.det, dtype=np.int64),
-                      pairs, lik, gid, miss, stamp, self.config)
-        bd = np.array(ch.birth_det, dtype=np.int64)
-        tids = self._next_id + np.arange(len(bd))
-        self._next_id += len(bd)
+        fast = assign_solo(solo[simple], det_of[leaf_cl[solo[simple]]], gain, miss, pred.score, L0, a)
+
+        nk0, nb0 = len(ch.parent), len(ch.birth_det)
+        parent = np.concatenate([np.array(ch.parent, dtype=np.int64), fast.parent])
+        det = np.concatenate([np.array(ch.det, dtype=np.int64), fast.det])
+        kids = branch(pred, parent, det, pairs, lik, gid, miss, stamp, self.config)
+        bd = np.concatenate([np.array(ch.birth_det, dtype=np.int64), fast.birth_det, lone])
+        tids = self._next_tid + np.arange(len(bd))
+        self._next_tid += len(bd)
         born = births(z[bd], lik[bd], gid[bd], tids, stamp, self.motion, self.config)
         nk = len(kids)
-        hyps = [
+        multi = [
             [(s, np.array(kid + [nk + b for b in bb], dtype=np.int64)) for s, kid, bb in c]
             for c in ch.hyps
+        ] + [
+            [(s, np.array([nk0 + k for k in kid] + [nk + nb0 + b for b in bb], dtype=np.int64))
+             for s, kid, bb in c]
+            for c in fast.hyps
         ]
-        return Leaves.concat([kids, born]), hyps
+        first_lone = nk + nb0 + len(fast.birth_det)
+        solo_rows = np.concatenate([nk0 + fast.solo, first_lone + np.arange(len(lone))])
+        return Leaves.concat([kids, born]), Hyps(solo_rows.astype(np.int64), multi)
 
     def _lifecycle(self, leaves: Leaves, hyps: Hyps, stamp: float) -> tuple[Leaves, Hyps]:
         """Confirm, delete, and drop what no hypothesis uses any more."""
@@ -136,28 +174,50 @@ class Tracker:
         hyps = drop_leaves(leaves, hyps, lifecycle.dead(leaves, P, stamp, lc))
         return collect(leaves, hyps)
 
-    def _report(self) -> list[Track]:
-        """The tracks of each cluster's best hypothesis."""
-        rows = [c[0][1] for c in self.hyps if c and len(c[0][1])]
-        if not rows:
-            return []
-        r = np.sort(np.concatenate(rows))
-        sel = self.leaves.take(r)
+    def _report(self) -> None:
+        """Select the tracks of each cluster's best hypothesis; confirmed ones get public ids.
+
+        Public ids count 1, 2, 3, ... in the order tracks are first reported confirmed (by
+        internal id within a scan); ids of tracks that are gone are forgotten.
+        """
+        r = np.sort(self.hyps.best_rows())
+        sel = self.leaves.take(r[np.argsort(self.leaves.tid[r], kind="stable")])
+        public = self._public
+        for t in sel.tid[sel.confirmed].tolist():
+            if t not in public:
+                public[t] = self._next_id
+                self._next_id += 1
+        if len(public) > 2 * len(sel) + 16:  # forget tracks no longer hypothesised
+            alive = set(self.leaves.tid.tolist())
+            self._public = {t: p for t, p in public.items() if t in alive}
+        self._shown = sel
+        self._tracks = {}
+
+    def _make_tracks(self, sel: Leaves) -> list[Track]:
         x, P = sel.combined()
-        conf = scoring.confidence(sel.evidence)
+        x, P = np.array(x), np.array(P)  # one copy each: the tracks hold rows of these
         st = lifecycle.status(sel)
         names = self.config.classes.names
+        cls = sel.cls.tolist()
+        conf = scoring.confidence(sel.evidence).tolist()
+        age, hits, misses = sel.age.tolist(), sel.hits.tolist(), sel.misses.tolist()
+        confirmed = sel.confirmed.tolist()
+        public = self._public
         tracks = []
-        for i in np.argsort(sel.tid, kind="stable"):
+        for i, t in enumerate(sel.tid.tolist()):
             tracks.append(Track(
-                id=int(sel.tid[i]), status=st[i], state=x[i].copy(), covariance=P[i].copy(),
-                class_probs={n: float(p) for n, p in zip(names, sel.cls[i])},
-                confidence=float(conf[i]), age=int(sel.age[i]), hits=int(sel.hits[i]),
-                misses=int(sel.misses[i]),
+                id=public[t] if confirmed[i] else -t, status=st[i], state=x[i],
+                covariance=P[i], class_probs=dict(zip(names, cls[i])),
+                confidence=conf[i], age=age[i], hits=hits[i], misses=misses[i],
             ))
         return tracks
 
     def _select(self, include_tentative: bool) -> list[Track]:
-        if include_tentative:
-            return list(self._tracks)
-        return [t for t in self._tracks if t.status is not TrackStatus.TENTATIVE]
+        """The reported tracks (built once per scan and kind), in order of birth."""
+        got = self._tracks.get(include_tentative)
+        if got is None:
+            sel = self._shown
+            if not include_tentative:
+                sel = sel.take(np.nonzero(sel.confirmed)[0])
+            got = self._tracks[include_tentative] = self._make_tracks(sel) if len(sel) else []
+        return list(got)

@@ -40,7 +40,14 @@ class Detection:
 
 @dataclass(frozen=True)
 class Track:
-    """A reported track: stable id, state [x, y, vx, vy], 4x4 covariance, class belief."""
+    """A reported track: stable id, state [x, y, vx, vy], 4x4 covariance, class belief.
+
+    `id`: a confirmed (or coasting) track's id is 1, 2, 3, ... in the order tracks are first
+    reported confirmed, and stays the track's for its life; trial tracks started from clutter
+    never use one. A tentative track (only with `include_tentative`) has a negative id of its
+    own numbering, -(internal hypothesis id): unique among the tentative tracks of a run, never
+    equal to a confirmed id, and replaced by the next public id when the track is confirmed.
+    """
 
     id: int
     status: TrackStatus

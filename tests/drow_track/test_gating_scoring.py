@@ -41,3 +41,17 @@ def test_llr_hand_worked():
 def test_confidence_in_unit_interval_and_monotone():
     c = confidence(np.array([-50.0, -1.0, 0.0, 3.0, 50.0]))
     assert ((c >= 0) & (c <= 1)).all() and np.all(np.diff(c) > 0) and c[2] == 0.5
+
+
+def test_gate_any_model_passes_what_one_model_predicts():
+    from drow_track.gating import gate_any_model
+
+    # two models: one predicts (0, 0), the other (0, 0.3); sigma 0.1 m each
+    x = np.array([[[0.0, 0.0, 0.0, 0.0], [0.0, 0.3, 0.0, 1.0]]])
+    S = np.broadcast_to(np.eye(2) * 0.01, (1, 2, 2, 2))
+    z = np.array([[0.0, 0.25], [0.0, -0.25], [0.0, 0.7], [2.0, 0.3]])
+    inside = gate_any_model(x, S, z, chi2=9.21, euclid=1.0)
+    assert inside[0].tolist() == [True, True, False, False]
+    # the moment-matched gate at the midpoint with the models' mean covariance misses z[1]
+    alone, _ = gate(np.array([[0.0, 0.15, 0.0, 0.5]]), S[:, 0], z, 9.21, 1.0)
+    assert alone[0].tolist() == [True, False, False, False]

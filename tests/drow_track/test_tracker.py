@@ -113,3 +113,50 @@ def test_nan_stamp_and_detection_rejected():
         Detection(float("nan"), 0.0)
     with pytest.raises(ValueError, match="stamp"):
         Tracker().step(float("nan"), [])
+
+
+def test_public_ids_consecutive_in_confirmation_order():
+    """Clutter trial tracks use no public id: ids are 1, 2, 3, ... as tracks get confirmed."""
+    from drow_track.scenarios import many_targets
+
+    sc = many_targets(10, seed=1, clutter=20.0)
+    tr = Tracker()
+    first_seen = []
+    for t, d in zip(sc.stamps, sc.scans):
+        everything = tr.step(t, d, include_tentative=True)
+        shown = [x for x in everything if x.status is not TrackStatus.TENTATIVE]
+        assert all(x.id > 0 for x in shown)
+        for x in shown:
+            if x.id not in first_seen:
+                first_seen.append(x.id)
+        tentative = [x.id for x in everything if x.status is TrackStatus.TENTATIVE]
+        assert all(i < 0 for i in tentative) and len(set(tentative)) == len(tentative)
+    assert first_seen == list(range(1, len(first_seen) + 1))
+    assert 10 <= len(first_seen) <= 20
+    assert tr._next_tid > 10 * len(first_seen)  # clutter did start many trial tracks
+
+
+def test_tentative_id_replaced_at_confirmation():
+    tr = Tracker()
+    ids = []
+    for k in range(8):
+        out = tr.step(0.08 * k, [Detection(2.0, 0.0)], include_tentative=True)
+        ids.append((out[0].status, out[0].id))
+    assert ids[0] == (TrackStatus.TENTATIVE, ids[0][1]) and ids[0][1] < 0
+    confirmed = [i for s, i in ids if s is TrackStatus.CONFIRMED]
+    assert confirmed and set(confirmed) == {1}
+    assert {i for s, i in ids if s is TrackStatus.TENTATIVE} == {ids[0][1]}
+
+
+def test_mht_at_least_as_good_as_gnn_on_stop_and_go():
+    """A person who stops and walks on keeps one track (the mature track's per-model gate)."""
+    tot = {"mht": np.zeros(3), "gnn": np.zeros(3)}
+    for seed in range(10):
+        sc = scenario("stop_and_go", seed=seed)
+        for label, cfg in (("mht", TrackerConfig()), ("gnn", TrackerConfig().gnn())):
+            m = mot_metrics(sc, run(sc, cfg)[1])
+            tot[label] += [m["num_switches"], m["mota"], m["idf1"]]
+    (sw_m, mota_m, idf1_m), (sw_g, mota_g, idf1_g) = tot["mht"], tot["gnn"]
+    assert sw_m <= sw_g and sw_m <= 1, tot
+    assert mota_m >= mota_g - 1e-9 and idf1_m >= idf1_g - 1e-9, tot
+    assert mota_m / 10 > 0.93 and idf1_m / 10 > 0.95, tot
