@@ -36,9 +36,18 @@ def iter_scans(path: Path, topic: str | None) -> Iterator[tuple[Scan, Annotation
             yield scan, rec.annotations.get(scan.seq)  # type: ignore[arg-type]
 
 
-def _batches(it: Iterator, n: int) -> Iterator[list]:
-    while batch := list(islice(it, n)):
-        yield batch
+def _fill(scans: Iterator, batch: list, size: int) -> Exception | None:
+    """Append scans to `batch` up to `size`; a read error is returned, not raised, so that the
+    scans read before it are still processed."""
+    try:
+        while len(batch) < size:
+            item = next(scans, None)
+            if item is None:
+                break
+            batch.append(item)
+    except (ValueError, RuntimeError) as exc:
+        return exc
+    return None
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -55,17 +64,22 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--max-scans", type=int, help="stop after this many scans")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    n = n_det = 0
     try:
         detector = Detector.load(args.model, device=args.device)
         scans = iter_scans(args.input, args.topic)
         if args.max_scans is not None:
             scans = islice(scans, args.max_scans)
+        first = next(scans, None)  # open and check the input before creating the output
+        if first is None:
+            raise ValueError(f"{args.input}: no scans")
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        n = n_det = 0
         with args.out.open("w") as fp, tqdm(unit="scan", desc="drow-detect") as bar:
-            for batch in _batches(iter(scans), max(args.batch, 1)):
-                results = detector.detect_batch([s for s, _ in batch])
-                for (scan, ann), dets in zip(batch, results):
+            pending = [first]
+            while pending:
+                failure = _fill(scans, pending, max(args.batch, 1))
+                results = detector.detect_batch([s for s, _ in pending])
+                for (scan, ann), dets in zip(pending, results):
                     fp.write(dumps_line(ScanDetections(scan.seq, scan.stamp, scan.frame_id,
                                                        tuple(dets))) + "\n")
                     if args.plot and (ann is not None or n % max(args.plot_every, 1) == 0):
@@ -75,9 +89,15 @@ def main(argv: list[str] | None = None) -> int:
                         plot_detections(args.plot / name, scan, dets, ann, min_score=0.3)
                     n += 1
                     n_det += len(dets)
-                bar.update(len(batch))
+                bar.update(len(pending))
+                pending = []
+                if failure is None:
+                    failure = _fill(scans, pending, 1)
+        if failure is not None:
+            raise failure
     except (FileNotFoundError, ValueError, RuntimeError) as exc:
-        print(f"drow-detect: error: {exc}", file=sys.stderr)
+        done = f" (after writing {n} scans to {args.out})" if n else ""
+        print(f"drow-detect: error: {exc}{done}", file=sys.stderr)
         return 2
     print(f"drow-detect: {n} scans, {n_det} detections -> {args.out}")
     return 0

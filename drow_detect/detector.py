@@ -90,7 +90,7 @@ class Detector:
             if not path.is_file():
                 raise FileNotFoundError(
                     f"the default DROW model {path} does not exist yet (no trained weights are "
-                    f"shipped so far); pass the path of a checkpoint written by save_checkpoint")
+                    f"shipped so far); pass a checkpoint (--model CKPT on the command line)")
         state, config = load_checkpoint(path, classes)
         if voting is not None:  # re-validated: the voting section must cover the classes
             data = config.model_dump(mode="json")

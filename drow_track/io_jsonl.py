@@ -76,8 +76,13 @@ def to_fixed_frame(dets: list[Detection], pose: tuple[float, float, float]) -> l
             for d in dets]
 
 
-def parse_scan_line(text: str, classes: Sequence[str], drop_unknown: bool = False) -> ScanRecord:
-    """One detections line into a ScanRecord in the fixed frame (ValueError on bad content)."""
+def parse_scan_line(text: str, classes: Sequence[str], drop_unknown: bool = False,
+                    assume_fixed: bool = False) -> ScanRecord:
+    """One detections line into a ScanRecord in the fixed frame (ValueError on bad content).
+
+    Detections in another frame than the fixed one need the line's `pose` of that frame;
+    without it the line is refused unless `assume_fixed` (a sensor that never moved).
+    """
     try:
         obj = json.loads(text)
     except json.JSONDecodeError as exc:
@@ -104,11 +109,17 @@ def parse_scan_line(text: str, classes: Sequence[str], drop_unknown: bool = Fals
             raise ValueError("pose must be [x, y, phi]")
         pose = tuple(_num(v, f"pose[{k}]") for k, v in enumerate(pose))
         dets = to_fixed_frame(dets, pose)
+    elif frame_id != FIXED_FRAME and not assume_fixed:
+        raise ValueError(
+            f"detections are in frame '{frame_id}' and the line has no 'pose' of that frame in "
+            f"'{FIXED_FRAME}'; tracking must happen in the fixed frame (add the pose, or pass "
+            f"--assume-fixed-frame if the sensor never moved)")
     return ScanRecord(seq, stamp, frame_id, dets, pose)
 
 
 def read_detections(
-    path: str | Path, classes: Sequence[str], drop_unknown: bool = False
+    path: str | Path, classes: Sequence[str], drop_unknown: bool = False,
+    assume_fixed: bool = False,
 ) -> list[ScanRecord]:
     """All scans of a detections JSON Lines file; blank lines are skipped."""
     path = Path(path)
@@ -118,7 +129,7 @@ def read_detections(
             if not line.strip():
                 continue
             try:
-                out.append(parse_scan_line(line, classes, drop_unknown))
+                out.append(parse_scan_line(line, classes, drop_unknown, assume_fixed))
             except ValueError as exc:
                 raise FormatError(f"{path}:{lineno}: {exc}") from None
     return out

@@ -240,7 +240,10 @@ class DrowRecordingWriter:
         if not scan.same_geometry(ref):
             raise ValueError(f"{self.csv_path}: scan {scan.seq} is not in the DROW geometry "
                              f"({DROW_N_BEAMS} beams, -112.25..112.25 deg): {scan!r}")
-        seq = scan.seq if scan.seq is not None else (self._last_seq or -1) + 1
+        if scan.seq is not None:
+            seq = scan.seq
+        else:
+            seq = 0 if self._last_seq is None else self._last_seq + 1
         if self._last_seq is not None and seq <= self._last_seq:
             raise ValueError(f"{self.csv_path}: seq {seq} after {self._last_seq}")
         self._last_seq = seq

@@ -90,6 +90,8 @@ class McapLog:
             for topic, schema, _, _ in self._stream(None, decode=False):
                 schemas.setdefault(topic, schema)
         except McapReadError as exc:  # truncated: report the topics seen before the end
+            if not schemas:
+                raise
             log.warning("%s", exc)
         return {t: TopicInfo(schemas[t], None) for t in schemas}
 

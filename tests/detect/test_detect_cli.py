@@ -66,3 +66,36 @@ def test_detect_cli_without_shipped_model_or_bad_input_errors(tmp_path, capsys):
     assert main([str(tmp_path / "missing"), "--out", str(tmp_path / "d.jsonl"),
                  "--model", str(tmp_path / "nope.pt")]) == 2
     assert "nope.pt" in capsys.readouterr().err
+
+
+def test_detect_cli_writes_every_readable_scan_of_a_truncated_log(tmp_path, capsys):
+    from drow_detect.data.mcap_io import McapLog, McapReadError
+
+    ckpt = save_checkpoint(tmp_path / "m.pt", random_net(3), DetectorConfig())
+    log = tmp_path / "full.mcap"
+    with McapLogWriter(log, chunk_size=20_000) as w:
+        for s in _scans(120):
+            w.write_scan("/scan", s)
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(log.read_bytes()[: log.stat().st_size // 2])
+    readable = []
+    try:
+        for s in McapLog(cut).scans("/scan"):
+            readable.append(s.seq)
+    except McapReadError:
+        pass
+    assert 10 < len(readable) < 120
+    out = tmp_path / "d.jsonl"
+    assert main([str(cut), "--out", str(out), "--model", str(ckpt), "--batch", "7"]) == 2
+    err = capsys.readouterr().err
+    assert "cut.mcap" in err and f"after writing {len(readable)} scans" in err
+    assert [l.seq for l in read_jsonl(out)] == readable
+
+
+def test_writer_numbers_scans_without_seq(tmp_path):
+    from drow_detect.data.drow_dataset import read_split
+
+    with DrowRecordingWriter(tmp_path / "s", "r") as w:
+        for s in _scans(3):
+            w.add(s.replace(seq=None))
+    assert [s.seq for s in read_split(tmp_path / "s")[0].scans()] == [0, 1, 2]

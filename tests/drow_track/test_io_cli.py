@@ -84,3 +84,17 @@ def test_cli_bad_input_exit_code(tmp_path, capsys):
     det.write_text("oops\n")
     assert main(["--detections", str(det), "--out", str(tmp_path / "o.jsonl")]) == 2
     assert f"{det}:1:" in capsys.readouterr().err
+
+
+def test_laser_frame_detections_without_pose_are_refused(tmp_path, capsys):
+    from drow_track.cli import main
+
+    det = tmp_path / "d.jsonl"
+    det.write_text('{"seq": 0, "stamp": 0.0, "frame_id": "laser", "detections": '
+                   '[{"x": 1.0, "y": 0.0, "score": 0.9, "class": "person"}]}\n')
+    assert main(["--detections", str(det), "--out", str(tmp_path / "t.jsonl")]) == 2
+    err = capsys.readouterr().err
+    assert f"{det}:1" in err and "frame 'laser'" in err and "pose" in err
+    out = tmp_path / "new" / "dir" / "t.jsonl"  # parent folders are created
+    assert main(["--detections", str(det), "--out", str(out), "--assume-fixed-frame"]) == 0
+    assert out.is_file()
