@@ -52,11 +52,14 @@ def _draw(ax, c: PRCurve, colour: str, label: str, marks: bool) -> None:
     p = np.concatenate([c.precision[:1], c.precision])
     ax.plot(r, p, color=colour, label=label, lw=1.6)
     if marks:
-        _, k = peak_f1(c)
-        _, e = equal_error_rate(c)
-        ax.plot(c.recall[k], c.precision[k], "o", color=colour, ms=6, mfc="none",
-                label=f"peak-F1 at t={c.thresholds[k]:.2f}")
-        ax.plot(c.recall[e], c.precision[e], "s", color=colour, ms=5, mfc="none", label="EER")
+        f1, k = peak_f1(c)
+        eer, e = equal_error_rate(c)
+        if k is not None and f1:  # no marker where no point has a true positive
+            ax.plot(c.recall[k], c.precision[k], "o", color=colour, ms=7, mfc="none", mew=1.5,
+                    label=f"peak-F1 at t={c.thresholds[k]:.2f}", zorder=3)
+        if e is not None:
+            ax.plot(c.recall[e], c.precision[e], "s", color=colour, ms=6, mfc="none", mew=1.5,
+                    label=f"EER {eer:.3f} at t={c.thresholds[e]:.2f}", zorder=3)
 
 
 def _label(c: PRCurve, prefix: str = "") -> str:
@@ -75,10 +78,10 @@ def plot_pr_curves(result, path: Path) -> Path:
         c = result.curves[name][r]
         _draw(ax, c, COLOURS[name], _label(c), marks=True)
         _style_pr(ax, f"{name} (n_gt {c.n_gt})")
-        if ax.lines:
-            ax.legend(loc="lower left", fontsize=8)
+        if ax.lines:  # below the axes: inside, it would hide the markers near the corners
+            ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), fontsize=8, frameon=False)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, bbox_inches="tight")  # "tight": keep the legends below the axes
     plt.close(fig)
     return path
 

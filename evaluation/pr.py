@@ -8,7 +8,10 @@ score, in decreasing threshold order (recall never decreases along it).
   from its first point horizontally to recall 0 (no interpolation, no monotone envelope), so a
   perfect detector gets 1 whatever its scores.
 - peak-F1: the largest 2PR / (P + R) over the points (0 where P + R = 0).
-- EER: (P + R) / 2 at the point where |P - R| is least (the highest such threshold on a tie).
+- EER: (P + R) / 2 at the point where |P - R| is least (the highest such threshold on a tie),
+  over the points with TP > 0 only: a point without a true positive has P = R = 0, a degenerate
+  "crossing" (it is the first point whenever the top-scoring detection is a false positive) that
+  would make the EER 0; with no such point at all the EER is 0.
 
 With no ground truth recall is undefined and the three numbers are None; with ground truth but
 no detections they are 0.
@@ -92,12 +95,14 @@ def peak_f1(curve: PRCurve) -> tuple[float | None, int | None]:
 
 
 def equal_error_rate(curve: PRCurve) -> tuple[float | None, int | None]:
-    """((P + R) / 2 where |P - R| is least, index of that point); None/0 as `peak_f1`."""
+    """((P + R) / 2 where |P - R| is least among points with TP > 0, index of that point);
+    (None, None) without ground truth, (0, None) without a point that has a true positive."""
     if curve.n_gt == 0:
         return None, None
-    if len(curve) == 0:
+    valid = np.flatnonzero(curve.tp > 0)
+    if valid.size == 0:
         return 0.0, None
-    k = int(np.argmin(np.abs(curve.precision - curve.recall)))
+    k = int(valid[np.argmin(np.abs(curve.precision[valid] - curve.recall[valid]))])
     return float(0.5 * (curve.precision[k] + curve.recall[k])), k
 
 

@@ -153,3 +153,16 @@ def test_cli_drow_line_of_another_recording_is_not_joined(drow_split, tmp_path, 
                  str(jsonl)]) == 2
     err = capsys.readouterr().err
     assert "only with another stamp" in err and "a:2" in err
+
+
+def test_cli_truncated_csv_line_names_the_line_not_the_annotations(drow_split, tmp_path, capsys):
+    split, jsonl = drow_split
+    csv = split / "a.bag.csv"
+    rows = csv.read_text().splitlines()
+    rows[2] = ",".join(rows[2].split(",")[:100])  # line 3 is seq 2, annotated (frame B)
+    csv.write_text("\n".join(rows) + "\n")
+    assert main(["--data", str(split), "--out", str(tmp_path / "o"), "--detections",
+                 str(jsonl)]) == 2
+    err = capsys.readouterr().err
+    assert f"{csv}:3: expected seq, t and 450 ranges, got 98 ranges" in err
+    assert "has no scan" not in err

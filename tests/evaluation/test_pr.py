@@ -31,7 +31,8 @@ def test_hand_example_agnostic():
     np.testing.assert_allclose(c.recall, [1 / 3, 2 / 3, 2 / 3, 1])
     # AP: [0, 1/3] at 1, then trapezoids: 1/3 + 5/18 + 0 + 11/60 = 143/180
     assert average_precision(c) == pytest.approx(143 / 180, abs=1e-12)
-    # F1: 1/2, 2/3, 4/7, 3/4; |P - R| least at the second point (0): EER 2/3
+    # F1: 1/2, 2/3, 4/7, 3/4; |P - R| least at the second point (0): EER 2/3 (every point has
+    # TP > 0, so skipping TP = 0 points does not change it)
     assert peak_f1(c) == (pytest.approx(0.75), 3)
     assert equal_error_rate(c) == (pytest.approx(2 / 3), 1)
     s = summary(c)
@@ -49,10 +50,12 @@ def test_hand_example_per_class():
     assert average_precision(w) == pytest.approx(11 / 12, abs=1e-12)
     assert peak_f1(w)[0] == pytest.approx(0.8)
     assert equal_error_rate(w)[0] == pytest.approx(5 / 6)
-    # walker: only d5, in the empty frame: a false positive; the walker K1 is missed
+    # walker: only d5, in the empty frame: a false positive; the walker K1 is missed. Its one
+    # point has P = R = 0 (no true positive), which is not an equal-error point: EER 0, no index
     k = curves["walker"]
     assert k.tp.tolist() == [0] and k.n_gt == 1 and k.n_det == 1
-    assert average_precision(k) == 0.0 and peak_f1(k)[0] == 0.0 and equal_error_rate(k)[0] == 0
+    assert average_precision(k) == 0.0 and peak_f1(k)[0] == 0.0
+    assert equal_error_rate(k) == (0.0, None)
     # person: annotated, never present, never detected: undefined, not zero
     p = summary(curves["person"])
     assert p["ap"] is None and p["peak_f1"] is None and p["eer"] is None and p["n_gt"] == 0
@@ -124,6 +127,61 @@ def test_peak_f1_and_eer_hand_case():
     assert equal_error_rate(c) == (pytest.approx(0.7), 1)
     # AP: 0.2 * 1 + 0.4 * 0.9 + 0.3 * 0.6 = 0.74
     assert average_precision(c) == pytest.approx(0.74)
+
+
+def test_eer_skips_the_degenerate_point_of_a_false_positive_on_top():
+    # the top-scoring detection is a false positive: the first point is P = R = 0 (|P - R| = 0),
+    # which must not win; P: 0, 1/2, 2/3, 3/4; R: 0, 1/3, 2/3, 1 -> they cross at 2/3
+    c = pr_curve(np.array([0.9, 0.8, 0.7, 0.6]), np.array([0, 1, 1, 1]), 3)
+    np.testing.assert_allclose(c.precision, [0, 1 / 2, 2 / 3, 3 / 4])
+    np.testing.assert_allclose(c.recall, [0, 1 / 3, 2 / 3, 1])
+    assert equal_error_rate(c) == (pytest.approx(2 / 3), 2)
+    assert summary(c)["eer"] == pytest.approx(2 / 3)
+    # peak-F1 is unaffected: F1 0, 0.4, 2/3, 6/7
+    assert peak_f1(c) == (pytest.approx(6 / 7), 3)
+    # several false positives on top, then a single true positive: the only valid point
+    c = pr_curve(np.array([0.9, 0.8, 0.7]), np.array([0, 0, 1]), 2)
+    assert equal_error_rate(c) == (pytest.approx((1 / 3 + 1 / 2) / 2), 2)
+    # only false positives: no valid point, EER 0
+    assert equal_error_rate(pr_curve(np.array([0.9, 0.5]), np.array([0, 0]), 4)) == (0.0, None)
+
+
+def brute_force_eer_and_f1(scores: np.ndarray, gains: np.ndarray, n_gt: int):
+    """EER and peak-F1 straight from the definitions, recomputing P and R at every threshold:
+    EER = (P + R) / 2 where |P - R| is least over thresholds with TP > 0 (highest on a tie),
+    0 if there is none; peak-F1 = max 2PR / (P + R) (0 where P + R = 0)."""
+    best_gap, eer, f1 = None, 0.0, 0.0
+    for t in sorted(set(scores.tolist()), reverse=True):
+        kept = scores >= t
+        tp = int(gains[kept].sum())
+        p, r = tp / int(kept.sum()), tp / n_gt
+        if p + r > 0:
+            f1 = max(f1, 2 * p * r / (p + r))
+        if tp == 0:
+            continue
+        if best_gap is None or abs(p - r) < best_gap:
+            best_gap, eer = abs(p - r), (p + r) / 2
+    return eer, f1
+
+
+def test_eer_and_peak_f1_equal_brute_force_on_random_curves():
+    rng = np.random.default_rng(5)
+    n_fp_on_top = 0
+    for _ in range(200):
+        n = int(rng.integers(1, 60))
+        scores = np.round(rng.random(n), 2)  # ties
+        gains = (rng.random(n) < rng.uniform(0.05, 0.9)).astype(np.int8)
+        n_gt = int(gains.sum() + rng.integers(0, 10)) or 1
+        c = pr_curve(scores, gains, n_gt)
+        n_fp_on_top += int(c.tp[0] == 0)
+        eer, f1 = brute_force_eer_and_f1(scores, gains, n_gt)
+        got_eer, k = equal_error_rate(c)
+        assert got_eer == pytest.approx(eer, abs=1e-12)
+        assert (k is None) == (not gains.any())
+        if k is not None:
+            assert c.tp[k] > 0
+        assert peak_f1(c)[0] == pytest.approx(f1, abs=1e-12)
+    assert n_fp_on_top > 20  # the case that used to give EER 0 is well represented
 
 
 def reference_curve(frames: EvalFrames, name: str, radius: float):
