@@ -104,7 +104,8 @@ ground_truth:                 # which objects a scan's ground truth (and annotat
   min_returns: 2              # returns on the object needed to count it as visible
   max_range: 29.95            # centre farther than this is not listed
 
-recording:
+recording:                    # seed + split fix the scenario (area, agents, robot path): each concern has its own
+                              # random stream, so the sensor's geometry and noise settings never change the world
   scans_per_recording: 1000   # --scans N is cut into recordings of this length, one area each
   epoch_s: [1400000000.0, 1500000000.0] # the simulated clock starts at a seed-dependent time in this range
   seq_start: [0, 100000]      # header seq of the first scan, seed-dependent in this range

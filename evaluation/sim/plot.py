@@ -23,7 +23,10 @@ def plot_frame(frame: SimFrame, path: str | Path, recording: Recording | None = 
     (agents drawn from `agent_primitives`, the recording's state at that scan; default: now)."""
     path = Path(path)
     ncols = 2 if recording is not None else 1
-    fig, axes = plt.subplots(1, ncols, figsize=(8 * ncols, 8), squeeze=False)
+    # constrained layout solves the title/label spacing at draw time, after the equal-aspect axes
+    # have their final boxes (tight_layout's one pass left the left panel's title cut off)
+    fig, axes = plt.subplots(1, ncols, figsize=(8 * ncols, 8), squeeze=False, layout="constrained")
+    fig.get_layout_engine().set(h_pad=0.15, w_pad=0.15)  # inches kept clear around the panels
     ax = axes[0, 0]
     scan = frame.scan
     pts = scan.points()
@@ -37,7 +40,7 @@ def plot_frame(frame: SimFrame, path: str | Path, recording: Recording | None = 
         ax.add_patch(plt.Circle((o.x, o.y), CLASS_RADIUS[o.cls], fill=False, ec=col, lw=1.2))
         ax.arrow(o.x, o.y, o.vx, o.vy, color=col, width=0.01, head_width=0.08)
         ax.annotate(f"{o.cls[:2]}{o.id}", (o.x, o.y), xytext=(6, 6), textcoords="offset points",
-                    color=col, fontsize=8)
+                    color=col, fontsize=8, annotation_clip=True, clip_on=True)
     ax.plot([0], [0], marker=">", c="m", ms=10)
     lim = 10.0
     ax.set_xlim(-3, lim)
@@ -68,7 +71,6 @@ def plot_frame(frame: SimFrame, path: str | Path, recording: Recording | None = 
         ax.plot([lx], [ly], marker="o", c="m")
         ax.set_aspect("equal")
         ax.set_title(f"{recording.stem}: {w.kind} (area frame)")
-    fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

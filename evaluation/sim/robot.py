@@ -4,6 +4,10 @@ The true pose moves the laser (scans are cast from it and ground truth is expres
 odometry pose is what the robot believes: the true wheel motion with per-recording scale errors,
 a curvature bias (wheel-size asymmetry, rad per metre) and random-walk noise growing with the
 square root of the distance travelled and the angle turned.
+
+Randomness: the motion (start, goals, stops) draws from the generator passed to the constructor
+and to `step`; the odometry errors (per-recording scale and bias, per-step random walk) draw only
+from `odom_rng`, so the odometry noise settings never change where the robot drives.
 """
 
 from __future__ import annotations
@@ -23,8 +27,10 @@ def _wrap(a: float) -> float:
 class Robot:
     """True pose (x, y, phi), velocities (v, w) and the odometry estimate of a driving robot."""
 
-    def __init__(self, rng: np.random.Generator, world: World, cfg: RobotConfig) -> None:
+    def __init__(self, rng: np.random.Generator, world: World, cfg: RobotConfig,
+                 odom_rng: np.random.Generator) -> None:
         self.cfg = cfg
+        self.odom_rng = odom_rng
         self.world = world
         planner = world.planner
         nodes = np.flatnonzero(world.grid.clearance_at(planner.node_xy) >= cfg.radius + 0.15)
@@ -37,9 +43,9 @@ class Robot:
         self.stop_left = 0.0
         self.blocked_s = 0.0
         oc = cfg.odometry
-        self.scale_v = 1.0 + float(rng.normal(0.0, oc.scale_sigma_v))
-        self.scale_w = 1.0 + float(rng.normal(0.0, oc.scale_sigma_w))
-        self.curv_bias = float(rng.normal(0.0, oc.curvature_bias_sigma))
+        self.scale_v = 1.0 + float(odom_rng.normal(0.0, oc.scale_sigma_v))
+        self.scale_w = 1.0 + float(odom_rng.normal(0.0, oc.scale_sigma_w))
+        self.curv_bias = float(odom_rng.normal(0.0, oc.curvature_bias_sigma))
         self.odom = np.zeros(3)  # odometry starts at its own origin
         self.odom_v = 0.0
         self.odom_w = 0.0
@@ -60,7 +66,9 @@ class Robot:
 
     def step(self, rng: np.random.Generator, dt: float, others_xy: np.ndarray,
              others_r: np.ndarray) -> None:
-        """Drive for dt towards the goal (turning in place when facing away), yielding to people."""
+        """Drive for dt towards the goal (turning in place when facing away), yielding to people.
+
+        `rng` drives the motion only; the odometry update draws from `self.odom_rng`."""
         cfg = self.cfg
         v_cmd, w_cmd = 0.0, 0.0
         if self.stop_left > 0.0:
@@ -101,10 +109,10 @@ class Robot:
             self.x, self.y = nx, ny
             self.blocked_s = 0.0
         self.phi = _wrap(self.phi + dth)
-        self._odometry(rng, ds, dth, dt)
+        self._odometry(ds, dth, dt)
 
-    def _odometry(self, rng: np.random.Generator, ds: float, dth: float, dt: float) -> None:
-        oc = self.cfg.odometry
+    def _odometry(self, ds: float, dth: float, dt: float) -> None:
+        oc, rng = self.cfg.odometry, self.odom_rng
         ds_m = ds * self.scale_v + oc.noise_ds_per_sqrt_m * math.sqrt(abs(ds)) * float(rng.normal())
         sd = math.sqrt(oc.noise_dth_per_sqrt_rad ** 2 * abs(dth) + oc.noise_dth_per_sqrt_m ** 2 * abs(ds))
         dth_m = dth * self.scale_w + self.curv_bias * ds + sd * float(rng.normal())

@@ -4,6 +4,11 @@ Per beam, in this order: mixed pixels at depth edges (a beam at an edge returns 
 the foreground and background depth), Gaussian range noise with sigma(r) = a + b r, and no-returns
 (random dropouts, per-material no-return probability on dark/shiny/glass surfaces, grazing
 incidence); readings outside [range_min, range_max] are no-returns too. No-return is +inf.
+
+The number of random draws per scan depends only on the exact hits (the edges between hit beams,
+the hit beams, the beams), never on the noise, dropout or mixed-pixel settings: with the same
+generator state, changing those settings re-scales or re-thresholds the same random numbers
+(common random numbers), so an ablation of them is paired beam by beam.
 """
 
 from __future__ import annotations
@@ -35,13 +40,16 @@ def measure(hits: Hits, prim_mat: np.ndarray, no_return_p: np.ndarray, cfg: Sens
     both = hit[:-1] & hit[1:]
     jump = np.abs(np.diff(np.where(hit, r, 0.0)))
     edges = np.flatnonzero(both & (jump > cfg.mixed_edge_m))
-    if edges.size:
-        edges = edges[rng.random(edges.size) < cfg.mixed_pixel_p]
+    if edges.size:  # draws for every edge, whatever mixed_pixel_p (fixed stream use)
+        mixed = rng.random(edges.size) < cfg.mixed_pixel_p
+        side = rng.random(edges.size) < 0.5
+        frac = rng.uniform(0.1, 0.9, edges.size)
+        edges, side, frac = edges[mixed], side[mixed], frac[mixed]
         if edges.size:
-            beam = edges + (rng.random(edges.size) < 0.5)
+            beam = edges + side
             near = np.minimum(r[edges], r[edges + 1])
             far = np.maximum(r[edges], r[edges + 1])
-            r[beam] = near + rng.uniform(0.1, 0.9, edges.size) * (far - near)
+            r[beam] = near + frac * (far - near)
     r[hit] += rng.standard_normal(int(hit.sum())) * noise_sigma(r[hit], cfg)
     # no-returns
     p_keep = np.full(n, 1.0 - cfg.dropout_p)

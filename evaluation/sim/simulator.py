@@ -6,6 +6,17 @@ recorded scan return from its surface (not counting mixed pixels; what an annota
 at that scan (true pose); velocities are the object's world (odom-frame) velocity expressed in
 the laser frame's axes, not relative to the moving robot. The same criterion gives the DROW
 annotations of the annotated scans, so annotations are the ground truth of those scans.
+`SimFrame.truth` lists every agent in the same frame, unfiltered (no field of view, range or
+visibility test): the agents' true states, which do not depend on the sensor model.
+
+Random streams (`RecordingStreams`): each concern draws from its own generator, all spawned from
+the recording's seed material (`recording_seed(split, seed, k)`): the area and clutter, the robot's
+motion, its odometry errors, the agents (classes, bodies, spawn, goals, motion, gait), the clock
+(epoch, first seq, stamp jitter) and the sensor (see-through draws, mixed pixels, range noise,
+dropouts, material and grazing no-returns). Seed and split therefore fix the scenario - the area,
+the agents' trajectories and the robot's true path - whatever the sensor's geometry (beam count,
+angles, mirroring) or noise settings, so sensor ablations are paired and see the same world. The
+scan rate is the exception: it is the simulation's time step, so it is part of the scenario.
 """
 
 from __future__ import annotations
@@ -41,10 +52,33 @@ class SimFrame:
     annotated: bool
     annotations: Annotations | None
     returns: dict[int, int]  # object id -> returns on it (objects with at least one)
+    truth: GtFrame  # every agent (no view/range/visibility filter), same frames as `gt`
 
 
 def recording_stem(split: str, seed: int, k: int) -> str:
     return f"sim-{split}-{seed}-{k}"
+
+
+STREAM_NAMES: tuple[str, ...] = ("area", "robot", "odometry", "agents", "clock", "sensor")
+"""The independent random streams of a recording, in spawn order (append only: reordering would
+change every recording; "area" is child 0 as it always was, so the areas stay the same)."""
+
+
+@dataclass(frozen=True)
+class RecordingStreams:
+    """One generator per concern of a recording (see the module docstring)."""
+
+    area: np.random.Generator
+    robot: np.random.Generator
+    odometry: np.random.Generator
+    agents: np.random.Generator
+    clock: np.random.Generator
+    sensor: np.random.Generator
+
+    @classmethod
+    def spawn(cls, split: str, seed: int, k: int) -> "RecordingStreams":
+        children = recording_seed(split, seed, k).spawn(len(STREAM_NAMES))
+        return cls(**{name: np.random.default_rng(ss) for name, ss in zip(STREAM_NAMES, children)})
 
 
 class Recording:
@@ -55,11 +89,10 @@ class Recording:
         self.cfg = cfg
         self.split, self.seed, self.k = split, seed, k
         self.stem = recording_stem(split, seed, k)
-        area_ss, dyn_ss = recording_seed(split, seed, k).spawn(2)
-        self.world: World = generate_world(np.random.default_rng(area_ss), cfg.world, kind)
-        self.rng = np.random.default_rng(dyn_ss)
-        self.robot = Robot(self.rng, self.world, cfg.robot)
-        self.agents = Population(self.rng, self.world, cfg.agents, self.robot.xy, cfg.robot.radius)
+        self.streams = st = RecordingStreams.spawn(split, seed, k)
+        self.world: World = generate_world(st.area, cfg.world, kind)
+        self.robot = Robot(st.robot, self.world, cfg.robot, st.odometry)
+        self.agents = Population(st.agents, self.world, cfg.agents, self.robot.xy, cfg.robot.radius)
         s = cfg.sensor
         self.geom = BeamGeometry(s.n_beams, s.angle_min, s.angle_increment, s.range_max)
         no_ret, transmit = material_tables(s)
@@ -71,9 +104,9 @@ class Recording:
                                           np.full(len(w.segments), -1, np.intp), a.s_owner])
         self.no_return_p = no_ret
         self.transmit = transmit[self.prim_mat]
-        self.t0 = float(self.rng.uniform(*cfg.recording.epoch_s))
+        self.t0 = float(st.clock.uniform(*cfg.recording.epoch_s))
         lo, hi = cfg.recording.seq_start
-        self.seq0 = int(self.rng.integers(lo, hi + 1))
+        self.seq0 = int(st.clock.integers(lo, hi + 1))
         self.dt = 1.0 / s.rate_hz
         self._index = 0
 
@@ -86,24 +119,24 @@ class Recording:
 
     def frames(self, n: int) -> Iterator[SimFrame]:
         """Simulate n scans (the generator continues the recording's state)."""
-        cfg, rng, robot, agents = self.cfg, self.rng, self.robot, self.agents
+        cfg, st, robot, agents = self.cfg, self.streams, self.robot, self.agents
         s, gtc = cfg.sensor, cfg.ground_truth
         geom = self.geom
         half_fov = 0.5 * abs(s.angle_increment) * (s.n_beams - 1) + 0.5 * abs(s.angle_increment)
         fov_centre = s.angle_min + 0.5 * (s.n_beams - 1) * s.angle_increment
         for i in range(n):
             if self._index > 0:  # the first scan sees the initial state
-                robot.step(rng, self.dt, agents.pos, agents.radius)
-                agents.step(rng, self.dt, robot.xy, cfg.robot.radius)
+                robot.step(st.robot, self.dt, agents.pos, agents.radius)
+                agents.step(st.agents, self.dt, robot.xy, cfg.robot.radius)
             lx, ly, lyaw = self.laser_pose()
             ac, asg = agents.primitives()
             circles = np.concatenate([self.world.circles, ac])
             segments = np.concatenate([self.world.segments, asg])
-            hits = cast(geom, lx, ly, lyaw, circles, segments, self.transmit, rng)
-            ranges = measure(hits, self.prim_mat, self.no_return_p, s, rng)
+            hits = cast(geom, lx, ly, lyaw, circles, segments, self.transmit, st.sensor)
+            ranges = measure(hits, self.prim_mat, self.no_return_p, s, st.sensor)
             idx = self._index
             self._index += 1
-            stamp = self.t0 + idx * self.dt + float(rng.normal(0.0, s.stamp_jitter_s))
+            stamp = self.t0 + idx * self.dt + s.stamp_jitter_s * float(st.clock.standard_normal())
             seq = self.seq0 + idx
             scan = Scan(ranges, s.angle_min, s.angle_increment, s.range_min, s.range_max,
                         stamp, "laser", seq)
@@ -122,16 +155,18 @@ class Recording:
             rel = (np.arctan2(gy, gx) - fov_centre + math.pi) % (2 * math.pi) - math.pi
             listed = ((np.abs(rel) <= half_fov) & (np.hypot(gx, gy) <= gtc.max_range)
                       & (counts >= gtc.min_returns))
-            objects = tuple(GtObject(int(agents.ids[j]), str(agents.cls[j]), float(gx[j]),
-                                     float(gy[j]), float(vx[j]), float(vy[j]))
-                            for j in np.flatnonzero(listed))
+            everyone = tuple(GtObject(int(agents.ids[j]), str(agents.cls[j]), float(gx[j]),
+                                      float(gy[j]), float(vx[j]), float(vy[j]))
+                             for j in range(agents.n))
+            objects = tuple(everyone[j] for j in np.flatnonzero(listed))
             gt = GtFrame(seq, stamp, objects)
             annotated = is_annotated(idx, cfg.protocol)
             ann = Annotations.from_objects(seq, objects) if annotated else None
             returns = {int(agents.ids[j]): int(counts[j]) for j in np.flatnonzero(counts)}
             yield SimFrame(idx, scan, robot.pose, (lx, ly, lyaw),
                            (float(robot.odom[0]), float(robot.odom[1]), float(robot.odom[2])),
-                           (robot.odom_v, robot.odom_w), gt, annotated, ann, returns)
+                           (robot.odom_v, robot.odom_w), gt, annotated, ann, returns,
+                           GtFrame(seq, stamp, everyone))
 
 
 def recordings(cfg: SimConfig, split: str, seed: int, n_scans: int) -> Iterator[tuple[Recording, int]]:

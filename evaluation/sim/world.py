@@ -1,7 +1,8 @@
 """A simulated area: floor plan + clutter as ray-castable primitives, and where things can move.
 
-`area_rng(split, seed, k)` is the only source of an area's randomness: the split is part of the
-seed material, so train, validation and test never share an area (as the DROW splits do).
+`generate_world` draws only from the generator it is given; the simulator gives it the "area"
+stream spawned from `recording_seed(split, seed, k)`. The split is part of the seed material, so
+train, validation and test never share an area (as the DROW splits do).
 """
 
 from __future__ import annotations
@@ -21,7 +22,8 @@ SPLITS: dict[str, int] = {"train": 1, "val": 2, "test": 3}
 
 
 def recording_seed(split: str, seed: int, k: int) -> np.random.SeedSequence:
-    """Seed material of recording k of (split, seed); its area and its dynamics spawn from it."""
+    """Seed material of recording k of (split, seed); the recording's independent random streams
+    (area, robot, odometry, agents, clock, sensor) spawn from it."""
     if split not in SPLITS:
         raise ValueError(f"unknown split '{split}' (known: {', '.join(SPLITS)})")
     if seed < 0 or k < 0:

@@ -62,6 +62,12 @@ def test_plot_writes_png(tmp_path):
                  "--plot", "--quiet"]) == 0
     png = tmp_path / "train" / "sim-train-1-0.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20000
+    # nothing is cut at the figure edge (the left panel's title used to run off the top)
+    import matplotlib.image
+
+    grey = matplotlib.image.imread(png)[..., :3].mean(axis=2)
+    ink = grey < 0.98
+    assert not ink[:8].any() and not ink[-8:].any() and not ink[:, :8].any() and not ink[:, -8:].any()
 
 
 def test_mcap_format(tmp_path):

@@ -125,7 +125,7 @@ def test_identities_persist_and_things_move():
 
 
 def test_odometry_is_noisy_and_drifts_but_follows_the_motion():
-    rec, frames = _frames(n=400, kind="corridor", seed=4)
+    rec, frames = _frames(n=400, kind="corridor", seed=5)  # a seed whose robot drives (> 3 m)
     true = np.array([f.base_pose for f in frames])
     odom = np.array([f.odom for f in frames])
     # compare motion relative to the first pose (odometry has its own origin)
