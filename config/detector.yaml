@@ -25,7 +25,8 @@ network:
 labels:
   radius:                   # a window takes the class of the closest annotated centre within this radius (m)
     wheelchair: 0.6
-    walker: 0.4
+    walker: 0.6             # the paper: 0.4; a rollator's tubes stand ~0.46 m from its frame centre, so
+                            # 0.4 m labels almost none of its beams (1 window per walker on the simulator)
     person: 0.35
 
 voting:

@@ -58,8 +58,12 @@ class NetworkConfig(FrozenConfig):
 class LabelConfig(FrozenConfig):
     """Training labels: a window takes the class of the closest centre within its class radius."""
 
-    radius: dict[str, float] = {"wheelchair": 0.6, "walker": 0.4, "person": 0.35}
-    """Per-class association radius (m) between the beam's point and an annotated centre."""
+    radius: dict[str, float] = {"wheelchair": 0.6, "walker": 0.6, "person": 0.35}
+    """Per-class association radius (m) between the beam's point and an annotated centre.
+
+    The paper uses 0.4 m for walkers; a rollator's four tubes stand about 0.46 m from the centre
+    of its 0.6 x 0.7 m frame, so 0.4 m labels almost none of its returns (about one window per
+    walker on the simulator's data against 15 per wheelchair). 0.6 m covers the frame."""
 
 
 class VotingConfig(FrozenConfig):
