@@ -1,0 +1,38 @@
+"""The shipped default model finds simulated wheelchairs, walkers and persons where they are."""
+
+import numpy as np
+
+from drow_detect.detector import DEFAULT_WEIGHTS, Detector
+from evaluation.sim.config import SimConfig
+from evaluation.sim.simulator import Recording
+
+
+def test_default_model_ships_inside_the_package_and_loads_on_cpu():
+    assert DEFAULT_WEIGHTS.is_file(), f"no shipped model at {DEFAULT_WEIGHTS}"
+    assert DEFAULT_WEIGHTS.stat().st_size < 2_000_000
+    det = Detector.load()
+    assert det.classes == ("wheelchair", "walker", "person")
+    assert next(det.model.parameters()).device.type == "cpu"
+
+
+def test_default_model_finds_each_class_where_it_is():
+    """Clearly visible (>= 8 returns), close (<= 6 m) objects of four simulated test scenes.
+
+    The model card reports the shipped model's rates here (wheelchair 0.83, walker 0.63,
+    person 0.55); 0.4 is a guard that an untrained or broken model (about 0) cannot pass.
+    """
+    det = Detector.load()
+    found = {c: [0, 0] for c in det.classes}  # class -> [found with the right class, present]
+    frames = [f for seed in (11, 12, 13, 14)
+              for f in Recording(SimConfig(), "test", seed=seed).frames(400) if f.index % 10 == 0]
+    for frame, dets in zip(frames, det.detect_batch([f.scan for f in frames])):
+        for obj in frame.gt.objects:
+            if frame.returns.get(obj.id, 0) < 8 or np.hypot(obj.x, obj.y) > 6.0:
+                continue
+            found[obj.cls][1] += 1
+            hit = [d for d in dets if d.score > 0.3 and np.hypot(d.x - obj.x, d.y - obj.y) < 0.5]
+            if hit and max(hit, key=lambda d: d.score).cls == obj.cls:
+                found[obj.cls][0] += 1
+    for cls, (ok, n) in found.items():
+        assert n >= 30, f"scenario has too few visible {cls}s ({n})"
+        assert ok / n >= 0.4, f"{cls}: found {ok} of {n} with the right class within 0.5 m"
