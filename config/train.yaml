@@ -5,7 +5,7 @@ train_data: [out/data/train]      # DROW split folders, recordings or annotated 
 val_data: [out/data/val]          # validation data, evaluated after every epoch
 detector_config: config/detector.yaml  # classes, cutout, network and voting the model is built with
 seed: 0                           # seeds data sampling, augmentation and weight init
-epochs: 20                        # epochs of training
+epochs: 40                        # epochs of training
 batches_per_epoch: 200            # batches per epoch (batches are sampled, so an epoch is a budget)
 batch_size: 1024                  # windows per batch (the paper: 1024)
 object_fraction: 0.3              # share of each batch drawn from windows near an object

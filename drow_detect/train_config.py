@@ -31,7 +31,7 @@ class TrainConfig(FrozenConfig):
     detector_config: str = "config/detector.yaml"
     """Detector config (classes, cutout, network, voting) the model is built and saved with."""
     seed: int = 0
-    epochs: int = Field(20, ge=1)
+    epochs: int = Field(40, ge=1)
     batches_per_epoch: int = Field(200, ge=1)
     batch_size: int = Field(1024, ge=1)
     """Windows per batch (the paper: 1024)."""
