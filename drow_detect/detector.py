@@ -149,20 +149,28 @@ class Detector:
         """Detections of one scan, by decreasing score."""
         return self.detect_batch([scan])[0]
 
-    def detect_batch(self, scans: Sequence[Scan]) -> list[list[Detection]]:
-        """Detections of each scan; one network call for all their windows."""
+    def votes(self, scans: Sequence[Scan]) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Per scan its windows' votes: predicted centres (M, 2) and softmax (M, 1 + C).
+
+        One network call for all the scans' windows; windows on no-return beams are skipped when
+        `voting.skip_no_return`. This is everything before voting (tuning re-votes these).
+        """
         if not scans:
             return []
         filled, wins = self.windows(scans)
         keep = [s.valid if self.config.voting.skip_no_return else np.ones(s.n_beams, bool)
                 for s in scans]
         probs, offsets = self.run_network(np.concatenate([w[k] for w, k in zip(wins, keep)]))
-        result = []
+        out = []
         start = 0
         for scan, r, k in zip(scans, filled, keep):
             stop = start + int(k.sum())
-            xy = offsets_to_xy(r[k], scan.angles[k], offsets[start:stop])
-            result.append(self.to_detections(
-                vote(xy, probs[start:stop], self.classes, self.config.voting)))
+            out.append((offsets_to_xy(r[k], scan.angles[k], offsets[start:stop]),
+                        probs[start:stop]))
             start = stop
-        return result
+        return out
+
+    def detect_batch(self, scans: Sequence[Scan]) -> list[list[Detection]]:
+        """Detections of each scan; one network call for all their windows."""
+        return [self.to_detections(vote(xy, p, self.classes, self.config.voting))
+                for xy, p in self.votes(scans)]

@@ -25,7 +25,6 @@ from drow_detect.config import BACKGROUND, VotingConfig
 from drow_detect.data.ground_truth import Annotations
 from drow_detect.data.sources import annotated_scans
 from drow_detect.detector import Detector
-from drow_detect.targets import offsets_to_xy
 from drow_detect.voting import vote
 from evaluation.frames import DetArrays, EvalFrames, annotated_classes
 from evaluation.pr import PRCurve, match_frames
@@ -53,12 +52,7 @@ def cache_outputs(detector: Detector, data: str | Path, batch: int = 16,
     for start in tqdm(range(0, len(pairs), batch), desc="network", unit="batch",
                       disable=not progress):
         chunk = pairs[start:start + batch]
-        scans = [s for s, _ in chunk]
-        filled, wins = detector.windows(scans)
-        for (scan, ann), r, w in zip(chunk, filled, wins):
-            keep = scan.valid if detector.config.voting.skip_no_return else slice(None)
-            probs, offsets = detector.run_network(w[keep])
-            xy = offsets_to_xy(r[keep], scan.angles[keep], offsets)
+        for (scan, ann), (xy, probs) in zip(chunk, detector.votes([s for s, _ in chunk])):
             out.append(CachedScan(f"{scan.frame_id}:{scan.seq}:{scan.stamp:.6f}", ann, xy, probs))
     return out
 
