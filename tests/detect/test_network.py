@@ -2,7 +2,7 @@ import pytest
 import torch
 
 from drow_detect.config import DetectorConfig
-from drow_detect.network import DrowNet, output_length, split_outputs
+from drow_detect.network import DrowNet, FastDropout, output_length, split_outputs
 
 
 def test_parameter_count_paper_model():
@@ -33,7 +33,8 @@ def test_valid_convolution_lengths():
     kernels = [m.kernel_size[0] for m in net.modules() if isinstance(m, torch.nn.Conv1d)]
     channels = [m.out_channels for m in net.modules() if isinstance(m, torch.nn.Conv1d)]
     assert kernels == [5, 5, 5, 3, 5, 3] and channels == [64, 64, 128, 128, 256, 5]
-    assert all(m.p == 0.25 for m in net.modules() if isinstance(m, torch.nn.Dropout))
+    drops = [m.p for m in net.modules() if isinstance(m, FastDropout)]
+    assert drops == [0.25] * 5  # after each hidden convolution
     assert output_length(48) == 1
 
 
@@ -67,3 +68,24 @@ def test_mlp_ablation_has_the_same_outputs_and_zero_head():
     assert out.shape == (7, 1 + 3 + 2) and torch.count_nonzero(out) == 0
     n_params = sum(p.numel() for p in net.parameters())
     assert n_params == 48 * 256 + 2 * 256 + 256 * 256 + 2 * 256 + 256 * 6 + 6
+
+
+def test_fast_dropout_matches_nn_dropout_in_distribution_and_gradient():
+    torch.manual_seed(0)
+    x = torch.rand(200, 64, 50) + 0.5  # no zeros, so a zero in the output is a dropped value
+    drop = FastDropout(0.25).train()
+    xg = x.clone().requires_grad_(True)
+    y = drop(xg)
+    dropped = y == 0
+    n = dropped.numel()
+    share = dropped.float().mean().item()
+    assert abs(share - 0.25) < 4 * (0.25 * 0.75 / n) ** 0.5  # Bernoulli(0.25), 4 sigma
+    ref = torch.nn.functional.dropout(x, 0.25, training=True)
+    assert abs((ref == 0).float().mean().item() - share) < 8 * (0.25 * 0.75 / n) ** 0.5
+    assert torch.allclose(y[~dropped], x[~dropped] / 0.75)  # kept values scaled like nn.Dropout
+    y.sum().backward()
+    assert torch.equal(xg.grad, (~dropped).float() / 0.75)  # the gradient is the same mask
+    drop.eval()
+    assert torch.equal(drop(x), x)
+    with pytest.raises(ValueError, match="dropout probability"):
+        FastDropout(1.0)
