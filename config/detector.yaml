@@ -25,8 +25,9 @@ network:
 labels:
   radius:                   # a window takes the class of the closest annotated centre within this radius (m)
     wheelchair: 0.6
-    walker: 0.6             # the paper: 0.4; a rollator's tubes stand ~0.46 m from its frame centre, so
-                            # 0.4 m labels almost none of its beams (1 window per walker on the simulator)
+    walker: 0.75            # the paper: 0.4. Returns on a simulated walker (tubes and its user's legs) lie
+                            # 0.47 m (median) to 0.69 m (99th percentile) from the frame centre: 0.4 m labels
+                            # 5 % of them, 0.6 m leaves the legs (17 %) as background, 0.75 m covers them
     person: 0.35
 
 voting:

@@ -101,7 +101,9 @@ protocol:                     # DROW annotation protocol
   annotate_all: false         # true: annotate every scan (for training)
 
 ground_truth:                 # which objects a scan's ground truth (and annotation) lists
-  min_returns: 2              # returns on the object needed to count it as visible
+  min_returns: 5              # returns on the object needed to count it as visible (labelled): an annotator
+                              # labels a recognisable shape, not 2-4 stray points (at 2, a quarter of the
+                              # objects had < 5 returns and the detector found under 10 % of those)
   max_range: 29.95            # centre farther than this is not listed
 
 recording:                    # seed + split fix the scenario (area, agents, robot path): each concern has its own

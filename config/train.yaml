@@ -1,8 +1,8 @@
 # drow-train configuration (drow_detect.train_config.TrainConfig; these values are its defaults).
 # Paths are relative to the working directory.
 
-train_data: [out/data/train]      # DROW split folders, recordings or annotated MCAP logs
-val_data: [out/data/val]          # validation data, evaluated after every epoch
+train_data: [out/data3/train]     # DROW split folders, recordings or annotated MCAP logs
+val_data: [out/data3/val]         # validation data, evaluated after every epoch
 detector_config: config/detector.yaml  # classes, cutout, network and voting the model is built with
 seed: 0                           # seeds data sampling, augmentation and weight init
 epochs: 40                        # epochs of training

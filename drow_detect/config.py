@@ -58,12 +58,13 @@ class NetworkConfig(FrozenConfig):
 class LabelConfig(FrozenConfig):
     """Training labels: a window takes the class of the closest centre within its class radius."""
 
-    radius: dict[str, float] = {"wheelchair": 0.6, "walker": 0.6, "person": 0.35}
+    radius: dict[str, float] = {"wheelchair": 0.6, "walker": 0.75, "person": 0.35}
     """Per-class association radius (m) between the beam's point and an annotated centre.
 
-    The paper uses 0.4 m for walkers; a rollator's four tubes stand about 0.46 m from the centre
-    of its 0.6 x 0.7 m frame, so 0.4 m labels almost none of its returns (about one window per
-    walker on the simulator's data against 15 per wheelchair). 0.6 m covers the frame."""
+    The paper uses 0.4 m for walkers. On the simulator, the returns of a walker (its four tubes
+    and its user's legs behind the frame) lie 0.47 m (median) to 0.69 m (99th percentile) from
+    the frame centre: 0.4 m labels 5 % of them, 0.6 m leaves the user's legs (17 %) as
+    background, where the network then learns them as person-like clutter; 0.75 m covers them."""
 
 
 class VotingConfig(FrozenConfig):

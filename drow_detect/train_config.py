@@ -24,9 +24,9 @@ class OptimiserConfig(FrozenConfig):
 class TrainConfig(FrozenConfig):
     """What to train on and how: data, batches, augmentation, budget, checkpoints."""
 
-    train_data: tuple[str, ...] = ("out/data/train",)
+    train_data: tuple[str, ...] = ("out/data3/train",)
     """DROW split folders, recordings or MCAP logs with annotations to train on."""
-    val_data: tuple[str, ...] = ("out/data/val",)
+    val_data: tuple[str, ...] = ("out/data3/val",)
     """Validation data (evaluated after every epoch)."""
     detector_config: str = "config/detector.yaml"
     """Detector config (classes, cutout, network, voting) the model is built and saved with."""

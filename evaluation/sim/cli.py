@@ -34,6 +34,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", action="store_true", help="also draw a scan per recording to a PNG")
     p.add_argument("--config", type=Path, default=None, help="simulator YAML (default: config/sim.yaml)")
     p.add_argument("--annotate-all", action="store_true", help="annotate every scan (for training)")
+    p.add_argument("--batch-every", type=int, default=None, metavar="N",
+                   help="annotate every Nth batch of scans (default: protocol.batch_every of the config, "
+                        "4 as in DROW; 1 annotates every 5th scan of every batch, for training data)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
 
@@ -93,8 +96,14 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as exc:
         print(f"drow-sim: {exc}", file=sys.stderr)
         return 2
-    if args.annotate_all:
-        cfg = cfg.model_copy(update={"protocol": cfg.protocol.model_copy(update={"annotate_all": True})})
+    if args.batch_every is not None and args.batch_every < 1:
+        print("drow-sim: --batch-every must be >= 1", file=sys.stderr)
+        return 2
+    protocol = {"annotate_all": True} if args.annotate_all else {}
+    if args.batch_every is not None:
+        protocol["batch_every"] = args.batch_every
+    if protocol:
+        cfg = cfg.model_copy(update={"protocol": cfg.protocol.model_copy(update=protocol)})
     if args.format == "drow":
         s = cfg.sensor
         if s.n_beams != 450 or s.angle_min_deg != -112.25 or s.angle_increment_deg != 0.5:

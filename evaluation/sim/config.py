@@ -167,7 +167,7 @@ class ProtocolConfig(FrozenConfig):
 class GroundTruthConfig(FrozenConfig):
     """Which objects a scan's ground truth lists (and annotators would label)."""
 
-    min_returns: int = Field(2, ge=0)
+    min_returns: int = Field(5, ge=0)
     max_range: float = Field(29.95, gt=0)
 
 

@@ -21,7 +21,7 @@ def test_paper_values():
     assert c.voting.class_weights["walker"] == 0.49
     assert (c.voting.cell_size, c.voting.blur_sigma) == (0.1, 2.93)
     # the paper's radii, except walkers (0.4 m misses a rollator's tubes; see LabelConfig)
-    assert c.labels.radius == {"wheelchair": 0.6, "walker": 0.6, "person": 0.35}
+    assert c.labels.radius == {"wheelchair": 0.6, "walker": 0.75, "person": 0.35}
     assert c.n_outputs == 6
 
 

@@ -83,6 +83,20 @@ def test_mcap_format(tmp_path):
     assert set(log.topics()) >= {"/scan", "/odom", "/tf", "/tf_static"}
 
 
+def test_batch_every_annotates_more_batches(tmp_path, capsys):
+    """--batch-every 1 annotates every 5th scan of every batch (training data); default every 4th."""
+    assert main(["--out", str(tmp_path), "--split", "train", "--scans", "230", "--seed", "3",
+                 "--quiet", "--batch-every", "1"]) == 0
+    wc = (tmp_path / "train" / "sim-train-3-0.bag.wc").read_text().splitlines()
+    csv = (tmp_path / "train" / "sim-train-3-0.bag.csv").read_text().splitlines()
+    seqs = [int(r.split(",", 1)[0]) for r in csv]
+    assert [int(x.split(",", 1)[0]) for x in wc] == seqs[::5]  # batches 0, 1 and 2 alike
+    assert "230 scans, 46 annotated" in capsys.readouterr().out
+    assert main(["--out", str(tmp_path), "--split", "train", "--scans", "5", "--seed", "3",
+                 "--batch-every", "0"]) == 2
+    assert "--batch-every" in capsys.readouterr().err
+
+
 def test_bad_arguments(tmp_path, capsys):
     assert main(["--out", str(tmp_path), "--split", "train", "--scans", "0", "--seed", "1"]) == 2
     bad = tmp_path / "bad.yaml"
