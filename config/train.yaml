@@ -18,5 +18,7 @@ optimiser:
   rho: 0.95                       # AdaDelta rho (the paper: 0.95)
   eps: 1.0e-7                     # AdaDelta epsilon (the paper: 1e-7)
   weight_decay: 0.0               # L2 weight decay
+  schedule: constant              # constant (the paper) or cosine: lr decays along a half cosine over epochs x batches
+  final_lr_factor: 0.01           # cosine: the last learning rate as a share of lr
 val_max_windows: 200000           # validation windows (a fixed random subset) per epoch
 num_threads: 0                    # torch intra-op threads; 0 keeps torch's default

@@ -19,6 +19,12 @@ class OptimiserConfig(FrozenConfig):
     rho: float = Field(0.95, gt=0, lt=1)
     eps: float = Field(1e-7, gt=0)
     weight_decay: float = Field(0.0, ge=0)
+    schedule: Literal["constant", "cosine"] = "constant"
+    """constant: lr throughout (the paper); cosine: lr decays along a half cosine over the
+    configured epochs x batches to `final_lr_factor` x lr (a resumed run keeps the curve when its
+    epochs are the same)."""
+    final_lr_factor: float = Field(0.01, ge=0, le=1)
+    """The cosine schedule's last learning rate as a share of lr."""
 
 
 class TrainConfig(FrozenConfig):

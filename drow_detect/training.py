@@ -28,7 +28,7 @@ from drow_detect.cutout import scan_cutouts
 from drow_detect.data.sources import annotated_scans
 from drow_detect.network import build_network, split_outputs
 from drow_detect.targets import window_targets
-from drow_detect.train_config import TrainConfig
+from drow_detect.train_config import OptimiserConfig, TrainConfig
 
 log = logging.getLogger(__name__)
 
@@ -97,6 +97,14 @@ def make_optimiser(model: torch.nn.Module, cfg: TrainConfig) -> torch.optim.Opti
         return torch.optim.Adadelta(model.parameters(), lr=o.lr, rho=o.rho, eps=o.eps,
                                     weight_decay=o.weight_decay)
     return torch.optim.Adam(model.parameters(), lr=o.lr, eps=o.eps, weight_decay=o.weight_decay)
+
+
+def learning_rate(o: OptimiserConfig, step: int, total_steps: int) -> float:
+    """The learning rate of batch `step` (0-based) of `total_steps` under `o.schedule`."""
+    if o.schedule == "constant" or total_steps <= 1:
+        return o.lr
+    frac = min(max(step / (total_steps - 1), 0.0), 1.0)
+    return o.lr * (o.final_lr_factor + (1.0 - o.final_lr_factor) * 0.5 * (1.0 + math.cos(math.pi * frac)))
 
 
 class BatchSampler:
@@ -192,13 +200,17 @@ def train(cfg: TrainConfig, out_dir: str | Path, resume: bool = False, progress:
         history, start_epoch = state["history"], state["epoch"]
     sampler = BatchSampler(train_set, cfg, rng)
     best = min((h["val"]["loss"] for h in history), default=math.inf)
+    total_steps = cfg.epochs * cfg.batches_per_epoch
     for epoch in range(start_epoch, cfg.epochs):
         model.train()
         t0 = time.perf_counter()
         sums = np.zeros(3)
         bar = tqdm(range(cfg.batches_per_epoch), desc=f"epoch {epoch + 1}/{cfg.epochs}",
                    unit="batch", disable=not progress, leave=False)
-        for _ in bar:
+        for b in bar:
+            lr = learning_rate(cfg.optimiser, epoch * cfg.batches_per_epoch + b, total_steps)
+            for group in optimiser.param_groups:
+                group["lr"] = lr
             win, lab, off = sampler.sample()
             loss, nll, rmse = drow_loss(model(win), lab, off, n_classes, cfg.offset_weight)
             optimiser.zero_grad(set_to_none=True)
@@ -209,7 +221,7 @@ def train(cfg: TrainConfig, out_dir: str | Path, resume: bool = False, progress:
             bar.set_postfix(loss=f"{terms[0]:.3f}")
         train_terms = dict(zip(("loss", "nll", "rmse"), (sums / cfg.batches_per_epoch).tolist()))
         val = evaluate_windows(model, val_set, n_classes, cfg.offset_weight, val_idx)
-        entry = {"epoch": epoch + 1, "train": train_terms, "val": val,
+        entry = {"epoch": epoch + 1, "lr": lr, "train": train_terms, "val": val,
                  "seconds": time.perf_counter() - t0}
         history.append(entry)
         save_checkpoint(out_dir / "last.pt", model, det_cfg)

@@ -88,3 +88,40 @@ def test_cli_reports_config_errors(tmp_path, capsys):
     assert train_main(["--config", str(bad), "--out", str(tmp_path / "o"), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert str(bad) in err and "key 'epochs'" in err
+
+
+def test_cosine_schedule_hand_values_and_history():
+    from drow_detect.train_config import OptimiserConfig
+    from drow_detect.training import learning_rate
+
+    const = OptimiserConfig(lr=0.5)
+    assert [learning_rate(const, s, 11) for s in (0, 5, 10)] == [0.5, 0.5, 0.5]
+    cos = OptimiserConfig(name="adam", lr=1e-3, schedule="cosine", final_lr_factor=0.1)
+    assert learning_rate(cos, 0, 11) == pytest.approx(1e-3)
+    assert learning_rate(cos, 5, 11) == pytest.approx(1e-3 * (0.1 + 0.9 * 0.5))  # half way
+    assert learning_rate(cos, 10, 11) == pytest.approx(1e-4)  # the last batch
+    # a quarter of the way: 0.5 (1 + cos(pi / 4)) of the span above the floor
+    assert learning_rate(cos, 25, 101) == pytest.approx(1e-3 * (0.1 + 0.9 * 0.5 * (1 + 0.5 ** 0.5)))
+    lrs = [learning_rate(cos, s, 101) for s in range(101)]
+    assert all(a >= b for a, b in zip(lrs, lrs[1:]))
+
+
+def test_cosine_training_sets_the_optimiser_rate(tiny_data):
+    torch.set_num_threads(1)
+    from drow_detect.train_config import OptimiserConfig
+
+    opt = OptimiserConfig(name="adam", lr=2e-3, schedule="cosine", final_lr_factor=0.05)
+    history = train(_tiny_cfg(tiny_data, epochs=2, optimiser=opt), tiny_data / "cos", progress=False)
+    # the rate of each epoch's last batch: step 7 and 15 of 16
+    assert history[0]["lr"] == pytest.approx(2e-3 * (0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * 7 / 15))))
+    assert history[1]["lr"] == pytest.approx(1e-4)
+    assert history[-1]["val"]["loss"] < math.log(4)
+
+
+def test_shipped_model_recipe_differs_from_the_defaults_only_where_it_says():
+    recipe = load_train_config(repo_config_dir() / "train_default_model.yaml")
+    base = TrainConfig()
+    assert recipe.optimiser.name == "adam" and recipe.optimiser.schedule == "cosine"
+    assert (recipe.epochs, recipe.batches_per_epoch) == (80, 400)
+    same = {k for k in TrainConfig.model_fields if getattr(recipe, k) == getattr(base, k)}
+    assert set(TrainConfig.model_fields) - same == {"epochs", "batches_per_epoch", "optimiser"}

@@ -1,0 +1,14 @@
+# The recipe of the shipped default model (drow_detect/weights/default.pt): keys not given here take
+# their defaults, which are config/train.yaml's (the paper's AdaDelta at a constant rate).
+#
+# Departure from the paper: Adam with a cosine decay instead of AdaDelta. In a paired pilot on the
+# same data (1 thread each, 6 epochs x 200 batches), the validation loss was 0.58 with Adam, 0.61 with AdaDelta,
+# and AdaDelta's had still been falling slowly after 8,000 batches in the previous shipped model.
+
+epochs: 80                        # 80 x 400 = 32,000 batches of 1024 windows
+batches_per_epoch: 400
+optimiser:
+  name: adam
+  lr: 1.0e-3
+  schedule: cosine                # 1e-3 down to 1e-5 over the 32,000 batches
+  final_lr_factor: 0.01
