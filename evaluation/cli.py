@@ -44,7 +44,14 @@ def _ablations(argv: list[str]) -> int:
     return ablations_main(argv)
 
 
-SUBCOMMANDS: dict[str, Callable[[list[str]], int]] = {"tune": _tune, "ablations": _ablations}
+def _visibility(argv: list[str]) -> int:
+    from evaluation.visibility import main as visibility_main  # lazily: simulates and detects
+
+    return visibility_main(argv)
+
+
+SUBCOMMANDS: dict[str, Callable[[list[str]], int]] = {"tune": _tune, "ablations": _ablations,
+                                                      "visibility": _visibility}
 """name -> handler(argv) of `drow-eval NAME ...` forms."""
 
 

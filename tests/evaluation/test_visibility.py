@@ -1,0 +1,68 @@
+"""`drow-eval visibility`: recall by returns, hand-counted frames and the command end to end."""
+
+import json
+
+import numpy as np
+import pytest
+
+from drow_detect.data.ground_truth import GtObject
+from drow_detect.detector import Detection
+from evaluation.cli import main as eval_main
+from evaluation.visibility import VisibilityCounts
+
+CLASSES = ("wheelchair", "walker", "person")
+OBJECTS = (GtObject(1, "wheelchair", 2.0, 0.0), GtObject(2, "walker", 4.0, 0.0),
+           GtObject(3, "person", 6.0, 1.0), GtObject(4, "person", 8.0, 0.0))
+RETURNS = {1: 10, 2: 3, 3: 6}  # object 4 has no return: not counted
+DETS = (Detection(2.1, 0.0, 0.9, "walker"),  # on the wheelchair, wrong class
+        Detection(4.2, 0.0, 0.2, "walker"),  # on the walker, low score
+        Detection(6.0, 1.3, 0.8, "person"),  # on the person
+        Detection(8.0, 0.0, 0.7, "person"))  # on the person without returns: ignored
+
+
+def test_bins_and_hand_counted_frames():
+    c = VisibilityCounts(CLASSES, (1, 5, 8))
+    assert c.labels() == ["1-4", "5-7", ">=8"]
+    assert [c.bin_of(k) for k in (1, 4, 5, 7, 8, 100)] == [0, 0, 1, 1, 2, 2]
+    c.add_frame(OBJECTS, RETURNS, DETS, radius=0.5, threshold=0.3)
+    assert c.n.tolist() == [[0, 0, 1], [1, 0, 0], [0, 1, 0]]
+    assert c.found_any.tolist() == [[0, 0, 1], [0, 0, 0], [0, 1, 0]]
+    assert c.found_class.tolist() == [[0, 0, 0], [0, 0, 0], [0, 1, 0]]
+    c.add_frame(OBJECTS, RETURNS, DETS, radius=0.5, threshold=0.0)  # the walker's detection counts
+    assert c.found_class[1, 0] == 1 and c.found_any[1, 0] == 1 and c.frames == 2
+    rows = c.to_json()["classes"]["walker"]
+    assert rows[0] == {"bin": "1-4", "objects": 2, "recall_class": 0.5, "recall_any_class": 0.5}
+    assert rows[1]["recall_class"] is None  # no walker with 5-7 returns
+
+
+def test_one_detection_finds_one_object():
+    c = VisibilityCounts(CLASSES, (1,))
+    two = (GtObject(1, "person", 3.0, 0.0), GtObject(2, "person", 3.0, 0.4))
+    c.add_frame(two, {1: 9, 2: 9}, [Detection(3.0, 0.2, 0.5, "person")], 0.5, 0.0)
+    assert c.n[2, 0] == 2 and c.found_any[2, 0] == 1 and c.found_class[2, 0] == 1
+
+
+def test_bad_edges_refused():
+    with pytest.raises(ValueError, match="increasing"):
+        VisibilityCounts(CLASSES, (5, 1))
+
+
+def test_command_on_a_short_simulated_split(tmp_path, capsys):
+    out = tmp_path / "vis"
+    assert eval_main(["visibility", "--split", "test", "--seed", "0", "--scans", "120",
+                      "--out", str(out), "-q"]) == 0
+    data = json.loads((out / "visibility.json").read_text())
+    assert data["frames"] == 20  # every 5th scan of the first batch of 100
+    n_objects = sum(r["objects"] for rows in data["classes"].values() for r in rows)
+    assert n_objects > 0
+    for rows in data["classes"].values():
+        for r in rows:
+            for k in ("recall_class", "recall_any_class"):
+                assert r[k] is None or 0.0 <= r[k] <= 1.0
+            if r["recall_class"] is not None:
+                assert r["recall_class"] <= r["recall_any_class"]
+    assert (out / "visibility.png").stat().st_size > 1000
+    assert "| walker |" in (out / "visibility.md").read_text()
+    assert eval_main(["visibility", "--split", "test", "--seed", "0", "--scans", "0",
+                      "--out", str(out), "-q"]) == 2
+    assert "--scans" in capsys.readouterr().err
