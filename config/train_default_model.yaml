@@ -1,9 +1,11 @@
 # The recipe of the shipped default model (drow_detect/weights/default.pt): keys not given here take
 # their defaults, which are config/train.yaml's (the paper's AdaDelta at a constant rate).
 #
-# Departure from the paper: Adam with a cosine decay instead of AdaDelta. In a paired pilot on the
-# same data (1 thread each, 6 epochs x 200 batches), the validation loss was 0.58 with Adam, 0.61 with AdaDelta,
-# and AdaDelta's had still been falling slowly after 8,000 batches in the previous shipped model.
+# Departure from the paper: Adam with a cosine decay instead of AdaDelta at a constant rate. In a
+# paired pilot on the same data (1 thread each, epochs of 200 batches, constant rates), Adam reached
+# in 4 epochs the validation loss AdaDelta reached in 7 (0.585); the previous shipped model's
+# AdaDelta loss was still falling slowly after 8,000 batches. The cosine decay ends the run at a
+# small rate instead of on a noisy step.
 
 epochs: 80                        # 80 x 400 = 32,000 batches of 1024 windows
 batches_per_epoch: 400

@@ -14,6 +14,7 @@ from torch import nn
 
 from drow_detect.config import DetectorConfig
 
+
 class FastDropout(nn.Module):
     """Element-wise dropout with the same distribution as `nn.Dropout`, about 2.7x faster on CPU.
 

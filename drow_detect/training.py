@@ -198,6 +198,12 @@ def train(cfg: TrainConfig, out_dir: str | Path, resume: bool = False, progress:
         rng.bit_generator.state = state["numpy_rng"]
         torch.set_rng_state(state["torch_rng"])
         history, start_epoch = state["history"], state["epoch"]
+        made = state.get("total_steps")  # absent in states written before the schedule existed
+        steps = cfg.epochs * cfg.batches_per_epoch
+        if cfg.optimiser.schedule == "cosine" and made is not None and made != steps:
+            raise ValueError(f"{state_path}: the cosine schedule of this run spans {made} batches, "
+                             f"the config now asks for {steps} (epochs x batches_per_epoch); the "
+                             f"learning rate would jump back up - resume with the same epochs")
     sampler = BatchSampler(train_set, cfg, rng)
     best = min((h["val"]["loss"] for h in history), default=math.inf)
     total_steps = cfg.epochs * cfg.batches_per_epoch
@@ -230,7 +236,7 @@ def train(cfg: TrainConfig, out_dir: str | Path, resume: bool = False, progress:
             save_checkpoint(out_dir / "best.pt", model, det_cfg)
         torch.save({"model": model.state_dict(), "optimiser": optimiser.state_dict(),
                     "numpy_rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
-                    "history": history, "epoch": epoch + 1}, state_path)
+                    "history": history, "epoch": epoch + 1, "total_steps": total_steps}, state_path)
         (out_dir / "history.json").write_text(json.dumps(history, indent=1))
         msg = (f"epoch {epoch + 1}: train loss {train_terms['loss']:.4f} | val loss "
                f"{val['loss']:.4f} nll {val['nll']:.4f} rmse {val['rmse']:.3f} acc "

@@ -4,9 +4,12 @@ DROW files do not say how many beams hit each object; the simulator knows (`SimF
 This re-simulates a split - seed and split fix every recording, so these are the scans `drow-sim`
 wrote - runs the detector on its annotated scans, and counts per class and per bin of returns
 the share of objects that a detection at or above a score threshold finds within R: with the
-right class, and with any class. Objects with fewer returns than the ground truth's
-`min_returns` are counted too (their own bin): they are not labelled, so a detection on one is a
-false positive in `drow-eval`, and the table shows how often that happens.
+right class (one optimal matching per class, as drow-eval's per-class curves) and with any class
+(one class-agnostic matching, as its agnostic curves). These are separate matchings, so in a
+crowd a bin's right-class recall can exceed its any-class recall. Objects with fewer returns than
+the ground truth's `min_returns` are counted too, in bins of their own (`min_returns` is always a
+bin edge): they are not labelled, so a detection on one is a false positive in `drow-eval`.
+Re-simulate with the protocol the split was made with (`--batch-every`, `--annotate-all`).
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ from tqdm import tqdm
 from drow_detect.data.ground_truth import GtObject
 from drow_detect.detector import Detection, Detector
 from evaluation.matching import assign
-from evaluation.sim.config import SimConfig, load_sim_config
+from evaluation.sim.config import SimConfig, load_sim_config, with_protocol
 from evaluation.sim.simulator import recordings
 
 DEFAULT_EDGES: tuple[int, ...] = (1, 5, 8, 16, 32)
@@ -98,13 +101,15 @@ def count_split(detector: Detector, sim: SimConfig, split: str, seed: int, n_sca
                 radius: float = 0.5, threshold: float = 0.0, edges: tuple[int, ...] = DEFAULT_EDGES,
                 batch: int = 32, progress: bool = True) -> VisibilityCounts:
     """Simulate (split, seed, n_scans) and count recall by returns on its annotated scans."""
-    counts = VisibilityCounts(tuple(detector.classes), edges)
+    m = sim.ground_truth.min_returns
+    counts = VisibilityCounts(tuple(detector.classes), tuple(sorted(set(edges) | ({m} if m >= 1 else set()))))
     pending: list = []
 
     def flush() -> None:
         dets = detector.detect_batch([f.scan for f in pending])
-        for f, ds in zip(pending, dets):
-            counts.add_frame(f.truth.objects, f.returns, ds, radius, threshold)
+        for f, ds in zip(pending, dets):  # hit by a beam, so in view; the range limit as for the GT
+            objs = [o for o in f.truth.objects if np.hypot(o.x, o.y) <= sim.ground_truth.max_range]
+            counts.add_frame(objs, f.returns, ds, radius, threshold)
         pending.clear()
 
     with tqdm(total=n_scans, unit="scan", disable=not progress, desc="visibility") as bar:
@@ -143,9 +148,10 @@ def plot(counts: VisibilityCounts, path: Path, title: str) -> None:
         with np.errstate(invalid="ignore", divide="ignore"):
             rc = np.where(counts.n[i] > 0, counts.found_class[i] / counts.n[i], np.nan)
             ra = np.where(counts.n[i] > 0, counts.found_any[i] / counts.n[i], np.nan)
-        bars = ax.bar(x + (i - (len(counts.classes) - 1) / 2) * w, ra, w, alpha=0.35)
-        ax.bar(x + (i - (len(counts.classes) - 1) / 2) * w, rc, w, color=bars[0].get_facecolor(),
-               alpha=1.0, label=f"{c} (pale: any class)")
+        xs = x + (i - (len(counts.classes) - 1) / 2) * w
+        ax.bar(xs, rc, w, label=f"{c}: right class")
+        ax.scatter(xs, ra, marker="_", s=300, color="black", zorder=3,
+                   label="any class" if i == 0 else None)
     ax.set_xticks(x, counts.labels())
     ax.set_xlabel("returns on the object")
     ax.set_ylabel("recall")
@@ -166,6 +172,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--seed", required=True, type=int, help="the seed drow-sim was given")
     p.add_argument("--scans", required=True, type=int, help="the --scans drow-sim was given")
     p.add_argument("--sim-config", type=Path, default=None, help="simulator YAML (default: config/sim.yaml)")
+    p.add_argument("--annotate-all", action="store_true", help="as drow-sim --annotate-all")
+    p.add_argument("--batch-every", type=int, default=None, metavar="K", help="as drow-sim --batch-every")
     p.add_argument("--out", required=True, type=Path, help="folder for visibility.{json,md,png}")
     p.add_argument("--radius", type=float, default=0.5, help="matching radius (m)")
     p.add_argument("--threshold", type=float, default=0.0,
@@ -178,7 +186,7 @@ def main(argv: Sequence[str] | None = None) -> int:
               file=sys.stderr)
         return 2
     try:
-        sim = load_sim_config(args.sim_config)
+        sim = with_protocol(load_sim_config(args.sim_config), args.annotate_all, args.batch_every)
         detector = Detector.load(args.model)
         counts = count_split(detector, sim, args.split, args.seed, args.scans, args.radius,
                              args.threshold, progress=not args.quiet)

@@ -1,6 +1,7 @@
 """`drow-sim`: simulate laser recordings of care-facility areas into DROW files or MCAP logs.
 
     drow-sim --out DIR --split {train,val,test} --scans N --seed S [--format drow|mcap] [--plot]
+             [--annotate-all | --batch-every K] [--config YAML]
 
 Writes DIR/<split>/sim-<split>-<S>-<k>.bag.{csv,wc,wa,wp,odom2,gt.jsonl} (or .mcap), one
 recording (one area) per `recording.scans_per_recording` scans. `--plot` also draws one scan
@@ -19,7 +20,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from drow_detect.yaml_config import ConfigError
-from evaluation.sim.config import load_sim_config
+from evaluation.sim.config import load_sim_config, with_protocol
 from evaluation.sim.simulator import Recording, SimFrame, recordings
 from evaluation.sim.world import SPLITS
 
@@ -99,11 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.batch_every is not None and args.batch_every < 1:
         print("drow-sim: --batch-every must be >= 1", file=sys.stderr)
         return 2
-    protocol = {"annotate_all": True} if args.annotate_all else {}
-    if args.batch_every is not None:
-        protocol["batch_every"] = args.batch_every
-    if protocol:
-        cfg = cfg.model_copy(update={"protocol": cfg.protocol.model_copy(update=protocol)})
+    cfg = with_protocol(cfg, args.annotate_all, args.batch_every)
     if args.format == "drow":
         s = cfg.sensor
         if s.n_beams != 450 or s.angle_min_deg != -112.25 or s.angle_increment_deg != 0.5:

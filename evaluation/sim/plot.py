@@ -11,10 +11,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from drow_detect.config import LabelConfig  # noqa: E402
 from evaluation.sim.simulator import Recording, SimFrame  # noqa: E402
 
 CLASS_COLOURS = {"wheelchair": "tab:red", "walker": "tab:green", "person": "tab:blue"}
-CLASS_RADIUS = {"wheelchair": 0.6, "walker": 0.4, "person": 0.35}  # DROW label radii
+CLASS_RADIUS = dict(LabelConfig().radius)  # the detector's default training-label radii
 
 
 def plot_frame(frame: SimFrame, path: str | Path, recording: Recording | None = None,

@@ -42,6 +42,29 @@ def test_one_detection_finds_one_object():
     assert c.n[2, 0] == 2 and c.found_any[2, 0] == 1 and c.found_class[2, 0] == 1
 
 
+def test_right_class_and_any_class_are_separate_matchings():
+    """A person detection between a wheelchair and a person: the agnostic matching gives it to the
+    nearer wheelchair, the person matching to the person (as drow-eval's two protocols would)."""
+    c = VisibilityCounts(CLASSES, (1,))
+    objs = (GtObject(1, "wheelchair", 2.0, 0.0), GtObject(2, "person", 2.4, 0.0))
+    c.add_frame(objs, {1: 9, 2: 9}, [Detection(2.05, 0.0, 0.5, "person")], 0.5, 0.0)
+    assert c.found_any[:, 0].tolist() == [1, 0, 0]
+    assert c.found_class[:, 0].tolist() == [0, 0, 1]
+
+
+def test_min_returns_is_a_bin_edge(tmp_path):
+    from evaluation.visibility import main
+
+    cfg = tmp_path / "sim.yaml"
+    from drow_detect.yaml_config import repo_config_dir
+    cfg.write_text((repo_config_dir() / "sim.yaml").read_text().replace("min_returns: 5 ", "min_returns: 3 "))
+    assert main(["--split", "test", "--seed", "0", "--scans", "100", "--sim-config", str(cfg),
+                 "--batch-every", "1", "--out", str(tmp_path / "v"), "-q"]) == 0
+    data = json.loads((tmp_path / "v" / "visibility.json").read_text())
+    assert data["bins"] == ["1-2", "3-4", "5-7", "8-15", "16-31", ">=32"]
+    assert "labelled objects have >= 3 returns" in data["what"]
+
+
 def test_bad_edges_refused():
     with pytest.raises(ValueError, match="increasing"):
         VisibilityCounts(CLASSES, (5, 1))
@@ -59,8 +82,6 @@ def test_command_on_a_short_simulated_split(tmp_path, capsys):
         for r in rows:
             for k in ("recall_class", "recall_any_class"):
                 assert r[k] is None or 0.0 <= r[k] <= 1.0
-            if r["recall_class"] is not None:
-                assert r["recall_class"] <= r["recall_any_class"]
     assert (out / "visibility.png").stat().st_size > 1000
     assert "| walker |" in (out / "visibility.md").read_text()
     assert eval_main(["visibility", "--split", "test", "--seed", "0", "--scans", "0",

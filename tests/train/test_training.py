@@ -125,3 +125,17 @@ def test_shipped_model_recipe_differs_from_the_defaults_only_where_it_says():
     assert (recipe.epochs, recipe.batches_per_epoch) == (80, 400)
     same = {k for k in TrainConfig.model_fields if getattr(recipe, k) == getattr(base, k)}
     assert set(TrainConfig.model_fields) - same == {"epochs", "batches_per_epoch", "optimiser"}
+
+
+def test_cosine_resume_with_other_epochs_is_refused(tiny_data):
+    torch.set_num_threads(1)
+    from drow_detect.train_config import OptimiserConfig
+
+    opt = OptimiserConfig(name="adam", lr=2e-3, schedule="cosine")
+    train(_tiny_cfg(tiny_data, epochs=1, optimiser=opt), tiny_data / "c", progress=False)
+    with pytest.raises(ValueError, match="spans 8 batches"):
+        train(_tiny_cfg(tiny_data, epochs=2, optimiser=opt), tiny_data / "c", resume=True,
+              progress=False)
+    done = train(_tiny_cfg(tiny_data, epochs=1, optimiser=opt), tiny_data / "c", resume=True,
+                 progress=False)
+    assert [h["epoch"] for h in done] == [1]  # same schedule: nothing left to do
