@@ -18,8 +18,8 @@ def test_default_model_ships_inside_the_package_and_loads_on_cpu():
 def test_default_model_finds_each_class_where_it_is():
     """Clearly visible (>= 8 returns), close (<= 6 m) objects of four simulated test scenes.
 
-    The model card reports the shipped model's rates here (wheelchair 0.90, walker 0.63,
-    person 0.58); 0.4 is a guard that an untrained or broken model (about 0) cannot pass.
+    The model card reports the shipped model's rates here (wheelchair 0.91, walker 0.55,
+    person 0.73); 0.4 is a guard that an untrained or broken model (about 0) cannot pass.
     """
     det = Detector.load()
     found = {c: [0, 0] for c in det.classes}  # class -> [found with the right class, present]
