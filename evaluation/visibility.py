@@ -107,8 +107,12 @@ def count_split(detector: Detector, sim: SimConfig, split: str, seed: int, n_sca
 
     def flush() -> None:
         dets = detector.detect_batch([f.scan for f in pending])
-        for f, ds in zip(pending, dets):  # hit by a beam, so in view; the range limit as for the GT
-            objs = [o for o in f.truth.objects if np.hypot(o.x, o.y) <= sim.ground_truth.max_range]
+        for f, ds in zip(pending, dets):
+            # the labelled objects, and those unlabelled only for want of returns (hit by a beam,
+            # within range); the labelled bins then hold exactly drow-eval's ground truth
+            listed = {o.id for o in f.gt.objects}
+            objs = [o for o in f.truth.objects if o.id in listed
+                    or (f.returns.get(o.id, 0) < m and np.hypot(o.x, o.y) <= sim.ground_truth.max_range)]
             counts.add_frame(objs, f.returns, ds, radius, threshold)
         pending.clear()
 

@@ -87,3 +87,18 @@ def test_command_on_a_short_simulated_split(tmp_path, capsys):
     assert eval_main(["visibility", "--split", "test", "--seed", "0", "--scans", "0",
                       "--out", str(out), "-q"]) == 2
     assert "--scans" in capsys.readouterr().err
+
+
+def test_labelled_bins_hold_exactly_the_ground_truth():
+    """Objects with >= min_returns returns are counted only when the ground truth lists them."""
+    from drow_detect.detector import Detector
+    from evaluation.sim.config import load_sim_config
+    from evaluation.sim.simulator import recordings
+    from evaluation.visibility import count_split
+
+    sim = load_sim_config()
+    counts = count_split(Detector.load(), sim, "test", 0, 100, progress=False)
+    n_gt = sum(len(f.gt.objects) for rec, n in recordings(sim, "test", 0, 100)
+               for f in rec.frames(n) if f.annotated)
+    labelled = counts.n[:, [counts.bin_of(k) for k in (5, 8, 16, 32)]].sum()
+    assert labelled == n_gt > 0
