@@ -35,9 +35,10 @@ def time_steps(cfg: TrackerConfig, n: int, repeats: int) -> float:
 
 
 def table(res: dict[str, dict[str, float]]) -> str:
-    """Targets x {MHT, GNN}: median ms per step and its ratio to the 5-target cost."""
+    """Targets x {MHT, GNN}: median ms per step and its ratio to the smallest case's cost."""
     labels = list(res)
-    head = f"{'targets':>7} | " + " | ".join(f"{lab.upper() + ' ms':>8}  {'x5':>5}" for lab in labels)
+    ratio = f"x{TARGETS[0]}"
+    head = f"{'targets':>7} | " + " | ".join(f"{lab.upper() + ' ms':>8}  {ratio:>5}" for lab in labels)
     lines = [head, "-" * len(head)]
     for n in TARGETS:
         cells = []

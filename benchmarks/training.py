@@ -15,6 +15,7 @@ import numpy as np
 import torch
 
 from drow_detect.network import DrowNet, FastDropout
+from drow_detect.training import drow_loss
 
 
 def with_nn_dropout(net: DrowNet) -> DrowNet:
@@ -25,17 +26,17 @@ def with_nn_dropout(net: DrowNet) -> DrowNet:
     return net
 
 
-def step_fn(net: torch.nn.Module, batch: int, seed: int):
-    """One AdaDelta step on a fixed random batch (the loss is the DROW loss's shape: NLL + MSE)."""
+def step_fn(net: DrowNet, batch: int, seed: int):
+    """One AdaDelta step with the training loss (`drow_loss`) on a fixed random batch."""
     gen = torch.Generator().manual_seed(seed)
     x = torch.randn(batch, 1, 48, generator=gen)
-    y = torch.randint(0, 4, (batch,), generator=gen)
+    y = torch.randint(0, 1 + net.n_classes, (batch,), generator=gen)
+    offsets = 0.3 * torch.randn(batch, 2, generator=gen)
     opt = torch.optim.Adadelta(net.parameters(), lr=1.0, rho=0.95, eps=1e-7)
     net.train()
 
     def step() -> None:
-        out = net(x)
-        loss = torch.nn.functional.cross_entropy(out[:, :4], y) + out[:, 4:].pow(2).mean()
+        loss, _, _ = drow_loss(net(x), y, offsets, net.n_classes)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()

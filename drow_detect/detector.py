@@ -89,8 +89,8 @@ class Detector:
             path = DEFAULT_WEIGHTS
             if not path.is_file():
                 raise FileNotFoundError(
-                    f"the default DROW model {path} does not exist yet (no trained weights are "
-                    f"shipped so far); pass a checkpoint (--model CKPT on the command line)")
+                    f"the shipped DROW model {path} is missing (the package was installed "
+                    f"without its weights?); pass a checkpoint path")
         state, config = load_checkpoint(path, classes)
         if voting is not None:  # re-validated: the voting section must cover the classes
             data = config.model_dump(mode="json")

@@ -16,11 +16,12 @@ from drow_detect.config import DetectorConfig
 
 
 class FastDropout(nn.Module):
-    """Element-wise dropout with the same distribution as `nn.Dropout`, about 2.7x faster on CPU.
+    """Element-wise dropout with the same distribution as `nn.Dropout`, faster on CPU.
 
-    `nn.Dropout` draws its mask with `bernoulli_`, which took 40 % of a training step on the
+    `nn.Dropout` draws its mask with `bernoulli_`, which took 38 % of a training step on the
     development CPU; comparing `rand_like` against p gives the same Bernoulli(1 - p) mask (kept
-    values scaled by 1 / (1 - p)) in a third of the time. Identity in eval mode, as nn.Dropout.
+    values scaled by 1 / (1 - p)) in about a third of the time (a whole training step: 1.3x,
+    `benchmarks/training.py`). Identity in eval mode, as nn.Dropout.
     """
 
     def __init__(self, p: float = 0.5) -> None:

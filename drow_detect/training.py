@@ -189,6 +189,7 @@ def train(cfg: TrainConfig, out_dir: str | Path, resume: bool = False, progress:
     history: list[dict] = []
     start_epoch = 0
     state_path = out_dir / STATE_FILE
+    total_steps = cfg.epochs * cfg.batches_per_epoch  # the span of the learning-rate schedule
     if resume:
         if not state_path.is_file():
             raise FileNotFoundError(f"{state_path}: nothing to resume from")
@@ -199,14 +200,12 @@ def train(cfg: TrainConfig, out_dir: str | Path, resume: bool = False, progress:
         torch.set_rng_state(state["torch_rng"])
         history, start_epoch = state["history"], state["epoch"]
         made = state.get("total_steps")  # absent in states written before the schedule existed
-        steps = cfg.epochs * cfg.batches_per_epoch
-        if cfg.optimiser.schedule == "cosine" and made is not None and made != steps:
+        if cfg.optimiser.schedule == "cosine" and made is not None and made != total_steps:
             raise ValueError(f"{state_path}: the cosine schedule of this run spans {made} batches, "
-                             f"the config now asks for {steps} (epochs x batches_per_epoch); the "
+                             f"the config now asks for {total_steps} (epochs x batches_per_epoch); the "
                              f"learning rate would jump back up - resume with the same epochs")
     sampler = BatchSampler(train_set, cfg, rng)
     best = min((h["val"]["loss"] for h in history), default=math.inf)
-    total_steps = cfg.epochs * cfg.batches_per_epoch
     for epoch in range(start_epoch, cfg.epochs):
         model.train()
         t0 = time.perf_counter()

@@ -9,14 +9,9 @@ import numpy as np
 from .config import ClassConfig
 
 
-def likelihood_vector(probs: Mapping[str, float], cfg: ClassConfig) -> np.ndarray:
-    """The detection's class likelihood over cfg.names, floored at prob_floor (omitted classes too)."""
-    v = np.array([probs.get(name, 0.0) for name in cfg.names], dtype=float)
-    return np.maximum(v, cfg.prob_floor)
-
-
 def likelihood_matrix(probs: Sequence[Mapping[str, float]], cfg: ClassConfig) -> np.ndarray:
-    """`likelihood_vector` of many detections at once, (n, C)."""
+    """The detections' class likelihoods over cfg.names, (n, C), floored at prob_floor
+    (classes a detection omits too)."""
     v = np.array([[p.get(name, 0.0) for name in cfg.names] for p in probs], dtype=float)
     return np.maximum(v.reshape(len(probs), len(cfg.names)), cfg.prob_floor)
 

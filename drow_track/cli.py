@@ -13,11 +13,10 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from .config import ConfigError, TrackerConfig, load_config
+from .config import ConfigError, TrackerConfig, default_config_path, load_config
 from .io_jsonl import FormatError, read_detections, track_record, write_jsonl
 from .tracker import Tracker
 
-DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "config" / "tracker.yaml"
 """The project's shipped tracker YAML (present in a source checkout)."""
 
 
@@ -42,7 +41,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit status (2 on bad input or config)."""
     args = build_parser().parse_args(argv)
     try:
-        config_path = args.config or (DEFAULT_CONFIG if DEFAULT_CONFIG.is_file() else None)
+        default = default_config_path()
+        config_path = args.config or (default if default.is_file() else None)
         cfg = load_config(config_path) if config_path else TrackerConfig()
         scans = read_detections(args.detections, cfg.classes.names, args.drop_unknown_classes,
                                 args.assume_fixed_frame)

@@ -180,8 +180,8 @@ class Tracker:
         Public ids count 1, 2, 3, ... in the order tracks are first reported confirmed (by
         internal id within a scan); ids of tracks that are gone are forgotten.
         """
-        r = np.sort(self.hyps.best_rows())
-        sel = self.leaves.take(r[np.argsort(self.leaves.tid[r], kind="stable")])
+        r = self.hyps.best_rows()  # one leaf per tree: the track ids are unique
+        sel = self.leaves.take(r[np.argsort(self.leaves.tid[r])])
         public = self._public
         for t in sel.tid[sel.confirmed].tolist():
             if t not in public:

@@ -26,10 +26,9 @@ from typing import Any
 
 import numpy as np
 
-from drow_detect.data.drow_dataset import Recording, read_split
+from drow_detect.data.drow_dataset import DrowFormatError, Recording, read_split
 from drow_detect.data.ground_truth import CLASSES, Annotations
 from drow_detect.data.mcap_io import McapLog
-from drow_detect.scan import DROW_N_BEAMS
 
 
 class EvalDataError(ValueError):
@@ -269,45 +268,12 @@ def drow_recordings(split: str | Path) -> list[Recording]:
     return read_split(split)
 
 
-_RANGE_BYTES = b"0123456789.,+-eEnNaAiIfFtTyY \t\r\n"  # digits, signs, exponents, nan, inf
-
-
 def _recording_stamps(rec: Recording) -> dict[int, float]:
-    """seq -> stamp of every scan of a recording, each line checked as the DROW reader checks it
-    (`Recording.scans`): seq, t and exactly `DROW_N_BEAMS` ranges, seq an integer increasing
-    along the file, t a finite number. The ranges themselves are not converted (that would cost
-    as much as reading the scans); a range with a character no number has is reported here, any
-    other unparsable range by the DROW reader when the scans are read. Errors name file:line."""
-    out: dict[int, float] = {}
-    last = None
-    path = rec.csv_path
-    with path.open("rb") as f:
-        for lineno, line in enumerate(f, 1):
-            line = line.strip()
-            if not line:
-                continue  # blank lines are skipped, as by the reader
-            n_ranges = line.count(b",") - 1
-            if n_ranges != DROW_N_BEAMS:
-                raise EvalDataError(f"{path}:{lineno}: expected seq, t and {DROW_N_BEAMS} "
-                                    f"ranges, got {max(n_ranges, 0)} ranges")
-            seq_b, t_b, ranges = line.split(b",", 2)
-            try:
-                seq, t = int(seq_b), float(t_b)
-            except ValueError:
-                raise EvalDataError(f"{path}:{lineno}: not a number: seq {seq_b[:20]!r}, "
-                                    f"t {t_b[:20]!r}") from None
-            if not math.isfinite(t):
-                raise EvalDataError(f"{path}:{lineno}: timestamp is {t}")
-            junk = ranges.translate(None, _RANGE_BYTES)
-            if junk:
-                raise EvalDataError(f"{path}:{lineno}: not a number: a range contains "
-                                    f"{junk[:1].decode('latin-1')!r}")
-            if last is not None and seq <= last:
-                raise EvalDataError(f"{path}:{lineno}: seq {seq} does not increase "
-                                    f"(previous {last})")
-            last = seq
-            out[seq] = t
-    return out
+    """seq -> stamp of every scan of a recording (`Recording.stamps`; errors name file:line)."""
+    try:
+        return dict(rec.stamps())
+    except DrowFormatError as exc:
+        raise EvalDataError(str(exc)) from None
 
 
 def drow_frames(recordings: Sequence[Recording]) -> list[AnnotatedFrame]:

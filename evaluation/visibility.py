@@ -203,8 +203,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"objects have >= {sim.ground_truth.min_returns} returns")
     (args.out / "visibility.json").write_text(json.dumps(
         {"model": str(args.model or "shipped"), "what": what, **counts.to_json()}, indent=1))
-    (args.out / "visibility.md").write_text(report_markdown(counts, f"Recall by returns: {what}."))
+    table = report_markdown(counts, f"Recall by returns: {what}.")
+    (args.out / "visibility.md").write_text(table)
     plot(counts, args.out / "visibility.png", f"recall by returns: {args.split}, T >= {args.threshold:g}")
     if not args.quiet:
-        print(report_markdown(counts, f"Recall by returns: {what}."))
+        print(table)
     return 0

@@ -30,6 +30,6 @@ def _imported_packages(path: Path) -> set[str]:
 def test_package_imports_only_downwards(package):
     files = sorted((REPO / package).rglob("*.py"))
     assert files, f"package {package} has no modules"
-    bad = [(f.relative_to(REPO), sorted(_imported_packages(f) & FORBIDDEN[package]))
-           for f in files if _imported_packages(f) & FORBIDDEN[package]]
+    found = {f: _imported_packages(f) & FORBIDDEN[package] for f in files}
+    bad = [(f.relative_to(REPO), sorted(names)) for f, names in found.items() if names]
     assert not bad, f"{package} breaks the import rule: {bad}"

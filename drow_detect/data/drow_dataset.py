@@ -36,20 +36,26 @@ def _where(path: Path, lineno: int) -> str:
     return f"{path}:{lineno}"
 
 
-def _parse_scan_line(line: str, path: Path, lineno: int) -> tuple[int, float, np.ndarray]:
-    parts = line.split(",")
-    if len(parts) != DROW_N_BEAMS + 2:
+def _parse_scan_head(line: str, path: Path, lineno: int) -> tuple[int, float, str]:
+    """(seq, t, the ranges' text) of a scan line, checked: seq, t and `DROW_N_BEAMS` ranges, seq
+    an integer, t a finite number (the ranges themselves are converted by the caller)."""
+    n_ranges = line.count(",") - 1
+    if n_ranges != DROW_N_BEAMS:
         raise DrowFormatError(f"{_where(path, lineno)}: expected seq, t and {DROW_N_BEAMS} "
-                              f"ranges, got {len(parts) - 2} ranges")
+                              f"ranges, got {max(n_ranges, 0)} ranges")
+    seq_s, t_s, rest = line.split(",", 2)
     try:
-        seq = int(parts[0])
-        t = float(parts[1])
-        ranges = np.array(parts[2:], dtype=np.float64)
+        seq = int(seq_s)
+        t = float(t_s)
     except ValueError as exc:
         raise DrowFormatError(f"{_where(path, lineno)}: not a number: {exc}") from None
     if not math.isfinite(t):
         raise DrowFormatError(f"{_where(path, lineno)}: timestamp is {t}")
-    return seq, t, ranges
+    return seq, t, rest
+
+
+_NOT_IN_A_NUMBER = str.maketrans("", "", "0123456789.,+-eEnNaAiIfFtTyY \t")
+"""Deletes every character a range list may hold (digits, signs, exponents, nan, inf)."""
 
 
 def _parse_annotation_line(line: str, path: Path, lineno: int) -> tuple[int, np.ndarray]:
@@ -126,16 +132,36 @@ class Recording:
     def gt_path(self) -> Path:
         return self.csv_path.with_name(self.csv_path.name[: -len(".csv")] + GT_SUFFIX)
 
-    def scans(self) -> Iterator[Scan]:
-        """Every scan of the recording in file order (DROW geometry; 29.96 reads as no return)."""
+    def _scan_heads(self) -> Iterator[tuple[int, int, float, str]]:
+        """(line number, seq, t, ranges' text) of every scan line; seq must increase."""
         last_seq = None
         for lineno, line in _lines(self.csv_path):
-            seq, t, ranges = _parse_scan_line(line, self.csv_path, lineno)
+            seq, t, rest = _parse_scan_head(line, self.csv_path, lineno)
             if last_seq is not None and seq <= last_seq:
                 raise DrowFormatError(f"{_where(self.csv_path, lineno)}: seq {seq} does not "
                                       f"increase (previous {last_seq})")
             last_seq = seq
+            yield lineno, seq, t, rest
+
+    def scans(self) -> Iterator[Scan]:
+        """Every scan of the recording in file order (DROW geometry; 29.96 reads as no return)."""
+        for lineno, seq, t, rest in self._scan_heads():
+            try:
+                ranges = np.array(rest.split(","), dtype=np.float64)
+            except ValueError as exc:
+                raise DrowFormatError(f"{_where(self.csv_path, lineno)}: not a number: {exc}") from None
             yield Scan.drow(ranges, stamp=t, seq=seq, frame_id="laser")
+
+    def stamps(self) -> Iterator[tuple[int, float]]:
+        """(seq, t) of every scan, each line checked as `scans` checks it, except that the ranges
+        are only checked for characters no number has (converting them costs as much as reading
+        the scans; any other unparsable range is reported when the scans are read)."""
+        for lineno, seq, t, rest in self._scan_heads():
+            junk = rest.translate(_NOT_IN_A_NUMBER)
+            if junk:
+                raise DrowFormatError(f"{_where(self.csv_path, lineno)}: not a number: a range "
+                                      f"contains {junk[:1]!r}")
+            yield seq, t
 
     def annotated_scans(self) -> Iterator[tuple[Scan, Annotations]]:
         """(scan, annotations) for the annotated scans only."""

@@ -97,10 +97,11 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as exc:
         print(f"drow-sim: {exc}", file=sys.stderr)
         return 2
-    if args.batch_every is not None and args.batch_every < 1:
-        print("drow-sim: --batch-every must be >= 1", file=sys.stderr)
+    try:
+        cfg = with_protocol(cfg, args.annotate_all, args.batch_every)
+    except ValueError as exc:
+        print(f"drow-sim: --batch-every: {exc}", file=sys.stderr)
         return 2
-    cfg = with_protocol(cfg, args.annotate_all, args.batch_every)
     if args.format == "drow":
         s = cfg.sensor
         if s.n_beams != 450 or s.angle_min_deg != -112.25 or s.angle_increment_deg != 0.5:

@@ -207,9 +207,10 @@ def load_sim_config(path: str | Path | None = None) -> SimConfig:
 
 def with_protocol(cfg: SimConfig, annotate_all: bool = False, batch_every: int | None = None) -> SimConfig:
     """`cfg` with the annotation protocol overridden (`drow-sim --annotate-all / --batch-every`)."""
-    if batch_every is not None and batch_every < 1:
-        raise ValueError(f"batch_every must be >= 1, got {batch_every}")
     update: dict = {"annotate_all": True} if annotate_all else {}
     if batch_every is not None:
         update["batch_every"] = batch_every
-    return cfg.model_copy(update={"protocol": cfg.protocol.model_copy(update=update)}) if update else cfg
+    if not update:
+        return cfg
+    protocol = ProtocolConfig.model_validate({**cfg.protocol.model_dump(), **update})  # checks ranges
+    return cfg.model_copy(update={"protocol": protocol})

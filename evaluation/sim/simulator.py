@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -59,14 +59,11 @@ def recording_stem(split: str, seed: int, k: int) -> str:
     return f"sim-{split}-{seed}-{k}"
 
 
-STREAM_NAMES: tuple[str, ...] = ("area", "robot", "odometry", "agents", "clock", "sensor")
-"""The independent random streams of a recording, in spawn order (append only: reordering would
-change every recording; "area" is child 0 as it always was, so the areas stay the same)."""
-
-
 @dataclass(frozen=True)
 class RecordingStreams:
-    """One generator per concern of a recording (see the module docstring)."""
+    """One generator per concern of a recording (see the module docstring). The fields are the
+    spawn order: append only (reordering would change every recording; "area" is child 0 as it
+    always was, so the areas stay the same)."""
 
     area: np.random.Generator
     robot: np.random.Generator
@@ -79,6 +76,10 @@ class RecordingStreams:
     def spawn(cls, split: str, seed: int, k: int) -> "RecordingStreams":
         children = recording_seed(split, seed, k).spawn(len(STREAM_NAMES))
         return cls(**{name: np.random.default_rng(ss) for name, ss in zip(STREAM_NAMES, children)})
+
+
+STREAM_NAMES: tuple[str, ...] = tuple(f.name for f in fields(RecordingStreams))
+"""The independent random streams of a recording, in spawn order."""
 
 
 class Recording:

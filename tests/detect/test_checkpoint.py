@@ -62,7 +62,7 @@ def test_refuses_wrong_version_and_junk(tmp_path):
 
 def test_default_weights_missing_is_clear(tmp_path, monkeypatch):
     monkeypatch.setattr(detector_mod, "DEFAULT_WEIGHTS", tmp_path / "weights" / "default.pt")
-    with pytest.raises(FileNotFoundError, match="does not exist yet"):
+    with pytest.raises(FileNotFoundError, match=r"shipped DROW model .*default\.pt is missing.*pass a checkpoint"):
         Detector.load()
 
 

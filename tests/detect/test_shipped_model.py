@@ -15,11 +15,15 @@ def test_default_model_ships_inside_the_package_and_loads_on_cpu():
     assert next(det.model.parameters()).device.type == "cpu"
 
 
+FLOOR = {"wheelchair": 0.8, "walker": 0.4, "person": 0.6}
+
+
 def test_default_model_finds_each_class_where_it_is():
     """Clearly visible (>= 8 returns), close (<= 6 m) objects of four simulated test scenes.
 
-    The model card reports the shipped model's rates here (wheelchair 0.91, walker 0.55,
-    person 0.73); 0.4 is a guard that an untrained or broken model (about 0) cannot pass.
+    The model card reports the shipped model's rates here (wheelchair 0.91, walker 0.55 of only
+    38, person 0.73). The floors sit about 0.1 below them (walker 0.15 below, for its small count), so
+    a retrained model must be about as good, and an untrained or broken one (about 0) fails.
     """
     det = Detector.load()
     found = {c: [0, 0] for c in det.classes}  # class -> [found with the right class, present]
@@ -35,4 +39,4 @@ def test_default_model_finds_each_class_where_it_is():
                 found[obj.cls][0] += 1
     for cls, (ok, n) in found.items():
         assert n >= 30, f"scenario has too few visible {cls}s ({n})"
-        assert ok / n >= 0.4, f"{cls}: found {ok} of {n} with the right class within 0.5 m"
+        assert ok / n >= FLOOR[cls], f"{cls}: found {ok} of {n} with the right class within 0.5 m"

@@ -142,7 +142,7 @@ def test_tentative_id_replaced_at_confirmation():
     for k in range(8):
         out = tr.step(0.08 * k, [Detection(2.0, 0.0)], include_tentative=True)
         ids.append((out[0].status, out[0].id))
-    assert ids[0] == (TrackStatus.TENTATIVE, ids[0][1]) and ids[0][1] < 0
+    assert ids[0][0] is TrackStatus.TENTATIVE and ids[0][1] < 0
     confirmed = [i for s, i in ids if s is TrackStatus.CONFIRMED]
     assert confirmed and set(confirmed) == {1}
     assert {i for s, i in ids if s is TrackStatus.TENTATIVE} == {ids[0][1]}

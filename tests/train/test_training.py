@@ -116,6 +116,10 @@ def test_cosine_training_sets_the_optimiser_rate(tiny_data):
     assert history[0]["lr"] == pytest.approx(2e-3 * (0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * 7 / 15))))
     assert history[1]["lr"] == pytest.approx(1e-4)
     assert history[-1]["val"]["loss"] < math.log(4)
+    # the optimiser itself ran at that rate (not only the history says so)
+    state = torch.load(tiny_data / "cos" / "train_state.pt", weights_only=True)
+    assert state["optimiser"]["param_groups"][0]["lr"] == pytest.approx(1e-4)
+    assert state["total_steps"] == 16
 
 
 def test_shipped_model_recipe_differs_from_the_defaults_only_where_it_says():
