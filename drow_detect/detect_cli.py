@@ -36,18 +36,22 @@ def iter_scans(path: Path, topic: str | None) -> Iterator[tuple[Scan, Annotation
             yield scan, rec.annotations.get(scan.seq)  # type: ignore[arg-type]
 
 
-def _fill(scans: Iterator, batch: list, size: int) -> Exception | None:
-    """Append scans to `batch` up to `size`; a read error is returned, not raised, so that the
-    scans read before it are still processed."""
+def _batches(first: tuple, scans: Iterator, size: int) -> Iterator[list]:
+    """`first` and the rest of `scans` in lists of `size`; on a read error the scans read before
+    it are yielded first, then the error is raised."""
+    batch = [first]
     try:
-        while len(batch) < size:
-            item = next(scans, None)
-            if item is None:
-                break
+        for item in scans:
             batch.append(item)
-    except (ValueError, RuntimeError) as exc:
-        return exc
-    return None
+            if len(batch) == size:
+                yield batch
+                batch = []
+    except (ValueError, RuntimeError):
+        if batch:
+            yield batch
+        raise
+    if batch:
+        yield batch
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -75,9 +79,7 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"{args.input}: no scans")
         args.out.parent.mkdir(parents=True, exist_ok=True)
         with args.out.open("w") as fp, tqdm(unit="scan", desc="drow-detect") as bar:
-            pending = [first]
-            while pending:
-                failure = _fill(scans, pending, max(args.batch, 1))
+            for pending in _batches(first, scans, max(args.batch, 1)):
                 results = detector.detect_batch([s for s, _ in pending])
                 for (scan, ann), dets in zip(pending, results):
                     fp.write(dumps_line(ScanDetections(scan.seq, scan.stamp, scan.frame_id,
@@ -90,11 +92,6 @@ def main(argv: list[str] | None = None) -> int:
                     n += 1
                     n_det += len(dets)
                 bar.update(len(pending))
-                pending = []
-                if failure is None:
-                    failure = _fill(scans, pending, 1)
-        if failure is not None:
-            raise failure
     except (FileNotFoundError, ValueError, RuntimeError) as exc:
         done = f" (after writing {n} scans to {args.out})" if n else ""
         print(f"drow-detect: error: {exc}{done}", file=sys.stderr)

@@ -1,6 +1,7 @@
 import json
 
 import numpy as np
+import pytest
 
 from drow_detect.checkpoint import save_checkpoint
 from drow_detect.config import DetectorConfig
@@ -66,9 +67,15 @@ def test_detect_cli_without_shipped_model_or_bad_input_errors(tmp_path, capsys):
     assert main([str(tmp_path / "missing"), "--out", str(tmp_path / "d.jsonl"),
                  "--model", str(tmp_path / "nope.pt")]) == 2
     assert "nope.pt" in capsys.readouterr().err
+    ckpt = save_checkpoint(tmp_path / "m.pt", random_net(3), DetectorConfig())
+    assert main([str(tmp_path / "missing"), "--out", str(tmp_path / "d.jsonl"),
+                 "--model", str(ckpt)]) == 2
+    assert "missing" in capsys.readouterr().err
+    assert not (tmp_path / "d.jsonl").exists()  # the input is checked before the output is made
 
 
-def test_detect_cli_writes_every_readable_scan_of_a_truncated_log(tmp_path, capsys):
+@pytest.mark.parametrize("batch", ["7", "full"])  # full: the error comes right after a full batch
+def test_detect_cli_writes_every_readable_scan_of_a_truncated_log(tmp_path, capsys, batch):
     from drow_detect.data.mcap_io import McapLog, McapReadError
 
     ckpt = save_checkpoint(tmp_path / "m.pt", random_net(3), DetectorConfig())
@@ -86,7 +93,8 @@ def test_detect_cli_writes_every_readable_scan_of_a_truncated_log(tmp_path, caps
         pass
     assert 10 < len(readable) < 120
     out = tmp_path / "d.jsonl"
-    assert main([str(cut), "--out", str(out), "--model", str(ckpt), "--batch", "7"]) == 2
+    size = str(len(readable)) if batch == "full" else batch
+    assert main([str(cut), "--out", str(out), "--model", str(ckpt), "--batch", size]) == 2
     err = capsys.readouterr().err
     assert "cut.mcap" in err and f"after writing {len(readable)} scans" in err
     assert [l.seq for l in read_jsonl(out)] == readable
