@@ -60,7 +60,8 @@ def run_variant(name: str, det_cfg: DetectorConfig, train_cfg: TrainConfig, val:
     detector = Detector.load(out_dir / "best.pt")
     if tune_trials > 0:
         voting, _ = tune_voting(detector, cache_outputs(detector, val, progress=progress),
-                                tune_trials, train_cfg.seed, eval_cfg.headline_radius)
+                                tune_trials, train_cfg.seed, eval_cfg.headline_radius,
+                                per_class=eval_cfg.per_class)
         config = detector.config.model_copy(update={"voting": voting})
         save_checkpoint(out_dir / "tuned.pt", detector.model, config)
         detector = Detector.load(out_dir / "tuned.pt")

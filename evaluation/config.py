@@ -7,6 +7,7 @@ score threshold of the precision/recall-against-distance figures.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Literal
 
 from pydantic import Field, model_validator
 
@@ -28,6 +29,7 @@ class EvaluationConfig(FrozenConfig):
     radii: tuple[float, ...] = (0.1, 0.3, 0.5, 0.7, 0.9)
     headline_radius: float = 0.5
     classes: tuple[str, ...] = CLASSES
+    per_class: Literal["all", "argmax"] = "all"
     distance: DistanceConfig = DistanceConfig()
     stamp_tolerance_s: float = Field(0.001, ge=0)
     detector_batch_scans: int = Field(64, ge=1)

@@ -9,9 +9,10 @@ which also tells apart recordings of a split that share seqs; for MCAP logs by s
 `stamp_tolerance_s` and equal `frame_id`. An annotated frame without a detections line is an
 error: silently counting it as "no detections" would bias recall.
 
-Classes: a detection counts for class c when its `class` (the argmax) is c; its score for c is
-``score * p(c) / sum(p)`` (its `probs` renormalised, so probabilities given either as a
-distribution or as joint values give the same number), or `score` when it has no `probs`.
+Classes: a detection's score for class c is ``score * p(c) / sum(p)`` (its `probs` renormalised,
+so probabilities given either as a distribution or as joint values give the same number); a
+detection without `probs` scores `score` for its own `class` and 0 for the others. Which
+detections are candidates for class c is the protocol's `per_class` choice (`evaluation.pr`).
 Detections of a class outside the evaluated ones are ignored.
 """
 
@@ -129,8 +130,9 @@ class EvalFrames:
             total = probs.sum(axis=1) if probs.size else np.zeros(len(score))
             cols = np.array([k_of[c] for c in classes], dtype=np.intp)
             has = np.isfinite(total) & (total > 0)
+            own = np.eye(len(classes))[ci] if len(ci) else np.zeros((0, len(classes)))
             frac = np.where(has[:, None], probs[:, cols] / np.where(has, total, 1.0)[:, None],
-                            1.0)
+                            own)
             dxy.append(det.xy[keep])
             dscore.append(score)
             dcls.append(ci)

@@ -15,11 +15,21 @@ score, in decreasing threshold order (recall never decreases along it).
 
 With no ground truth recall is undefined and the three numbers are None; with ground truth but
 no detections they are 0.
+
+Per class, a match needs a ground-truth centre of that class, and each detection is scored by
+its class score (`evaluation.frames`). Which detections are candidates (`per_class`):
+- ``all`` (default): every detection with a class score above 0, as the DROW paper's public
+  evaluation does (each voting maximum is a detection of every class, scored by that class's
+  grid value): a detection whose most probable class is wrong still counts for the right class,
+  at its lower score;
+- ``argmax``: only the detections whose most probable class is c (one class per detection,
+  what a consumer of `class` sees).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -163,16 +173,27 @@ def _mode_rows(frame: np.ndarray, n_frames: int, keep: np.ndarray, score: np.nda
     return idx, start
 
 
-def match_frames(frames: EvalFrames, radii: tuple[float, ...]) -> dict[str, ModeMatches]:
-    """Agnostic and per-class matching gains of every frame at every radius (`EvalFrames`)."""
+PerClass = Literal["all", "argmax"]
+PER_CLASS_MODES: tuple[str, ...] = ("all", "argmax")
+
+
+def match_frames(frames: EvalFrames, radii: tuple[float, ...], per_class: PerClass = "all"
+                 ) -> dict[str, ModeMatches]:
+    """Agnostic and per-class matching gains of every frame at every radius (`EvalFrames`).
+
+    `per_class` picks the candidate detections of each class (see the module doc).
+    """
+    if per_class not in PER_CLASS_MODES:
+        raise ValueError(f"per_class must be one of {list(PER_CLASS_MODES)}, got {per_class!r}")
     radii = tuple(float(r) for r in radii)
     by_size = sorted(range(len(radii)), key=lambda k: -radii[k])  # largest first
     det_frame, gt_frame = frames.det_frame, frames.gt_frame
     modes: list[tuple[str, np.ndarray, np.ndarray, np.ndarray]] = [
         (AGNOSTIC, np.ones(det_frame.size, bool), frames.det_score, np.ones(gt_frame.size, bool))]
     for ci, c in enumerate(frames.classes):
-        modes.append((c, frames.det_cls == ci, frames.det_class_score[:, ci],
-                      frames.gt_cls == ci))
+        keep = (frames.det_cls == ci if per_class == "argmax"
+                else frames.det_class_score[:, ci] > 0)
+        modes.append((c, keep, frames.det_class_score[:, ci], frames.gt_cls == ci))
     out = {}
     for name, det_keep, score, gt_keep in modes:
         d_idx, d_start = _mode_rows(det_frame, frames.n_frames, det_keep, score)

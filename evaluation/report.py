@@ -30,6 +30,7 @@ class EvaluationResult:
     matches: dict[str, ModeMatches]
     curves: dict[str, dict[float, PRCurve]]
     distance: dict[str, DistanceCurve]
+    per_class: str = "all"
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -39,7 +40,7 @@ class EvaluationResult:
 def evaluate(frames: EvalFrames, cfg: EvaluationConfig = EvaluationConfig()) -> EvaluationResult:
     """All curves and numbers of the protocol for `frames`."""
     radii = tuple(sorted(cfg.radii))
-    matches = match_frames(frames, radii)
+    matches = match_frames(frames, radii, cfg.per_class)
     curves = {name: {r: mm.curve(r) for r in radii} for name, mm in matches.items()}
     edges = bin_edges(cfg.distance.bin_m, cfg.distance.max_m)
     dist = {}
@@ -53,7 +54,7 @@ def evaluate(frames: EvalFrames, cfg: EvaluationConfig = EvaluationConfig()) -> 
             t = float(c.thresholds[k])
         dist[name] = distance_curve(frames, mm, cfg.headline_radius, t, edges)
     return EvaluationResult(frames.classes, radii, cfg.headline_radius, frames.n_frames,
-                            matches, curves, dist)
+                            matches, curves, dist, cfg.per_class)
 
 
 def radius_key(r: float) -> str:
@@ -70,6 +71,7 @@ def metrics(result: EvaluationResult, data: str, model: str) -> dict:
     out["model"] = model
     out["classes"] = list(result.classes)
     out["headline_radius"] = result.headline_radius
+    out["per_class"] = result.per_class
     out["distance"] = {name: d.to_json() for name, d in result.distance.items()}
     return out
 
@@ -84,13 +86,20 @@ def _f(v: float | None, digits: int = 3) -> str:
     return "–" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.{digits}f}"
 
 
+PER_CLASS_TEXT = {
+    "all": "every detection is a candidate of every class (the DROW paper's public evaluation)",
+    "argmax": "the detections whose most probable class is that class",
+}
+
+
 def report_markdown(result: EvaluationResult, m: dict, plots: dict[str, str]) -> str:
     """report.md: headline table, AP / peak-F1 across radii, distance tables, the figures."""
     head = m[radius_key(result.headline_radius)]
     lines = [
         "# DROW evaluation report", "",
         f"- data: `{m['data']}`", f"- model / detections: `{m['model']}`",
-        f"- annotated frames: {m['n_frames']}; classes: {', '.join(result.classes)}", "",
+        f"- annotated frames: {m['n_frames']}; classes: {', '.join(result.classes)}; "
+        f"per-class candidates: `{result.per_class}`", "",
         f"## Headline: match radius {result.headline_radius:g} m", "",
         "| class | AP | peak-F1 | EER | threshold at peak-F1 | P / R at peak-F1 | n_gt | n_det |",
         "|---|---|---|---|---|---|---|---|",
@@ -131,8 +140,9 @@ def report_markdown(result: EvaluationResult, m: dict, plots: dict[str, str]) ->
               "among the detections kept at the threshold (exact at every threshold). Curves "
               "sweep every distinct score. AP is the trapezoid area under the raw curve, extended "
               "flat from its first point to recall 0; peak-F1 the largest 2PR/(P+R); EER "
-              "(P+R)/2 where |P−R| is least. Per class: detections whose class is that class, "
-              "scored by score·p(class) (probs renormalised to sum 1); agnostic: all "
+              "(P+R)/2 where |P−R| is least. Per class: "
+              + PER_CLASS_TEXT[result.per_class]
+              + ", scored by score·p(class) (probs renormalised to sum 1); agnostic: all "
               "detections by their score. Frames with annotations and no objects count every "
               "detection as a false positive.", ""]
     return "\n".join(lines)

@@ -27,7 +27,8 @@ from drow_detect.data.sources import annotated_scans
 from drow_detect.detector import Detector
 from drow_detect.voting import vote
 from evaluation.frames import DetArrays, EvalFrames, annotated_classes
-from evaluation.pr import PRCurve, match_frames
+from evaluation.config import load_evaluation_config
+from evaluation.pr import PRCurve, PerClass, match_frames
 
 log = logging.getLogger(__name__)
 
@@ -80,20 +81,24 @@ def best_common_threshold_f1(curves: dict[str, PRCurve]) -> tuple[float, float]:
 
 
 def score_voting(detector: Detector, cached: Sequence[CachedScan], voting: VotingConfig,
-                 classes: Sequence[str], radius: float = 0.5) -> tuple[float, float]:
-    """The tuning objective of one voting configuration: (max_T sum_c F1_c(T), best T)."""
+                 classes: Sequence[str], radius: float = 0.5, per_class: PerClass = "all"
+                 ) -> tuple[float, float]:
+    """The tuning objective of one voting configuration: (max_T sum_c F1_c(T), best T).
+
+    F1_c is scored with the evaluation's `per_class` candidates (`evaluation.pr`).
+    """
     frames = []
     for cs in cached:
         det = detector.to_detections(vote(cs.xy, cs.probs, detector.classes, voting))
         frames.append((cs.label, cs.annotations, DetArrays.from_detections(det)))
     ef = EvalFrames.build(classes, frames)
-    matches = match_frames(ef, (radius,))
+    matches = match_frames(ef, (radius,), per_class)
     return best_common_threshold_f1({c: matches[c].curve(radius) for c in classes})
 
 
 def tune_voting(detector: Detector, cached: Sequence[CachedScan], trials: int = 60,
-                seed: int = 0, radius: float = 0.5, progress: bool = False
-                ) -> tuple[VotingConfig, list[dict]]:
+                seed: int = 0, radius: float = 0.5, progress: bool = False,
+                per_class: PerClass = "all") -> tuple[VotingConfig, list[dict]]:
     """Search T, w_c and sigma with TPE; returns the best voting config and every trial."""
     import optuna
 
@@ -115,7 +120,7 @@ def tune_voting(detector: Detector, cached: Sequence[CachedScan], trials: int = 
                   "blur_sigma": trial.suggest_float("blur_sigma", 0.5, 6.0)}
         for n in names:
             params[f"w_{n}"] = trial.suggest_float(f"w_{n}", 0.05, 1.0)
-        value, t_best = score_voting(detector, cached, make(params), classes, radius)
+        value, t_best = score_voting(detector, cached, make(params), classes, radius, per_class)
         history.append({"trial": trial.number, "objective": value, "best_T": t_best, **params})
         return value
 
@@ -146,17 +151,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--trials", type=int, default=60)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--radius", type=float, default=0.5, help="matching radius (m)")
+    p.add_argument("--config", type=Path, default=None,
+                   help="evaluation YAML whose per_class protocol scores F1_c "
+                        "(default: config/evaluation.yaml)")
     p.add_argument("-q", "--quiet", action="store_true")
     args = p.parse_args(list(argv) if argv is not None else None)
     try:
+        per_class = load_evaluation_config(args.config).per_class
         detector = Detector.load(args.model)
         t0 = time.perf_counter()
         cached = cache_outputs(detector, args.data, progress=not args.quiet)
         classes = annotated_classes([_Frame(c.annotations) for c in cached], detector.classes)
-        before, _ = score_voting(detector, cached, detector.config.voting, classes, args.radius)
+        before, _ = score_voting(detector, cached, detector.config.voting, classes, args.radius,
+                                 per_class)
         voting, history = tune_voting(detector, cached, args.trials, args.seed, args.radius,
-                                      progress=not args.quiet)
-        after, t_best = score_voting(detector, cached, voting, classes, args.radius)
+                                      progress=not args.quiet, per_class=per_class)
+        after, t_best = score_voting(detector, cached, voting, classes, args.radius, per_class)
         config = detector.config.model_copy(update={"voting": voting})
         save_checkpoint(args.out, detector.model, config)
     except (ValueError, OSError, RuntimeError) as exc:
@@ -164,6 +174,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     report = {"model": str(args.model), "data": str(args.data), "trials": args.trials,
               "seed": args.seed, "radius": args.radius, "classes": list(classes),
+              "per_class": per_class,
               "objective_before": before, "objective_after": after, "best_T": t_best,
               "voting": voting.model_dump(mode="json"), "history": history,
               "seconds": time.perf_counter() - t0}

@@ -65,7 +65,9 @@ def check_hand_metrics(m):
     assert h["agnostic"]["eer"] == pytest.approx(2 / 3)
     assert (h["agnostic"]["n_gt"], h["agnostic"]["n_det"]) == (3, 5)
     assert h["wheelchair"]["ap"] == pytest.approx(11 / 12, abs=1e-9)
-    assert h["walker"]["ap"] == 0.0 and h["person"]["ap"] is None
+    # the default per-class protocol ("all"): the wheelchair-classed d3 still finds the walker
+    assert m["per_class"] == "all"
+    assert h["walker"]["ap"] == pytest.approx(0.25) and h["person"]["ap"] is None
 
 
 def test_cli_drow_split_end_to_end(drow_split, tmp_path, capsys):

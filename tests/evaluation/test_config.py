@@ -19,6 +19,7 @@ def test_defaults_equal_shipped_yaml():
     ("distance:\n  bin: 1.0\n", "distance.bin"),
     ("distance:\n  bin_m: -1\n", "distance.bin_m"),
     ("headline_radius: '0.5'\n", "headline_radius"),
+    ("per_class: top2\n", "per_class"),
 ])
 def test_bad_keys_name_file_and_key(tmp_path, text, key):
     p = tmp_path / "e.yaml"

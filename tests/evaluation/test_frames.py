@@ -56,7 +56,8 @@ def test_class_scores_and_ignored_classes():
              (3.0, 0.0, 0.9, "person", {"person": 1.0}))                     # not evaluated
     fr = EvalFrames.build(("wheelchair", "walker"), [("x", ann, d)])
     assert fr.det_cls.tolist() == [1, 0] and fr.det_score.tolist() == [0.8, 0.5]
-    np.testing.assert_allclose(fr.det_class_score, [[0.8 * 0.25, 0.8 * 0.75], [0.5, 0.5]])
+    # without probs a detection scores only for its own class
+    np.testing.assert_allclose(fr.det_class_score, [[0.8 * 0.25, 0.8 * 0.75], [0.5, 0.0]])
     assert fr.gt_cls.tolist() == [1] and fr.gt_start.tolist() == [0, 1]
     np.testing.assert_allclose(fr.gt_xy, [[1.0, 0.0]], atol=1e-12)
 

@@ -16,9 +16,9 @@ from evaluation.pr import (PRCurve, average_precision, equal_error_rate, match_f
 RADII = (0.1, 0.3, 0.5, 0.7, 0.9)
 
 
-def hand_curves():
+def hand_curves(per_class="argmax"):
     frames = EvalFrames.build(CLASSES, HAND_FRAMES)
-    return {name: mm.curve(0.5) for name, mm in match_frames(frames, RADII).items()}
+    return {name: mm.curve(0.5) for name, mm in match_frames(frames, RADII, per_class).items()}
 
 
 def test_hand_example_agnostic():
@@ -59,6 +59,30 @@ def test_hand_example_per_class():
     # person: annotated, never present, never detected: undefined, not zero
     p = summary(curves["person"])
     assert p["ap"] is None and p["peak_f1"] is None and p["eer"] is None and p["n_gt"] == 0
+
+
+def test_hand_example_per_class_all_detections():
+    # the DROW protocol: every detection is a candidate of every class it has a score for
+    curves = hand_curves("all")
+    assert curves["agnostic"].tp.tolist() == hand_curves()["agnostic"].tp.tolist()
+    # wheelchair: d5 (a walker without probs) scores 0 for wheelchair and is no candidate, so
+    # the curve equals the argmax one
+    w = curves["wheelchair"]
+    np.testing.assert_allclose(w.thresholds, [0.9, 0.8, 0.3])
+    assert w.tp.tolist() == [1, 2, 2]
+    # walker: d3 (argmax wheelchair, p(walker) = 0.5, score 0.3) now finds K1; d5 (0.7) is the FP
+    k = curves["walker"]
+    np.testing.assert_allclose(k.thresholds, [0.7, 0.3])
+    assert k.tp.tolist() == [0, 1] and k.n_kept.tolist() == [1, 2] and k.n_gt == 1
+    # AP: flat at P = 0 from recall 0 to the first point (R = 0), then the trapezoid from
+    # (R 0, P 0) to (R 1, P 1/2): 1/4
+    assert average_precision(k) == pytest.approx(0.25, abs=1e-12)
+    assert peak_f1(k)[0] == pytest.approx(2 / 3)
+
+
+def test_unknown_per_class_mode_is_refused():
+    with pytest.raises(ValueError, match="per_class"):
+        match_frames(EvalFrames.build(CLASSES, HAND_FRAMES), RADII, "top2")
 
 
 def test_radius_changes_the_example():
@@ -184,13 +208,14 @@ def test_eer_and_peak_f1_equal_brute_force_on_random_curves():
     assert n_fp_on_top > 20  # the case that used to give EER 0 is well represented
 
 
-def reference_curve(frames: EvalFrames, name: str, radius: float):
+def reference_curve(frames: EvalFrames, name: str, radius: float, per_class: str):
     """Re-match every frame from scratch at every threshold with scipy's Hungarian method."""
     if name == "agnostic":
         d_keep, score, g_keep = np.ones(frames.det_score.size, bool), frames.det_score, None
     else:
         ci = frames.classes.index(name)
-        d_keep, score = frames.det_cls == ci, frames.det_class_score[:, ci]
+        score = frames.det_class_score[:, ci]
+        d_keep = frames.det_cls == ci if per_class == "argmax" else score > 0
         g_keep = frames.gt_cls == ci
     g_keep = np.ones(frames.gt_cls.size, bool) if g_keep is None else g_keep
     df, gf = frames.det_frame, frames.gt_frame
@@ -210,7 +235,8 @@ def reference_curve(frames: EvalFrames, name: str, radius: float):
     return points
 
 
-def test_curves_equal_rematching_every_threshold_on_random_data():
+@pytest.mark.parametrize("per_class", ["all", "argmax"])
+def test_curves_equal_rematching_every_threshold_on_random_data(per_class):
     rng = np.random.default_rng(11)
     items = []
     for i in range(60):
@@ -227,11 +253,11 @@ def test_curves_equal_rematching_every_threshold_on_random_data():
                        dict(zip(CLASSES, p))))
         items.append((f"f{i}", ann, dets(*ds)))
     frames = EvalFrames.build(CLASSES, items)
-    mm = match_frames(frames, RADII)
+    mm = match_frames(frames, RADII, per_class)
     for name in ("agnostic", *CLASSES):
         for radius in (0.3, 0.9):
             c = mm[name].curve(radius)
-            ref = reference_curve(frames, name, radius)
+            ref = reference_curve(frames, name, radius, per_class)
             assert len(ref) == len(c) > 0
             for k, (t, tp, kept, p, r) in enumerate(ref):
                 assert (c.thresholds[k], c.tp[k], c.n_kept[k]) == (t, tp, kept)

@@ -9,7 +9,8 @@ from drow_detect.data.drow_dataset import DrowRecordingWriter
 from drow_detect.data.ground_truth import Annotations
 from drow_detect.scan import DROW_N_BEAMS, Scan
 from evaluation.pr import pr_curve
-from evaluation.tune import best_common_threshold_f1, main
+from drow_detect.detector import Detector
+from evaluation.tune import best_common_threshold_f1, cache_outputs, main, score_voting
 from tests.detect.helpers import random_net
 
 
@@ -52,7 +53,7 @@ def test_hand_case_common_threshold():
     assert t in (0.6, 0.4)
 
 
-def test_tune_cli_writes_a_checkpoint_with_tuned_voting(tmp_path):
+def _val_split(tmp_path, net_seed=2):
     rng = np.random.default_rng(0)
     with DrowRecordingWriter(tmp_path / "val", "rec") as w:
         for i in range(6):
@@ -61,9 +62,14 @@ def test_tune_cli_writes_a_checkpoint_with_tuned_voting(tmp_path):
             w.add(Scan.drow(r, stamp=i * 0.1, seq=i),
                   annotations=Annotations(i, {"wheelchair": cen[:1], "walker": cen[1:],
                                               "person": np.zeros((0, 2))}))
-    ckpt = save_checkpoint(tmp_path / "m.pt", random_net(3, seed=2), DetectorConfig())
+    return tmp_path / "val", save_checkpoint(tmp_path / "m.pt", random_net(3, seed=net_seed),
+                                             DetectorConfig())
+
+
+def test_tune_cli_writes_a_checkpoint_with_tuned_voting(tmp_path):
+    val, ckpt = _val_split(tmp_path)
     out = tmp_path / "tuned.pt"
-    assert main(["--model", str(ckpt), "--data", str(tmp_path / "val"), "--out", str(out),
+    assert main(["--model", str(ckpt), "--data", str(val), "--out", str(out),
                  "--trials", "6", "-q"]) == 0
     _, cfg = load_checkpoint(out)
     report = json.loads(out.with_suffix(".tuning.json").read_text())
@@ -74,3 +80,24 @@ def test_tune_cli_writes_a_checkpoint_with_tuned_voting(tmp_path):
     best = max(report["history"], key=lambda h: h["objective"])
     assert cfg.voting.threshold == pytest.approx(best["threshold"])
     assert cfg.voting.class_weights["walker"] == pytest.approx(best["w_walker"])
+
+
+def test_tune_scores_with_the_evaluation_per_class_protocol(tmp_path):
+    # with this network the two protocols give different objectives (0.081 against 0.042)
+    val, ckpt = _val_split(tmp_path, net_seed=4)
+    detector = Detector.load(ckpt)
+    cached = cache_outputs(detector, val)
+    seen = set()
+    for per_class in ("all", "argmax"):
+        cfg = tmp_path / f"{per_class}.yaml"
+        cfg.write_text(f"per_class: {per_class}\n")
+        out = tmp_path / f"{per_class}.pt"
+        assert main(["--model", str(ckpt), "--data", str(val), "--out", str(out),
+                     "--trials", "1", "--config", str(cfg), "-q"]) == 0
+        report = json.loads(out.with_suffix(".tuning.json").read_text())
+        want, _ = score_voting(detector, cached, detector.config.voting, report["classes"], 0.5,
+                               per_class)
+        assert report["per_class"] == per_class
+        assert report["objective_before"] == pytest.approx(want)
+        seen.add(round(report["objective_before"], 6))
+    assert len(seen) == 2
