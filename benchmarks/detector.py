@@ -6,7 +6,10 @@ set so that about `--vote-fraction` of the windows vote, so the voting does real
 timings are medians over `--repeats` rounds; the stages and the baseline are interleaved in every
 round so that load from other processes hits them alike.
 
-    python benchmarks/detector.py [--repeats 200] [--threads 2] [--json]
+With ``--scans T`` (T > 1) the network is a temporal one (T input channels) and the cutout stage
+includes re-projecting the T - 1 past scans (a robot driving at 1 m/s) into the current frame.
+
+    python benchmarks/detector.py [--repeats 200] [--threads 2] [--scans 1] [--json]
 """
 
 from __future__ import annotations
@@ -24,12 +27,13 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from drow_detect.config import DetectorConfig  # noqa: E402
+from drow_detect.config import DetectorConfig, TemporalConfig  # noqa: E402
 from drow_detect.detector import Detector  # noqa: E402
 from drow_detect.fast import fast_network  # noqa: E402
 from drow_detect.network import DrowNet  # noqa: E402
 from drow_detect.scan import Scan  # noqa: E402
 from drow_detect.targets import offsets_to_xy  # noqa: E402
+from drow_detect.temporal import ScanHistory  # noqa: E402
 from drow_detect.voting import vote  # noqa: E402
 
 FLOP_PER_SCAN = 2 * 2.672e6 * 450
@@ -59,9 +63,9 @@ def synthetic_scan(seed: int = 0) -> Scan:
     return Scan.drow(r)
 
 
-def random_net(n_classes: int, seed: int = 0) -> DrowNet:
+def random_net(n_classes: int, seed: int = 0, in_channels: int = 1) -> DrowNet:
     torch.manual_seed(seed)
-    net = DrowNet(n_classes)
+    net = DrowNet(n_classes, in_channels=in_channels)
     with torch.no_grad():
         for m in net.modules():
             if isinstance(m, torch.nn.BatchNorm1d):
@@ -82,27 +86,40 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=200)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--vote-fraction", type=float, default=0.05)
+    ap.add_argument("--scans", type=int, default=1,
+                    help="scans per input (temporal model when > 1; default 1)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     load_before = os.getloadavg()[0]
 
-    config = DetectorConfig()
-    net = random_net(len(config.classes))
+    config = DetectorConfig(temporal=TemporalConfig(scans=args.scans))
+    net = random_net(len(config.classes), in_channels=args.scans)
     scan = synthetic_scan()
+    history = ScanHistory(config.temporal)
+    pose = (0.0, 0.0, 0.0)
+    if args.scans > 1:  # past scans of the same room from 8 cm steps back (1 m/s at 12.5 Hz)
+        for k in range(args.scans - 1, 0, -1):
+            past = synthetic_scan(seed=k).replace(stamp=-0.08 * k)
+            history.step(past, (-0.08 * k, 0.0, 0.0), config.cutout.padding_depth, inputs=False)
+    pad = config.cutout.padding_depth
+    temporal = args.scans > 1
     probe = Detector(net, config)
-    _, wins = probe.windows([scan])
+    _, wins = probe.windows([scan], [history.channels(scan, pose, pad)] if temporal else None)
     probs, _ = probe.run_network(wins[0][scan.valid])
     threshold = float(np.quantile(1.0 - probs[:, 0], 1.0 - args.vote_fraction))
     config = config.model_copy(update={"voting": config.voting.model_copy(
         update={"threshold": threshold})})
     det = Detector(net, config)
-    baseline_net = random_net(len(config.classes))   # the same weights, plain eager module
-    x_all = torch.from_numpy(wins[0][:, None, :].copy())
+    baseline_net = random_net(len(config.classes), in_channels=args.scans)  # same weights, eager
+    x_all = torch.from_numpy((wins[0] if temporal else wins[0][:, None, :]).copy())
     traced_net = fast_network(baseline_net, prefer="traced")  # frozen TorchScript, for context
 
+    def inputs():
+        return [history.channels(scan, pose, pad)] if temporal else None
+
     def stage_cutout():
-        return det.windows([scan])
+        return det.windows([scan], inputs())
 
     def stage_network(windows):
         return det.run_network(windows)
@@ -131,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
         t2 = time.perf_counter()
         dets = stage_voting(filled[0], probs, offsets)
         t3 = time.perf_counter()
-        det.detect(scan)
+        det.detect_batch([scan], inputs())
         t4 = time.perf_counter()
         baseline()
         t5 = time.perf_counter()
@@ -145,6 +162,7 @@ def main(argv: list[str] | None = None) -> int:
     res = {f"{k}_ms": median_ms(v) for k, v in times.items()}
     res.update(beams=scan.n_beams, windows_run=int(scan.valid.sum()), votes=n_votes,
                detections=n_det, threads=torch.get_num_threads(), repeats=args.repeats,
+               scans=args.scans,
                gflops_network=FLOP_PER_SCAN / 1e9 / (res["network_ms"] / 1e3),
                gflops_baseline=FLOP_PER_SCAN / 1e9 / (res["baseline_ms"] / 1e3),
                load_average=load_before)
@@ -153,7 +171,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     print(f"DROW detector, {scan.n_beams} beams ({res['windows_run']} windows run), "
           f"{n_votes} votes, {n_det} detections, {res['threads']} threads, "
-          f"median of {args.repeats}")
+          f"{args.scans} scan(s) per input, median of {args.repeats}")
     print(f"{'stage':<28}{'ms/scan':>10}")
     for key, name in (("cutout", "cutout"), ("network", "network (fast)"),
                       ("voting", "voting + detections"), ("total", "total detect(scan)"),

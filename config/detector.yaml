@@ -16,6 +16,13 @@ cutout:
   fixed_angular_window: false  # ablation: no resampling, the n beams around the beam
   raw: false                # ablation: raw depths in metres (no clamp, centring or division by H)
 
+temporal:                   # not in the seed paper (its follow-up, DR-SPAAM's DROW3): past scans as input channels
+  scans: 1                  # scans per input, the current one included; 1 = the paper's single-scan DROW
+  stride: 1                 # every stride-th earlier scan
+  laser_mount: [0.0, 0.0, 0.0]  # laser (x, y, yaw rad) in the odometry's base frame: base poses -> laser poses
+  max_gap_s: 1.0            # a scan more than this older than the next one breaks the history
+  max_jump_m: 1.0           # odometry moving more than this between consecutive scans breaks the history
+
 network:
   architecture: cnn         # cnn: the paper's network; mlp: fully connected layers instead (ablation)
   dropout: 0.25             # dropout after each hidden layer (training only)

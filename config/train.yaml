@@ -20,5 +20,6 @@ optimiser:
   weight_decay: 0.0               # L2 weight decay
   schedule: constant              # constant (the paper) or cosine: lr decays along a half cosine over epochs x batches
   final_lr_factor: 0.01           # cosine: the last learning rate as a share of lr
+window_dtype: float32             # training windows in memory: float32, or float16 (half the memory; temporal models)
 val_max_windows: 200000           # validation windows (a fixed random subset) per epoch
 num_threads: 0                    # torch intra-op threads; 0 keeps torch's default

@@ -43,6 +43,27 @@ class CutoutConfig(FrozenConfig):
     """Ablation: raw depths in metres (no clamp, no centring, no division by H)."""
 
 
+class TemporalConfig(FrozenConfig):
+    """Temporal input (not in the seed paper; its follow-up and DR-SPAAM's DROW3 baseline): past
+    scans, moved into the current laser frame with odometry, as extra input channels.
+
+    Each window then has `scans` channels: the current scan's cutout, then the same window
+    (same angles, same centre depth r) cut from the scans `stride`, 2 `stride`, ... scans back,
+    each re-projected into the current laser frame. 1 is the paper's single-scan detector."""
+
+    scans: int = Field(1, ge=1, le=16)
+    """Scans per input, the current one included (1: single-scan DROW, no odometry needed)."""
+    stride: int = Field(1, ge=1)
+    """Take every stride-th earlier scan."""
+    laser_mount: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """(x, y, yaw in rad) of the laser in the frame odometry gives (base_link), to turn odometry
+    poses into laser poses when the data give base poses (DROW .odom2, /odom)."""
+    max_gap_s: float = Field(1.0, gt=0)
+    """A past scan more than this older than the scan before it breaks the history (a gap)."""
+    max_jump_m: float = Field(1.0, gt=0)
+    """Odometry moving more than this between consecutive scans breaks the history (a jump)."""
+
+
 class NetworkConfig(FrozenConfig):
     """The paper's 1-D CNN (or, for the ablation study, an MLP over the same windows)."""
 
@@ -109,6 +130,7 @@ class DetectorConfig(FrozenConfig):
     classes: tuple[str, ...] = ("wheelchair", "walker", "person")
     """Detected classes, in output order (after the background logit)."""
     cutout: CutoutConfig = CutoutConfig()
+    temporal: TemporalConfig = TemporalConfig()
     network: NetworkConfig = NetworkConfig()
     labels: LabelConfig = LabelConfig()
     voting: VotingConfig = VotingConfig()

@@ -113,17 +113,22 @@ def _gather_area(f: np.ndarray, u: np.ndarray, width: np.ndarray, row_scan: np.n
 
 
 def cutout_windows(ranges: np.ndarray, angle_increment: float | np.ndarray,
-                   cfg: CutoutConfig) -> np.ndarray:
+                   cfg: CutoutConfig, depth: np.ndarray | None = None) -> np.ndarray:
     """Windows (..., N, n) float32 of ranges (N,) or (B, N), one increment per scan.
 
     No-return readings (0, NaN, inf) become the padding depth; pass `Scan.filled` ranges to also
-    honour a scan's [range_min, range_max].
+    honour a scan's [range_min, range_max]. `depth` (same shape; default: `ranges`) gives each
+    window's centre depth r, which sets its angles and its centring, while the samples are read
+    from `ranges`: a temporal input cuts past scans at the current scan's windows.
     """
     f = fill_no_return(ranges, cfg.padding_depth)
     if f.ndim not in (1, 2) or f.shape[-1] == 0:
         raise ValueError(f"ranges must be (N,) or (B, N) with N > 0, got {f.shape}")
+    d = f if depth is None else fill_no_return(depth, cfg.padding_depth)
+    if d.shape != f.shape:
+        raise ValueError(f"depth {d.shape} and ranges {f.shape} must have the same shape")
     pad = cfg.padding_depth
-    u, spacing = sample_indices(f, angle_increment, cfg)
+    u, spacing = sample_indices(d, angle_increment, cfg)
     shape = u.shape
     f2 = f.reshape(-1, f.shape[-1])
     n_beams, n = f2.shape[1], shape[-1]
@@ -146,7 +151,7 @@ def cutout_windows(ranges: np.ndarray, angle_increment: float | np.ndarray,
     if cfg.raw:
         out[...] = win
         return out.reshape(shape)
-    r = f2.reshape(-1, 1)
+    r = d.reshape(-1, 1)
     h = cfg.depth_clamp
     win -= r                      # clamping to [r - H, r + H] == clamping win - r to [-H, H]
     if cfg.clamp:
@@ -172,3 +177,24 @@ def batch_cutouts(scans: Sequence[Scan], cfg: CutoutConfig) -> np.ndarray:
     ranges = np.stack([s.filled(cfg.padding_depth) for s in scans])
     inc = np.array([s.angle_increment for s in scans])
     return cutout_windows(ranges, inc, cfg)
+
+
+def temporal_windows(channels: np.ndarray, angle_increment: float | np.ndarray,
+                     cfg: CutoutConfig) -> np.ndarray:
+    """Windows (..., N, T, n) float32 of input ranges (T, N) or (B, T, N) (`ScanHistory`).
+
+    Channel 0 is the current scan; every channel is cut at the current scan's windows (its
+    depths set the angles and the centring), so a static world gives T equal windows.
+    """
+    c = np.asarray(channels, dtype=np.float64)
+    if c.ndim not in (2, 3) or c.shape[-1] == 0 or c.shape[-2] == 0:
+        raise ValueError(f"channels must be (T, N) or (B, T, N) with T, N > 0, got {c.shape}")
+    single = c.ndim == 2
+    c3 = c[None] if single else c
+    b, t, n_beams = c3.shape
+    inc = np.broadcast_to(np.asarray(angle_increment, dtype=np.float64), (b,))
+    depth = np.repeat(c3[:, :1], t, axis=1).reshape(b * t, n_beams)
+    win = cutout_windows(c3.reshape(b * t, n_beams), np.repeat(inc, t), cfg, depth=depth)
+    out = win.reshape(b, t, n_beams, -1).transpose(0, 2, 1, 3)
+    out = np.ascontiguousarray(out)
+    return out[0] if single else out

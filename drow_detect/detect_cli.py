@@ -15,25 +15,36 @@ from typing import Iterator
 
 from tqdm import tqdm
 
+import numpy as np
+
+from drow_detect.config import DetectorConfig
 from drow_detect.data.drow_dataset import CSV_SUFFIX, read_recording, read_split
 from drow_detect.data.ground_truth import Annotations
 from drow_detect.data.mcap_io import McapLog
+from drow_detect.data.sources import scan_streams, stream_inputs
 from drow_detect.detections_io import ScanDetections, dumps_line
 from drow_detect.detector import Detector
 from drow_detect.scan import Scan
 
 
-def iter_scans(path: Path, topic: str | None) -> Iterator[tuple[Scan, Annotations | None]]:
-    """Every scan at `path` with its annotations where it has some."""
+def iter_scans(path: Path, topic: str | None, config: DetectorConfig | None = None,
+               odom_topic: str | None = None
+               ) -> Iterator[tuple[Scan, Annotations | None, np.ndarray | None]]:
+    """Every scan at `path` with its annotations where it has some, and, for a temporal
+    `config`, its input ranges (past scans re-projected with the odometry of `path`)."""
+    if config is not None and config.temporal.scans > 1:
+        for stream in scan_streams(path, True, topic, odom_topic):
+            yield from stream_inputs(stream, config, want=lambda scan, ann: True)
+        return
     if path.suffix == ".mcap":
         for scan in McapLog(path).scans(topic):
-            yield scan, None
+            yield scan, None, None
         return
     recordings = ([read_recording(path)] if path.name.endswith(CSV_SUFFIX)
                   else read_split(path))
     for rec in recordings:
         for scan in rec.scans():
-            yield scan, rec.annotations.get(scan.seq)  # type: ignore[arg-type]
+            yield scan, rec.annotations.get(scan.seq), None  # type: ignore[arg-type]
 
 
 def _batches(first: tuple, scans: Iterator, size: int) -> Iterator[list]:
@@ -60,6 +71,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, required=True, help="detections JSON Lines file")
     p.add_argument("--model", type=Path, help="checkpoint (default: the shipped model)")
     p.add_argument("--topic", help="LaserScan topic of an MCAP log (needed if it has several)")
+    p.add_argument("--odom-topic", help="temporal models: the Odometry topic of an MCAP log "
+                                        "(needed if it has several)")
+    p.add_argument("--laser-mount", type=float, nargs=3, metavar=("X", "Y", "YAW"),
+                   help="temporal models: the laser's pose on the robot base (m, m, rad), "
+                        "replacing the model's temporal.laser_mount")
     p.add_argument("--device", default="cpu", help="cpu (default) or cuda")
     p.add_argument("--batch", type=int, default=8, help="scans per network call")
     p.add_argument("--plot", type=Path, metavar="DIR", help="write PNGs of scans here")
@@ -71,7 +87,9 @@ def main(argv: list[str] | None = None) -> int:
     n = n_det = 0
     try:
         detector = Detector.load(args.model, device=args.device)
-        scans = iter_scans(args.input, args.topic)
+        if args.laser_mount is not None:
+            detector = detector.with_laser_mount(tuple(args.laser_mount))
+        scans = iter_scans(args.input, args.topic, detector.config, args.odom_topic)
         if args.max_scans is not None:
             scans = islice(scans, args.max_scans)
         first = next(scans, None)  # open and check the input before creating the output
@@ -80,8 +98,9 @@ def main(argv: list[str] | None = None) -> int:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         with args.out.open("w") as fp, tqdm(unit="scan", desc="drow-detect") as bar:
             for pending in _batches(first, scans, max(args.batch, 1)):
-                results = detector.detect_batch([s for s, _ in pending])
-                for (scan, ann), dets in zip(pending, results):
+                inputs = [ch for _, _, ch in pending] if detector.temporal else None
+                results = detector.detect_batch([s for s, _, _ in pending], inputs)
+                for (scan, ann, _), dets in zip(pending, results):
                     fp.write(dumps_line(ScanDetections(scan.seq, scan.stamp, scan.frame_id,
                                                        tuple(dets))) + "\n")
                     if args.plot and (ann is not None or n % max(args.plot_every, 1) == 0):

@@ -2,12 +2,13 @@
 
 `Detector` wraps a trained `DrowNet` with its `DetectorConfig`; `Detector.load` builds one from a
 checkpoint (default: the weights shipped inside the package). Detections are in the scan's own
-(laser) frame.
+(laser) frame. Temporal models (`temporal.scans` > 1) take each scan with its re-projected past
+scans (`drow_detect.temporal`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -16,11 +17,12 @@ import torch
 
 from drow_detect.checkpoint import load_checkpoint
 from drow_detect.config import DetectorConfig, VotingConfig
-from drow_detect.cutout import cutout_windows
+from drow_detect.cutout import cutout_windows, temporal_windows
 from drow_detect.fast import fast_network
 from drow_detect.network import DrowNet, build_network
 from drow_detect.scan import Scan
 from drow_detect.targets import offsets_to_xy
+from drow_detect.temporal import ScanHistory
 from drow_detect.voting import GridDetections, vote
 from drow_detect.yaml_config import config_from_mapping
 
@@ -56,7 +58,12 @@ def _device(device: str | torch.device) -> torch.device:
 
 
 class Detector:
-    """Single-scan DROW detection with a trained network (CPU unless a CUDA device is asked for)."""
+    """DROW detection with a trained network (CPU unless a CUDA device is asked for).
+
+    A single-scan model (the paper's) detects each scan on its own (`detect`, `detect_batch`); a
+    temporal one (`temporal`) also needs the scan's past, re-projected with odometry: use
+    `detect_sequence` along a laser stream, or pass the `inputs` of a `history()`.
+    """
 
     def __init__(self, model: torch.nn.Module, config: DetectorConfig | None = None,
                  device: str | torch.device = "cpu") -> None:
@@ -68,6 +75,9 @@ class Detector:
         if getattr(model, "n_samples", None) != self.config.cutout.n_samples:
             raise ValueError(f"model takes windows of {getattr(model, 'n_samples', '?')} samples, "
                              f"config cutout.n_samples is {self.config.cutout.n_samples}")
+        if getattr(model, "in_channels", 1) != self.config.temporal.scans:
+            raise ValueError(f"model takes {getattr(model, 'in_channels', 1)} input channel(s), "
+                             f"config temporal.scans is {self.config.temporal.scans}")
         self.device = _device(device)
         if self.config.inference.num_threads > 0:
             torch.set_num_threads(self.config.inference.num_threads)
@@ -100,10 +110,44 @@ class Detector:
         model.load_state_dict(state)
         return cls(model, config, device)
 
+    def with_laser_mount(self, mount: tuple[float, float, float]) -> "Detector":
+        """This detector for a robot whose laser sits at `mount` (x, y, yaw) on the base (the
+        pose that turns base odometry into laser poses for temporal inputs); same network."""
+        from drow_detect.temporal import check_pose
+        temporal = self.config.temporal.model_copy(
+            update={"laser_mount": check_pose(mount, "laser mount")})
+        other = object.__new__(Detector)
+        other.__dict__.update(self.__dict__)
+        other.config = self.config.model_copy(update={"temporal": temporal})
+        return other
+
     # -- the stages (public so that benchmarks and training can time and reuse them) -----
 
-    def windows(self, scans: Sequence[Scan]) -> tuple[list[np.ndarray], list[np.ndarray]]:
-        """Per scan its filled ranges (N,) and windows (N, n), batched over equal beam counts."""
+    @property
+    def temporal(self) -> bool:
+        """Whether the model takes past scans too (`temporal.scans` > 1): it then needs each
+        scan's input ranges (`inputs`, from `drow_detect.temporal.ScanHistory`)."""
+        return self.config.temporal.scans > 1
+
+    def _check_inputs(self, scans: Sequence[Scan], inputs: Sequence[np.ndarray] | None) -> None:
+        t = self.config.temporal.scans
+        if inputs is None:
+            if t > 1:
+                raise ValueError(f"this model is temporal ({t} scans per input): pass each scan's "
+                                 f"input ranges (ScanHistory.step), or use detect_sequence")
+            return
+        if len(inputs) != len(scans):
+            raise ValueError(f"{len(inputs)} inputs for {len(scans)} scans")
+        for s, ch in zip(scans, inputs):
+            if np.shape(ch) != (t, s.n_beams):
+                raise ValueError(f"scan at stamp {s.stamp:.6f}: inputs must be ({t}, "
+                                 f"{s.n_beams}) ranges, got {np.shape(ch)}")
+
+    def windows(self, scans: Sequence[Scan], inputs: Sequence[np.ndarray] | None = None
+                ) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """Per scan its filled ranges (N,) and windows (N, n) (temporal: (N, T, n) from
+        `inputs`), batched over equal beam counts."""
+        self._check_inputs(scans, inputs)
         cfg = self.config.cutout
         filled = [s.filled(cfg.padding_depth) for s in scans]
         wins: list[np.ndarray | None] = [None] * len(scans)
@@ -113,13 +157,16 @@ class Detector:
         for idx in by_count.values():
             ranges = np.stack([filled[i] for i in idx])
             inc = np.array([scans[i].angle_increment for i in idx])
-            batch = cutout_windows(ranges, inc, cfg)
+            if self.temporal:
+                batch = temporal_windows(np.stack([inputs[i] for i in idx]), inc, cfg)  # type: ignore[index]
+            else:
+                batch = cutout_windows(ranges, inc, cfg)
             for j, i in enumerate(idx):
                 wins[i] = batch[j]
         return filled, wins  # type: ignore[return-value]
 
     def run_network(self, windows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Class probabilities (M, 1 + C) and offsets (M, 2) of windows (M, n)."""
+        """Class probabilities (M, 1 + C) and offsets (M, 2) of windows (M, n) or (M, T, n)."""
         n_cls = 1 + len(self.classes)
         m = windows.shape[0]
         if m == 0:
@@ -129,7 +176,8 @@ class Detector:
         with torch.inference_mode():
             x_all = torch.from_numpy(np.ascontiguousarray(windows, dtype=np.float32))
             for start in range(0, m, step):
-                x = x_all[start:start + step].unsqueeze(1).to(self.device)
+                x = x_all[start:start + step]
+                x = (x.unsqueeze(1) if x.dim() == 2 else x).to(self.device)
                 outs.append(self.net(x).reshape(x.shape[0], -1).float().cpu())
             out = torch.cat(outs) if len(outs) > 1 else outs[0]
             probs = torch.softmax(out[:, :n_cls], dim=1)
@@ -149,15 +197,17 @@ class Detector:
         """Detections of one scan, by decreasing score."""
         return self.detect_batch([scan])[0]
 
-    def votes(self, scans: Sequence[Scan]) -> list[tuple[np.ndarray, np.ndarray]]:
+    def votes(self, scans: Sequence[Scan], inputs: Sequence[np.ndarray] | None = None
+              ) -> list[tuple[np.ndarray, np.ndarray]]:
         """Per scan its windows' votes: predicted centres (M, 2) and softmax (M, 1 + C).
 
         One network call for all the scans' windows; windows on no-return beams are skipped when
         `voting.skip_no_return`. This is everything before voting (tuning re-votes these).
+        A temporal model needs each scan's `inputs` (T, N).
         """
         if not scans:
             return []
-        filled, wins = self.windows(scans)
+        filled, wins = self.windows(scans, inputs)
         keep = [s.valid if self.config.voting.skip_no_return else np.ones(s.n_beams, bool)
                 for s in scans]
         probs, offsets = self.run_network(np.concatenate([w[k] for w, k in zip(wins, keep)]))
@@ -170,7 +220,38 @@ class Detector:
             start = stop
         return out
 
-    def detect_batch(self, scans: Sequence[Scan]) -> list[list[Detection]]:
-        """Detections of each scan; one network call for all their windows."""
+    def detect_batch(self, scans: Sequence[Scan], inputs: Sequence[np.ndarray] | None = None
+                     ) -> list[list[Detection]]:
+        """Detections of each scan; one network call for all their windows (a temporal model
+        needs their `inputs`, see `votes`)."""
         return [self.to_detections(vote(xy, p, self.classes, self.config.voting))
-                for xy, p in self.votes(scans)]
+                for xy, p in self.votes(scans, inputs)]
+
+    def history(self) -> ScanHistory:
+        """An empty history of this model's temporal input, for one laser stream."""
+        return ScanHistory(self.config.temporal)
+
+    def detect_sequence(self, items: Iterable[tuple[Scan, Sequence[float] | None]],
+                        batch_scans: int = 16, history: ScanHistory | None = None
+                        ) -> Iterator[list[Detection]]:
+        """Detections of every scan of one laser stream, in order, from (scan, laser pose).
+
+        The pose is the laser's (x, y, phi) in a fixed (odometry) frame at the scan's stamp; a
+        single-scan model ignores it (it may be None). Scans are run `batch_scans` at a time.
+        """
+        history = history if history is not None else self.history()
+        pad = self.config.cutout.padding_depth
+        scans: list[Scan] = []
+        inputs: list[np.ndarray] = []
+        for scan, pose in items:
+            if self.temporal:
+                if pose is None:
+                    raise ValueError(f"scan at stamp {scan.stamp:.6f}: a temporal model needs "
+                                     f"the laser pose of every scan")
+                inputs.append(history.step(scan, pose, pad))  # type: ignore[arg-type]
+            scans.append(scan)
+            if len(scans) >= batch_scans:
+                yield from self.detect_batch(scans, inputs if self.temporal else None)
+                scans, inputs = [], []
+        if scans:
+            yield from self.detect_batch(scans, inputs if self.temporal else None)

@@ -46,7 +46,7 @@ def fold_batch_norm(net: DrowNet) -> list[tuple[torch.Tensor, torch.Tensor]]:
 
 
 class FoldedDrowNet(nn.Module):
-    """The inference-only DrowNet: folded 1xk convolutions, ReLU, max-pools; (B, 1, n) -> (B, out)."""
+    """The inference-only DrowNet: folded 1xk convolutions, ReLU, max-pools; (B, C, n) -> (B, out)."""
 
     def __init__(self, net: DrowNet) -> None:
         super().__init__()
@@ -58,9 +58,10 @@ class FoldedDrowNet(nn.Module):
                 conv.bias.copy_(b)
             self.convs.append(conv)
         self.n_hidden = len(self.convs) - 1
+        self.in_channels = net.in_channels
 
     def forward(self, windows: torch.Tensor) -> torch.Tensor:
-        h = windows.reshape(windows.shape[0], 1, 1, windows.shape[-1])
+        h = windows.reshape(windows.shape[0], self.in_channels, 1, windows.shape[-1])
         for i in range(self.n_hidden):
             h = F.relu(self.convs[i](h))
             if i in POOL_AFTER:
@@ -69,17 +70,21 @@ class FoldedDrowNet(nn.Module):
 
 
 class FusedDrowNet(nn.Module):
-    """Folded DrowNet in NHWC with oneDNN conv+ReLU kernels; (B, 1, n) or (B, n) -> (B, out)."""
+    """Folded DrowNet in NHWC with oneDNN conv+ReLU kernels; (B, C, n) (or (B, n) for C = 1) ->
+    (B, out)."""
 
     def __init__(self, net: DrowNet, plan_batch: int = 450) -> None:
         super().__init__()
         layers = fold_batch_norm(net)
         self.n_samples = net.n_samples
-        w0, b0 = layers[0]                                   # (64, 1, 5)
+        w0, b0 = layers[0]                                   # (64, C, 5)
         self.k0 = w0.shape[2]
         self.c0 = w0.shape[0]
-        # (k0 + 1, 64): the taps, then the bias (met by a column of ones in the im2col matrix)
-        self.w0 = torch.cat([w0.reshape(self.c0, self.k0).t(), b0[None, :]]).contiguous()
+        self.in_channels = w0.shape[1]
+        self.taps = self.in_channels * self.k0
+        # (C k0 + 1, 64): the taps (channel-major), then the bias (met by a column of ones in
+        # the im2col matrix)
+        self.w0 = torch.cat([w0.reshape(self.c0, self.taps).t(), b0[None, :]]).contiguous()
         conv = torch.ops.mkldnn._convolution_pointwise
         reorder = torch.ops.mkldnn._reorder_convolution_weight
         self._conv = conv
@@ -102,11 +107,15 @@ class FusedDrowNet(nn.Module):
 
     def forward(self, windows: torch.Tensor) -> torch.Tensor:
         b = windows.shape[0]
-        x = windows.reshape(b, self.n_samples)
+        x = windows.reshape(b, self.in_channels, self.n_samples)
         lo = self.n_samples - self.k0 + 1
-        cols = torch.ones(b, lo, self.k0 + 1)
-        cols[:, :, : self.k0] = x.unfold(1, self.k0, 1)            # (B, L, k0) taps
-        h = torch.mm(cols.view(b * lo, self.k0 + 1), self.w0).relu_()   # (B * L, C) = NHWC
+        cols = torch.ones(b, lo, self.taps + 1)
+        if self.in_channels == 1:
+            cols[:, :, : self.taps] = x[:, 0].unfold(1, self.k0, 1)      # (B, L, k0) taps
+        else:                                                   # (B, C, L, k0) -> (B, L, C k0)
+            cols[:, :, : self.taps] = x.unfold(2, self.k0, 1).permute(0, 2, 1, 3).reshape(
+                b, lo, self.taps)
+        h = torch.mm(cols.view(b * lo, self.taps + 1), self.w0).relu_()  # (B * L, C) = NHWC
         length, chans = lo, self.c0
         for w, bias, pool in self.hidden:
             nchw = h.view(b, 1, length, chans).permute(0, 3, 1, 2)      # channels-last view
@@ -119,10 +128,11 @@ class FusedDrowNet(nn.Module):
         return torch.addmm(self.bh, h.reshape(b, length * chans), self.wh)
 
 
-def _agrees(candidate: nn.Module, reference: nn.Module, n_samples: int) -> bool:
+def _agrees(candidate: nn.Module, reference: nn.Module, n_samples: int, in_channels: int = 1
+            ) -> bool:
     """Whether `candidate` runs and matches `reference` on a random probe batch."""
     gen = torch.Generator().manual_seed(0)
-    probe = torch.rand(13, 1, n_samples, generator=gen) * 2 - 1
+    probe = torch.rand(13, in_channels, n_samples, generator=gen) * 2 - 1
     with torch.inference_mode():
         want = reference(probe)
         got = candidate(probe)
@@ -141,7 +151,7 @@ def fast_network(net: DrowNet, example_batch: int = 64, prefer: str = "fused") -
     if prefer == "fused":
         try:
             fused = FusedDrowNet(net).eval()
-            if _agrees(fused, folded, net.n_samples):
+            if _agrees(fused, folded, net.n_samples, net.in_channels):
                 return fused
         except (RuntimeError, AttributeError, ValueError):  # op missing in this torch build
             pass
@@ -154,12 +164,12 @@ def traced_network(net: DrowNet, folded: nn.Module, example_batch: int = 64) -> 
     TorchScript is deprecated in recent torch; should tracing fail, the folded eager module is
     returned (same results, somewhat slower).
     """
-    example = torch.zeros(example_batch, 1, net.n_samples)
+    example = torch.zeros(example_batch, net.in_channels, net.n_samples)
     with torch.inference_mode(False), torch.no_grad(), warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)
         try:
             traced = torch.jit.optimize_for_inference(torch.jit.trace(folded, example))
-            if _agrees(traced, folded, net.n_samples):
+            if _agrees(traced, folded, net.n_samples, net.in_channels):
                 return traced
             warnings.warn("the traced DROW net disagrees with the eager one; using the eager net",
                           RuntimeWarning, stacklevel=2)

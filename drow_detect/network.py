@@ -58,20 +58,27 @@ def output_length(n_samples: int) -> int:
 
 
 class DrowNet(nn.Module):
-    """Windows (B, 1, n) -> (B, 1 + n_classes + 2): class logits then (dx, dy)."""
+    """Windows (B, C, n) -> (B, 1 + n_classes + 2): class logits then (dx, dy).
+
+    C = `in_channels`: 1 for the paper's single-scan windows (which may also be given as (B, n)),
+    T for temporal inputs (the current scan's window first, `drow_detect.temporal`).
+    """
 
     def __init__(self, n_classes: int, n_samples: int = 48, dropout: float = 0.25,
-                 batch_norm_eps: float = 1e-5) -> None:
+                 batch_norm_eps: float = 1e-5, in_channels: int = 1) -> None:
         super().__init__()
         if n_classes < 1:
             raise ValueError(f"DrowNet needs at least one class, got {n_classes}")
         if output_length(n_samples) != 1:
             raise ValueError(f"DrowNet's valid convolutions need windows of 48 or 49 samples "
                              f"(one output per window), got n = {n_samples}")
+        if in_channels < 1:
+            raise ValueError(f"DrowNet needs at least one input channel, got {in_channels}")
         self.n_classes = n_classes
         self.n_samples = n_samples
+        self.in_channels = in_channels
         layers: list[nn.Module] = []
-        c_in = 1
+        c_in = in_channels
         for i, (c_out, k) in enumerate(HIDDEN):
             layers += [nn.Conv1d(c_in, c_out, k, bias=False),
                        nn.BatchNorm1d(c_out, eps=batch_norm_eps),
@@ -88,7 +95,7 @@ class DrowNet(nn.Module):
     @classmethod
     def from_config(cls, config: DetectorConfig) -> "DrowNet":
         return cls(len(config.classes), config.cutout.n_samples, config.network.dropout,
-                   config.network.batch_norm_eps)
+                   config.network.batch_norm_eps, config.temporal.scans)
 
     def forward(self, windows: torch.Tensor) -> torch.Tensor:
         if windows.dim() == 2:
@@ -108,14 +115,16 @@ class DrowMLP(nn.Module):
     """
 
     def __init__(self, n_classes: int, n_samples: int = 48, hidden: tuple[int, ...] = (256, 256),
-                 dropout: float = 0.25, batch_norm_eps: float = 1e-5) -> None:
+                 dropout: float = 0.25, batch_norm_eps: float = 1e-5, in_channels: int = 1
+                 ) -> None:
         super().__init__()
         if n_classes < 1:
             raise ValueError(f"DrowMLP needs at least one class, got {n_classes}")
         self.n_classes = n_classes
         self.n_samples = n_samples
+        self.in_channels = in_channels
         layers: list[nn.Module] = []
-        width = n_samples
+        width = n_samples * in_channels
         for h in hidden:
             layers += [nn.Linear(width, h, bias=False), nn.BatchNorm1d(h, eps=batch_norm_eps),
                        nn.ReLU(inplace=True), FastDropout(dropout)]
@@ -134,5 +143,5 @@ def build_network(config: DetectorConfig) -> nn.Module:
     net = config.network
     if net.architecture == "mlp":
         return DrowMLP(len(config.classes), config.cutout.n_samples, net.mlp_hidden,
-                       net.dropout, net.batch_norm_eps)
+                       net.dropout, net.batch_norm_eps, config.temporal.scans)
     return DrowNet.from_config(config)

@@ -50,6 +50,10 @@ class TrainConfig(FrozenConfig):
     offset_weight: float = Field(1.0, ge=0)
     """Weight of the offset RMSE against the class NLL in the loss."""
     optimiser: OptimiserConfig = OptimiserConfig()
+    window_dtype: Literal["float32", "float16"] = "float32"
+    """How training windows are held in memory; float16 halves it (a temporal model's windows
+    are T times larger) at a rounding of at most 1/2048 of H, far below the scanner's noise;
+    batches are computed in float32 either way."""
     val_max_windows: int = Field(200_000, ge=1)
     """Cap on validation windows (a fixed random subset) to keep validation quick."""
     num_threads: int = Field(0, ge=0)

@@ -24,8 +24,8 @@ from tqdm import tqdm
 
 from drow_detect.checkpoint import save_checkpoint
 from drow_detect.config import DetectorConfig, load_detector_config
-from drow_detect.cutout import scan_cutouts
-from drow_detect.data.sources import annotated_scans
+from drow_detect.cutout import scan_cutouts, temporal_windows
+from drow_detect.data.sources import annotated_inputs, annotated_scans
 from drow_detect.network import build_network, split_outputs
 from drow_detect.targets import window_targets
 from drow_detect.train_config import OptimiserConfig, TrainConfig
@@ -37,7 +37,7 @@ log = logging.getLogger(__name__)
 class WindowSet:
     """All training windows of some annotated scans with their labels and offset targets."""
 
-    windows: np.ndarray  # (M, n) float32
+    windows: np.ndarray  # (M, n), or (M, T, n) for a temporal model; float32 or float16
     labels: np.ndarray  # (M,) int64, 0 = background, 1 + k = classes[k]
     offsets: np.ndarray  # (M, 2) float32, (dx, dy); zero for background
     n_scans: int
@@ -52,24 +52,28 @@ class WindowSet:
 
 
 def build_windows(sources: Iterable[str | Path], config: DetectorConfig,
-                  progress: bool = False) -> WindowSet:
+                  progress: bool = False, dtype: str = "float32") -> WindowSet:
     """Cut every annotated scan of `sources` into windows with labels and offsets.
 
     Windows centred on a no-return beam are left out when the detector skips them at inference
-    (`voting.skip_no_return`), so training sees what inference runs on.
+    (`voting.skip_no_return`), so training sees what inference runs on. A temporal model
+    (`temporal.scans` > 1) gets (T, n) windows from each scan and its re-projected past scans.
     """
     wins, labs, offs = [], [], []
     n_scans = 0
     radius = config.labels.radius
+    temporal = config.temporal.scans > 1
     for source in sources:
-        it = annotated_scans(source)
-        for scan, ann in tqdm(it, desc=f"windows {Path(source).name}", unit="scan",
-                              disable=not progress, leave=False):
-            w = scan_cutouts(scan, config.cutout)
+        it = (annotated_inputs(source, config) if temporal
+              else ((scan, ann, None) for scan, ann in annotated_scans(source)))
+        for scan, ann, ch in tqdm(it, desc=f"windows {Path(source).name}", unit="scan",
+                                  disable=not progress, leave=False):
+            w = (temporal_windows(ch, scan.angle_increment, config.cutout) if temporal
+                 else scan_cutouts(scan, config.cutout))
             r = scan.filled(config.cutout.padding_depth)
             lab, off = window_targets(r, scan.angles, ann, config.classes, radius)
             keep = scan.valid if config.voting.skip_no_return else slice(None)
-            wins.append(w[keep])
+            wins.append(w[keep].astype(dtype, copy=False))
             labs.append(lab[keep])
             offs.append(off[keep].astype(np.float32))
             n_scans += 1
@@ -124,11 +128,11 @@ class BatchSampler:
         n_fg = int(round(cfg.batch_size * cfg.object_fraction))
         idx = np.concatenate([rng.choice(self.fg, n_fg),
                               rng.choice(self.bg, cfg.batch_size - n_fg)])
-        win = self.data.windows[idx].copy()
+        win = self.data.windows[idx].astype(np.float32)  # a copy, in float32
         off = self.data.offsets[idx].copy()
         if cfg.flip:
             flip = rng.random(len(idx)) < 0.5
-            win[flip] = win[flip, ::-1]
+            win[flip] = win[flip][..., ::-1]  # along the samples (of every channel)
             off[flip, 0] *= -1.0
         if cfg.target_noise > 0:
             off *= (1.0 + cfg.target_noise * rng.standard_normal((len(idx), 1))).astype(np.float32)
@@ -145,7 +149,7 @@ def evaluate_windows(model: torch.nn.Module, data: WindowSet, n_classes: int, of
     n_fg = correct = fg_found = 0
     for start in range(0, len(idx), chunk):
         j = idx[start:start + chunk]
-        out = model(torch.from_numpy(data.windows[j]))
+        out = model(torch.from_numpy(data.windows[j].astype(np.float32, copy=False)))
         lab = torch.from_numpy(data.labels[j])
         off = torch.from_numpy(data.offsets[j])
         logits, pred = split_outputs(out, n_classes)
@@ -177,8 +181,8 @@ def train(cfg: TrainConfig, out_dir: str | Path, resume: bool = False, progress:
     n_classes = len(det_cfg.classes)
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
-    train_set = build_windows(cfg.train_data, det_cfg, progress)
-    val_set = build_windows(cfg.val_data, det_cfg, progress)
+    train_set = build_windows(cfg.train_data, det_cfg, progress, cfg.window_dtype)
+    val_set = build_windows(cfg.val_data, det_cfg, progress, cfg.window_dtype)
     log.info("train windows %s from %d scans; val %d windows from %d scans",
              train_set.class_counts(det_cfg.classes), train_set.n_scans, len(val_set),
              val_set.n_scans)

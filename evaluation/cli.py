@@ -24,7 +24,8 @@ from drow_detect.yaml_config import config_from_mapping
 from evaluation.config import load_evaluation_config
 from evaluation.frames import (EvalFrames, annotated_classes, detection_files, drow_frames,
                                drow_recordings, drow_scans, is_mcap, join_by_stamp, join_drow,
-                               mcap_frames, mcap_scans, read_detection_lines, run_detector)
+                               mcap_frames, mcap_inputs, mcap_scans, read_detection_lines,
+                               run_detector)
 from evaluation.plots import write_plots
 from evaluation.report import evaluate, metrics, report_markdown, write_metrics
 
@@ -80,13 +81,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="score threshold of the distance figures (default: peak-F1 threshold)")
     p.add_argument("--scan-topic", default=None,
                    help="MCAP LaserScan topic to run the model on (default: all of them)")
+    p.add_argument("--odom-topic", default=None,
+                   help="temporal models on an MCAP log: its Odometry topic (default: the only one)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress output")
     return p
 
 
 def detector_frames(detector, data: Path, cfg, wanted: tuple[str, ...] | None = None,
-                    scan_topic: str | None = None, progress: bool = False) -> EvalFrames:
+                    scan_topic: str | None = None, progress: bool = False,
+                    odom_topic: str | None = None) -> EvalFrames:
     """Annotated frames of `data` with the detections `detector` computes on their scans.
 
     `wanted` defaults to the configured classes the detector knows.
@@ -97,8 +101,14 @@ def detector_frames(detector, data: Path, cfg, wanted: tuple[str, ...] | None = 
     frames = mcap_frames(data) if mcap else drow_frames(recordings)
     if wanted is None:
         wanted = tuple(c for c in cfg.classes if c in detector.classes)
-    scans = (mcap_scans(data, frames, tol, scan_topic) if mcap
-             else drow_scans(recordings, frames))
+    temporal = detector.config if detector.temporal else None
+    if mcap:
+        found = mcap_scans(data, frames, tol, scan_topic)
+        inputs = (mcap_inputs(data, found, temporal, scan_topic, odom_topic) if temporal
+                  else [None] * len(found))
+        scans = list(zip(found, inputs))
+    else:
+        scans = drow_scans(recordings, frames, temporal)
     dets = run_detector(detector, scans, len(frames), cfg.detector_batch_scans,
                         progress=progress)
     classes = annotated_classes(frames, wanted)
@@ -114,7 +124,7 @@ def load_frames(args: argparse.Namespace, cfg) -> tuple[EvalFrames, str]:
         detector = Detector.load(args.model)
         source = str(args.model) if args.model is not None else "default model"
         return detector_frames(detector, args.data, cfg, wanted, args.scan_topic,
-                               progress=not args.quiet), source
+                               progress=not args.quiet, odom_topic=args.odom_topic), source
     mcap = is_mcap(args.data)
     frames = mcap_frames(args.data) if mcap else drow_frames(drow_recordings(args.data))
     source = ", ".join(str(f) for f in detection_files(args.detections))

@@ -27,9 +27,11 @@ from typing import Any
 
 import numpy as np
 
+from drow_detect.config import DetectorConfig
 from drow_detect.data.drow_dataset import DrowFormatError, Recording, read_split
 from drow_detect.data.ground_truth import CLASSES, Annotations
 from drow_detect.data.mcap_io import McapLog
+from drow_detect.data.sources import recording_stream, scan_streams, stream_inputs
 
 
 class EvalDataError(ValueError):
@@ -379,16 +381,22 @@ def annotated_classes(frames: Sequence[AnnotatedFrame], wanted: Sequence[str]) -
 # -- detections computed on the fly ---------------------------------------------------------
 
 
-def drow_scans(recordings: Sequence[Recording], frames: Sequence[AnnotatedFrame]) -> Iterator[Any]:
-    """The scans of `drow_frames(recordings)`, in the same order (streamed from the csv files)."""
+def drow_scans(recordings: Sequence[Recording], frames: Sequence[AnnotatedFrame],
+               config: DetectorConfig | None = None) -> Iterator[tuple[Any, Any]]:
+    """(scan, inputs) of `drow_frames(recordings)`, in the same order (streamed from the csv
+    files); inputs are None, or for a temporal detector `config` the scan's input ranges
+    (its past scans re-projected with the recording's odometry)."""
     it = iter(frames)
+    temporal = config is not None and config.temporal.scans > 1
     for rec in recordings:
-        for scan, _ in rec.annotated_scans():
+        pairs = (stream_inputs(recording_stream(rec, True), config) if temporal  # type: ignore[arg-type]
+                 else ((scan, ann, None) for scan, ann in rec.annotated_scans()))
+        for scan, _, inputs in pairs:
             fr = next(it, None)
             if fr is None or fr.label != f"{rec.stem}:{scan.seq}":
                 raise EvalDataError(f"{rec.csv_path}: annotated seq "
                                     f"{fr.seq if fr else '?'} has no scan in the csv file")
-            yield scan
+            yield scan, inputs
     rest = next(it, None)
     if rest is not None:
         raise EvalDataError(f"{rest.label}: annotated seq has no scan in its csv file")
@@ -430,21 +438,44 @@ def mcap_scans(path: str | Path, frames: Sequence[AnnotatedFrame], tolerance: fl
     return found
 
 
-def run_detector(detector: Any, scans: Iterable[Any], n: int, batch: int,
+def mcap_inputs(path: str | Path, scans: Sequence[Any], config: DetectorConfig,
+                topic: str | None = None, odom_topic: str | None = None) -> list[Any]:
+    """The input ranges of a temporal detector for each of `scans` (from `mcap_scans`): one more
+    pass over the log's scan topic with its odometry, feeding every scan to the history."""
+    index = {(s.frame_id, s.stamp): i for i, s in enumerate(scans)}
+    out: list[Any] = [None] * len(scans)
+    for stream in scan_streams(path, True, topic, odom_topic):
+        for scan, _, inputs in stream_inputs(
+                stream, config, want=lambda sc, ann: (sc.frame_id, sc.stamp) in index):
+            out[index[(scan.frame_id, scan.stamp)]] = inputs
+    missing = sum(x is None for x in out)
+    if missing:
+        raise EvalDataError(f"{path}: {missing} annotated scans are not on the scan topic "
+                            f"{topic or '(the only one)'}; a temporal detector reads one topic")
+    return out
+
+
+def run_detector(detector: Any, items: Iterable[tuple[Any, Any]], n: int, batch: int,
                  progress: bool = False) -> list[DetArrays]:
-    """`detector.detect_batch` over `scans` in batches of `batch` scans."""
+    """`detector.detect_batch` over (scan, inputs) pairs in batches of `batch` scans (inputs:
+    None for a single-scan detector)."""
     from tqdm import tqdm
     out: list[DetArrays] = []
-    buf: list[Any] = []
+    buf: list[tuple[Any, Any]] = []
     bar = tqdm(total=n, desc="detecting", unit="scan", disable=not progress)
-    for scan in scans:
-        buf.append(scan)
+
+    def flush() -> None:
+        inputs = [x for _, x in buf] if buf[0][1] is not None else None
+        dets = detector.detect_batch([s for s, _ in buf], inputs)
+        out.extend(DetArrays.from_detections(d) for d in dets)
+        bar.update(len(buf))
+
+    for item in items:
+        buf.append(item)
         if len(buf) >= batch:
-            out.extend(DetArrays.from_detections(d) for d in detector.detect_batch(buf))
-            bar.update(len(buf))
+            flush()
             buf = []
     if buf:
-        out.extend(DetArrays.from_detections(d) for d in detector.detect_batch(buf))
-        bar.update(len(buf))
+        flush()
     bar.close()
     return out

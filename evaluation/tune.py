@@ -23,7 +23,7 @@ from tqdm import tqdm
 from drow_detect.checkpoint import save_checkpoint
 from drow_detect.config import BACKGROUND, VotingConfig
 from drow_detect.data.ground_truth import Annotations
-from drow_detect.data.sources import annotated_scans
+from drow_detect.data.sources import annotated_inputs
 from drow_detect.detector import Detector
 from drow_detect.voting import vote
 from evaluation.frames import DetArrays, EvalFrames, annotated_classes
@@ -47,13 +47,15 @@ def cache_outputs(detector: Detector, data: str | Path, batch: int = 16,
                   progress: bool = False) -> list[CachedScan]:
     """Run the network once over every annotated scan of `data` (cutouts + network only)."""
     out: list[CachedScan] = []
-    pairs = list(annotated_scans(data))
-    if not pairs:
+    triples = list(annotated_inputs(data, detector.config))
+    if not triples:
         raise ValueError(f"{data}: no annotated scans to tune on")
-    for start in tqdm(range(0, len(pairs), batch), desc="network", unit="batch",
+    for start in tqdm(range(0, len(triples), batch), desc="network", unit="batch",
                       disable=not progress):
-        chunk = pairs[start:start + batch]
-        for (scan, ann), (xy, probs) in zip(chunk, detector.votes([s for s, _ in chunk])):
+        chunk = triples[start:start + batch]
+        inputs = [x for _, _, x in chunk] if detector.temporal else None
+        for (scan, ann, _), (xy, probs) in zip(chunk, detector.votes([s for s, _, _ in chunk],
+                                                                      inputs)):
             out.append(CachedScan(f"{scan.frame_id}:{scan.seq}:{scan.stamp:.6f}", ann, xy, probs))
     return out
 

@@ -26,6 +26,7 @@ from tqdm import tqdm
 
 from drow_detect.data.ground_truth import GtObject
 from drow_detect.detector import Detection, Detector
+from drow_detect.temporal import compose
 from evaluation.matching import assign
 from evaluation.sim.config import SimConfig, load_sim_config, with_protocol
 from evaluation.sim.simulator import recordings
@@ -104,9 +105,13 @@ def count_split(detector: Detector, sim: SimConfig, split: str, seed: int, n_sca
     m = sim.ground_truth.min_returns
     counts = VisibilityCounts(tuple(detector.classes), tuple(sorted(set(edges) | ({m} if m >= 1 else set()))))
     pending: list = []
+    inputs: list = []
+    mount = detector.config.temporal.laser_mount
+    pad = detector.config.cutout.padding_depth
 
     def flush() -> None:
-        dets = detector.detect_batch([f.scan for f in pending])
+        dets = detector.detect_batch([f.scan for f in pending],
+                                     inputs if detector.temporal else None)
         for f, ds in zip(pending, dets):
             # the labelled objects, and those unlabelled only for want of returns (hit by a beam,
             # within range); the labelled bins then hold exactly drow-eval's ground truth
@@ -115,11 +120,17 @@ def count_split(detector: Detector, sim: SimConfig, split: str, seed: int, n_sca
                     or (f.returns.get(o.id, 0) < m and np.hypot(o.x, o.y) <= sim.ground_truth.max_range)]
             counts.add_frame(objs, f.returns, ds, radius, threshold)
         pending.clear()
+        inputs.clear()
 
     with tqdm(total=n_scans, unit="scan", disable=not progress, desc="visibility") as bar:
         for rec, n in recordings(sim, split, seed, n_scans):
+            history = detector.history()  # temporal models: the recording's odometry
             for f in rec.frames(n):
                 bar.update(1)
+                if detector.temporal:
+                    ch = history.step(f.scan, compose(f.odom, mount), pad, inputs=f.annotated)
+                    if f.annotated:
+                        inputs.append(ch)
                 if f.annotated:
                     pending.append(f)
                     if len(pending) >= batch:

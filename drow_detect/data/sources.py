@@ -1,20 +1,32 @@
 """Annotated scans from any supported source: a DROW split folder, one recording, an MCAP log.
 
-The one place that turns a path into (Scan, Annotations) pairs, for training and evaluation.
+The one place that turns a path into (Scan, Annotations) pairs, for training and evaluation,
+and, for temporal models, into each annotated scan's input ranges (past scans re-projected with
+odometry, `drow_detect.temporal`).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Iterator
 
 import numpy as np
 
+from drow_detect.config import DetectorConfig
 from drow_detect.data import ros_convert as rc
-from drow_detect.data.drow_dataset import CSV_SUFFIX, read_recording, read_split
+from drow_detect.data.drow_dataset import (CSV_SUFFIX, ODOM_SUFFIX, Recording, read_recording,
+                                          read_split)
 from drow_detect.data.ground_truth import Annotations
 from drow_detect.data.mcap_io import McapLog
+from drow_detect.data.odometry import OdometryError, OdometryTrack
 from drow_detect.scan import Scan
+from drow_detect.temporal import Pose, ScanHistory, compose
+
+ODOMETRY_SCHEMA = "nav_msgs/msg/Odometry"
+
+StreamItem = tuple[Scan, "Pose | None", "Annotations | None"]
+"""One scan of a stream: the scan, the odometry (base) pose at its stamp, its annotations."""
 
 STAMP_TOLERANCE_S = 1e-3
 """An MCAP annotation belongs to the scan whose stamp is within this many seconds."""
@@ -42,8 +54,16 @@ def annotated_scans(path: str | Path, scan_topic: str | None = None
 
 def _mcap_annotated_scans(log: McapLog, scan_topic: str | None
                           ) -> Iterator[tuple[Scan, Annotations]]:
+    for scan, _, ann in _mcap_stream(log, scan_topic, None, require_annotations=True):
+        if ann is not None:
+            yield scan, ann
+
+
+def _mcap_stream(log: McapLog, scan_topic: str | None, odometry: OdometryTrack | None,
+                 require_annotations: bool = False) -> Iterator[StreamItem]:
+    """Every scan of the topic with its odometry pose and (joined by stamp) annotations."""
     anns = list(log.annotations())
-    if not anns:
+    if not anns and require_annotations:
         raise ValueError(f"{log.path}: no /ground_truth/annotations/<class> topics")
     stamps = np.array([rc.stamp_to_ns(s) for s, _, _ in anns], dtype=np.int64)
     order = np.argsort(stamps)
@@ -53,13 +73,100 @@ def _mcap_annotated_scans(log: McapLog, scan_topic: str | None
     for scan in log.scans(scan_topic):
         t = rc.stamp_to_ns(scan.stamp)
         i = int(np.searchsorted(stamps, t))
+        found = None
         for j in (i - 1, i):
             if 0 <= j < len(stamps) and abs(int(stamps[j]) - t) <= tol and not used[j]:
                 used[j] = True
                 ann = anns[order[j]][2]
-                yield scan, Annotations(scan.seq if scan.seq is not None else ann.seq,
-                                        ann.centres)
+                found = Annotations(scan.seq if scan.seq is not None else ann.seq, ann.centres)
                 break
+        yield scan, (odometry.at(scan.stamp) if odometry is not None else None), found
     if not used.all():
         raise ValueError(f"{log.path}: {int((~used).sum())} annotated stamps match no scan "
                          f"on topic {scan_topic or log.scan_topics()}")
+
+
+# -- scan streams with odometry (temporal models) ----------------------------------------------
+
+
+def recording_odometry(rec: Recording) -> OdometryTrack:
+    """The odometry of a DROW recording (its `.odom2`), or an error naming the missing file."""
+    where = rec.csv_path.with_name(rec.csv_path.name[: -len(".csv")] + ODOM_SUFFIX)
+    if rec.odometry is None or len(rec.odometry) == 0:
+        raise OdometryError(f"{where}: a temporal model needs the recording's odometry, and "
+                            f"this file is missing or empty")
+    return OdometryTrack.from_drow(rec.odometry, str(where))
+
+
+def mcap_odometry(log: McapLog, topic: str | None = None) -> OdometryTrack:
+    """The `nav_msgs/Odometry` poses of `topic` (default: the log's only Odometry topic)."""
+    topics = [t for t, info in log.topics().items() if info.schema == ODOMETRY_SCHEMA]
+    if topic is None:
+        if len(topics) != 1:
+            raise OdometryError(f"{log.path}: a temporal model needs odometry; choose an "
+                                f"Odometry topic, the file has {topics or 'none'}")
+        topic = topics[0]
+    elif topic not in topics:
+        raise OdometryError(f"{log.path}: no Odometry topic '{topic}'; Odometry topics: "
+                            f"{topics or 'none'}")
+    poses = list(log.odometry(topic))
+    return OdometryTrack([p.stamp for p in poses], [(p.x, p.y, p.phi) for p in poses],
+                         f"{log.path} topic {topic}")
+
+
+def recording_stream(rec: Recording, with_odometry: bool) -> Iterator[StreamItem]:
+    """Every scan of a DROW recording with its odometry pose (None unless `with_odometry`)."""
+    odom = recording_odometry(rec) if with_odometry else None
+    for scan in rec.scans():
+        yield (scan, odom.at(scan.stamp) if odom is not None else None,
+               rec.annotations.get(scan.seq))  # type: ignore[arg-type]
+
+
+def scan_streams(path: str | Path, with_odometry: bool, scan_topic: str | None = None,
+                 odom_topic: str | None = None) -> Iterator[Iterator[StreamItem]]:
+    """One stream per recording at `path` (a DROW split folder or recording, an MCAP log): every
+    scan in order, with its odometry pose when `with_odometry` and its annotations if any."""
+    path = Path(path)
+    if path.is_dir():
+        for rec in read_split(path):
+            yield recording_stream(rec, with_odometry)
+    elif path.name.endswith(CSV_SUFFIX):
+        yield recording_stream(read_recording(path), with_odometry)
+    elif path.suffix == ".mcap":
+        log = McapLog(path)
+        yield _mcap_stream(log, scan_topic, mcap_odometry(log, odom_topic) if with_odometry
+                           else None)
+    else:
+        raise ValueError(f"{path}: not a DROW split folder, a *{CSV_SUFFIX} recording "
+                         f"or an .mcap log")
+
+
+def stream_inputs(stream: Iterable[StreamItem], config: DetectorConfig,
+                  want: Callable[[Scan, Annotations | None], bool] | None = None
+                  ) -> Iterator[tuple[Scan, Annotations | None, np.ndarray]]:
+    """(scan, annotations, input ranges (T, N)) along one stream (`ScanHistory`); base poses
+    become laser poses through `temporal.laser_mount`. Only the scans `want` picks (default:
+    the annotated ones); the others only feed the history."""
+    t_cfg, pad = config.temporal, config.cutout.padding_depth
+    history = ScanHistory(t_cfg)
+    for scan, pose, ann in stream:
+        wanted = ann is not None if want is None else want(scan, ann)
+        if t_cfg.scans == 1:
+            if wanted:
+                yield scan, ann, scan.filled(pad)[None]
+            continue
+        if pose is None:
+            raise OdometryError(f"scan at stamp {scan.stamp:.6f}: a temporal model needs its "
+                                f"odometry pose")
+        ch = history.step(scan, compose(pose, t_cfg.laser_mount), pad, inputs=wanted)
+        if wanted:
+            yield scan, ann, ch  # type: ignore[misc]
+
+
+def annotated_inputs(path: str | Path, config: DetectorConfig, scan_topic: str | None = None,
+                     odom_topic: str | None = None
+                     ) -> Iterator[tuple[Scan, Annotations, np.ndarray]]:
+    """(scan, annotations, input ranges (T, N)) of every annotated scan at `path`, in order;
+    odometry is read only for temporal models."""
+    for stream in scan_streams(path, config.temporal.scans > 1, scan_topic, odom_topic):
+        yield from stream_inputs(stream, config)  # type: ignore[misc]

@@ -8,11 +8,15 @@ from drow_detect.network import DrowNet
 
 
 def random_net(n_classes: int = 3, seed: int = 0) -> DrowNet:
-    """A DrowNet in eval mode with random weights, non-zero head and random BN statistics."""
+    """A DrowNet in eval mode with random weights, non-zero head and random BN statistics, all
+    drawn from `seed` (the same network in every process)."""
     gen = torch.Generator().manual_seed(seed)
     net = DrowNet(n_classes)
     with torch.no_grad():
         for m in net.modules():
+            if isinstance(m, torch.nn.Conv1d) and m is not net.head:  # He-style init, seeded
+                fan_in = m.weight.shape[1] * m.weight.shape[2]
+                m.weight.copy_(torch.randn(m.weight.shape, generator=gen) * (2.0 / fan_in) ** 0.5)
             if isinstance(m, torch.nn.BatchNorm1d):
                 n = m.num_features
                 m.running_mean.copy_(torch.rand(n, generator=gen) * 2 - 1)

@@ -1,4 +1,6 @@
 import json
+
+import pytest
 import subprocess
 import sys
 from pathlib import Path
@@ -6,13 +8,16 @@ from pathlib import Path
 BENCH = Path(__file__).resolve().parents[2] / "benchmarks" / "detector.py"
 
 
-def test_benchmark_json_keys():
-    out = subprocess.run([sys.executable, str(BENCH), "--json", "--repeats", "3"],
+@pytest.mark.parametrize("scans", [1, 5])
+def test_benchmark_json_keys(scans):
+    out = subprocess.run([sys.executable, str(BENCH), "--json", "--repeats", "3",
+                          "--scans", str(scans)],
                          capture_output=True, text=True, timeout=120, check=True).stdout
     res = json.loads(out)
     for key in ("cutout_ms", "network_ms", "voting_ms", "total_ms", "baseline_ms"):
         assert res[key] > 0, key
     assert res["beams"] == 450 and res["votes"] > 0 and res["detections"] > 0
+    assert res["scans"] == scans
 
 
 def test_training_benchmark_runs_both_variants():

@@ -83,8 +83,8 @@ def test_tune_cli_writes_a_checkpoint_with_tuned_voting(tmp_path):
 
 
 def test_tune_scores_with_the_evaluation_per_class_protocol(tmp_path):
-    # with this network the two protocols give different objectives (0.081 against 0.042)
-    val, ckpt = _val_split(tmp_path, net_seed=4)
+    # with this network the two protocols give different objectives (0.166 against 0.095)
+    val, ckpt = _val_split(tmp_path, net_seed=0)
     detector = Detector.load(ckpt)
     cached = cache_outputs(detector, val)
     seen = set()

@@ -143,3 +143,17 @@ def test_cosine_resume_with_other_epochs_is_refused(tiny_data):
     done = train(_tiny_cfg(tiny_data, epochs=1, optimiser=opt), tiny_data / "c", resume=True,
                  progress=False)
     assert [h["epoch"] for h in done] == [1]  # same schedule: nothing left to do
+
+
+def test_float16_windows_round_within_their_precision_and_train(tiny_data):
+    torch.set_num_threads(1)
+    full = build_windows([tiny_data / "train"], DetectorConfig())
+    half = build_windows([tiny_data / "train"], DetectorConfig(), dtype="float16")
+    assert half.windows.dtype == np.float16 and full.windows.dtype == np.float32
+    np.testing.assert_allclose(half.windows.astype(np.float32), full.windows, atol=2 ** -11)
+    from drow_detect.training import BatchSampler
+    win, _, _ = BatchSampler(half, _tiny_cfg(tiny_data), np.random.default_rng(0)).sample()
+    assert win.dtype == torch.float32
+    history = train(_tiny_cfg(tiny_data, window_dtype="float16", epochs=2), tiny_data / "h",
+                    progress=False)
+    assert history[-1]["val"]["loss"] < math.log(4)
