@@ -22,6 +22,7 @@ temporal:                   # not in the seed paper (its follow-up, DR-SPAAM's D
   laser_mount: [0.0, 0.0, 0.0]  # laser (x, y, yaw rad) in the odometry's base frame: base poses -> laser poses
   max_gap_s: 1.0            # a scan more than this older than the next one breaks the history
   max_jump_m: 1.0           # odometry moving more than this between consecutive scans breaks the history
+  max_turn_deg: 45.0        # odometry turning more than this between consecutive scans breaks the history
 
 network:
   architecture: cnn         # cnn: the paper's network; mlp: fully connected layers instead (ablation)

@@ -7,6 +7,7 @@ types with a `ConfigError` naming the file and the key.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Literal
 
@@ -62,6 +63,15 @@ class TemporalConfig(FrozenConfig):
     """A past scan more than this older than the scan before it breaks the history (a gap)."""
     max_jump_m: float = Field(1.0, gt=0)
     """Odometry moving more than this between consecutive scans breaks the history (a jump)."""
+    max_turn_deg: float = Field(45.0, gt=0)
+    """Odometry turning more than this between consecutive scans breaks the history (a jump)."""
+
+    @field_validator("laser_mount")
+    @classmethod
+    def _finite_mount(cls, v: tuple[float, float, float]) -> tuple[float, float, float]:
+        if not all(math.isfinite(x) for x in v):
+            raise ValueError(f"laser_mount must be finite (x, y, yaw), got {list(v)}")
+        return v
 
 
 class NetworkConfig(FrozenConfig):

@@ -17,6 +17,7 @@ from tqdm import tqdm
 
 import numpy as np
 
+from drow_detect.cli_options import add_temporal_arguments, apply_temporal_arguments
 from drow_detect.config import DetectorConfig
 from drow_detect.data.drow_dataset import CSV_SUFFIX, read_recording, read_split
 from drow_detect.data.ground_truth import Annotations
@@ -71,11 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, required=True, help="detections JSON Lines file")
     p.add_argument("--model", type=Path, help="checkpoint (default: the shipped model)")
     p.add_argument("--topic", help="LaserScan topic of an MCAP log (needed if it has several)")
-    p.add_argument("--odom-topic", help="temporal models: the Odometry topic of an MCAP log "
-                                        "(needed if it has several)")
-    p.add_argument("--laser-mount", type=float, nargs=3, metavar=("X", "Y", "YAW"),
-                   help="temporal models: the laser's pose on the robot base (m, m, rad), "
-                        "replacing the model's temporal.laser_mount")
+    add_temporal_arguments(p)
     p.add_argument("--device", default="cpu", help="cpu (default) or cuda")
     p.add_argument("--batch", type=int, default=8, help="scans per network call")
     p.add_argument("--plot", type=Path, metavar="DIR", help="write PNGs of scans here")
@@ -86,9 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     n = n_det = 0
     try:
-        detector = Detector.load(args.model, device=args.device)
-        if args.laser_mount is not None:
-            detector = detector.with_laser_mount(tuple(args.laser_mount))
+        detector = apply_temporal_arguments(Detector.load(args.model, device=args.device), args)
         scans = iter_scans(args.input, args.topic, detector.config, args.odom_topic)
         if args.max_scans is not None:
             scans = islice(scans, args.max_scans)

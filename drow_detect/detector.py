@@ -22,7 +22,7 @@ from drow_detect.fast import fast_network
 from drow_detect.network import DrowNet, build_network
 from drow_detect.scan import Scan
 from drow_detect.targets import offsets_to_xy
-from drow_detect.temporal import ScanHistory
+from drow_detect.temporal import ScanHistory, check_pose, compose
 from drow_detect.voting import GridDetections, vote
 from drow_detect.yaml_config import config_from_mapping
 
@@ -111,9 +111,9 @@ class Detector:
         return cls(model, config, device)
 
     def with_laser_mount(self, mount: tuple[float, float, float]) -> "Detector":
-        """This detector for a robot whose laser sits at `mount` (x, y, yaw) on the base (the
-        pose that turns base odometry into laser poses for temporal inputs); same network."""
-        from drow_detect.temporal import check_pose
+        """This detector for a robot whose laser sits at `mount` (x, y, yaw) on the base: the
+        pose that turns base odometry into laser poses for temporal inputs (the data readers'
+        streams, and `detect_sequence(..., base_poses=True)`); same network."""
         temporal = self.config.temporal.model_copy(
             update={"laser_mount": check_pose(mount, "laser mount")})
         other = object.__new__(Detector)
@@ -138,10 +138,14 @@ class Detector:
             return
         if len(inputs) != len(scans):
             raise ValueError(f"{len(inputs)} inputs for {len(scans)} scans")
+        pad = self.config.cutout.padding_depth
         for s, ch in zip(scans, inputs):
             if np.shape(ch) != (t, s.n_beams):
                 raise ValueError(f"scan at stamp {s.stamp:.6f}: inputs must be ({t}, "
                                  f"{s.n_beams}) ranges, got {np.shape(ch)}")
+            if not np.array_equal(ch[0], s.filled(pad)):
+                raise ValueError(f"scan at stamp {s.stamp:.6f}: the first input channel is not "
+                                 f"this scan (filled with padding {pad:g} m)")
 
     def windows(self, scans: Sequence[Scan], inputs: Sequence[np.ndarray] | None = None
                 ) -> tuple[list[np.ndarray], list[np.ndarray]]:
@@ -232,23 +236,28 @@ class Detector:
         return ScanHistory(self.config.temporal)
 
     def detect_sequence(self, items: Iterable[tuple[Scan, Sequence[float] | None]],
-                        batch_scans: int = 16, history: ScanHistory | None = None
-                        ) -> Iterator[list[Detection]]:
-        """Detections of every scan of one laser stream, in order, from (scan, laser pose).
+                        batch_scans: int = 16, history: ScanHistory | None = None,
+                        base_poses: bool = False) -> Iterator[list[Detection]]:
+        """Detections of every scan of one laser stream, in order, from (scan, pose).
 
-        The pose is the laser's (x, y, phi) in a fixed (odometry) frame at the scan's stamp; a
-        single-scan model ignores it (it may be None). Scans are run `batch_scans` at a time.
+        The pose is the laser's (x, y, phi) in a fixed (odometry) frame at the scan's stamp, or
+        with `base_poses` the robot base's (odometry), which `temporal.laser_mount` turns into
+        the laser's. A single-scan model ignores poses (they may be None). Scans are run
+        `batch_scans` at a time.
         """
         history = history if history is not None else self.history()
         pad = self.config.cutout.padding_depth
+        mount = self.config.temporal.laser_mount
         scans: list[Scan] = []
         inputs: list[np.ndarray] = []
         for scan, pose in items:
             if self.temporal:
                 if pose is None:
                     raise ValueError(f"scan at stamp {scan.stamp:.6f}: a temporal model needs "
-                                     f"the laser pose of every scan")
-                inputs.append(history.step(scan, pose, pad))  # type: ignore[arg-type]
+                                     f"the pose of every scan")
+                p = check_pose(pose, f"pose of the scan at stamp {scan.stamp:.6f}")
+                inputs.append(history.step(scan, compose(p, mount) if base_poses else p,
+                                           pad))  # type: ignore[arg-type]
             scans.append(scan)
             if len(scans) >= batch_scans:
                 yield from self.detect_batch(scans, inputs if self.temporal else None)

@@ -11,11 +11,17 @@ matters for a robot moving at walking speed past objects a metre away.
 
 Poses are planar laser poses ``(x, y, phi)`` in one fixed frame (odometry's), metres and radians.
 `ScanHistory` keeps the past scans of one laser stream and breaks the history, rather than align
-across it, when the stream has a gap, runs backwards, or the odometry jumps.
+across it, when the stream has a gap, runs backwards, or the odometry jumps (moves or turns
+too far between two scans); each restart is logged.
+
+Known limit: a past return is drawn on one beam only, so where the robot has come closer to a
+surface, some beams between its re-projected returns read "no return" (holes). Training and
+inference share this.
 """
 
 from __future__ import annotations
 
+import logging
 import math
 from collections import deque
 from collections.abc import Sequence
@@ -26,8 +32,13 @@ import numpy as np
 from drow_detect.config import TemporalConfig
 from drow_detect.scan import Scan
 
+log = logging.getLogger(__name__)
+
 Pose = tuple[float, float, float]
 """A planar pose (x, y, phi): metres, metres, radians."""
+
+LOGGED_BREAKS = 3
+"""History restarts of one stream logged as warnings; later ones go to the debug level."""
 
 
 def compose(a: Pose, b: Pose) -> Pose:
@@ -121,13 +132,23 @@ class ScanHistory:
                       f"(max_gap_s {self.cfg.max_gap_s:g})")
         else:
             moved = math.hypot(pose[0] - last.pose[0], pose[1] - last.pose[1])
+            turned = abs(math.degrees(math.remainder(pose[2] - last.pose[2], 2 * math.pi)))
             if moved > self.cfg.max_jump_m:
                 reason = (f"odometry jumps {moved:.2f} m between stamps {last.stamp:.6f} and "
                           f"{scan.stamp:.6f} (max_jump_m {self.cfg.max_jump_m:g})")
+            elif turned > self.cfg.max_turn_deg:
+                reason = (f"odometry turns {turned:.1f} deg between stamps {last.stamp:.6f} and "
+                          f"{scan.stamp:.6f} (max_turn_deg {self.cfg.max_turn_deg:g})")
         if reason is not None:
             self.breaks += 1
             self.last_break = reason
             self._past.clear()
+            if self.breaks <= LOGGED_BREAKS:
+                log.warning("temporal input history restarts: %s%s", reason,
+                            " (further restarts of this stream are logged at debug level)"
+                            if self.breaks == LOGGED_BREAKS else "")
+            else:
+                log.debug("temporal input history restarts: %s", reason)
 
     def channels(self, scan: Scan, pose: Pose, padding_depth: float) -> np.ndarray:
         """Input ranges (T, N) of `scan` at laser pose `pose` (no-returns filled with padding),

@@ -20,6 +20,7 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from drow_detect.cli_options import add_temporal_arguments, apply_temporal_arguments
 from drow_detect.yaml_config import config_from_mapping
 from evaluation.config import load_evaluation_config
 from evaluation.frames import (EvalFrames, annotated_classes, detection_files, drow_frames,
@@ -81,8 +82,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="score threshold of the distance figures (default: peak-F1 threshold)")
     p.add_argument("--scan-topic", default=None,
                    help="MCAP LaserScan topic to run the model on (default: all of them)")
-    p.add_argument("--odom-topic", default=None,
-                   help="temporal models on an MCAP log: its Odometry topic (default: the only one)")
+    add_temporal_arguments(p)
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress output")
     return p
@@ -121,7 +121,7 @@ def load_frames(args: argparse.Namespace, cfg) -> tuple[EvalFrames, str]:
     wanted = tuple(args.classes) if args.classes else None
     if args.detections is None:
         from drow_detect.detector import Detector  # lazily: only this path needs torch
-        detector = Detector.load(args.model)
+        detector = apply_temporal_arguments(Detector.load(args.model), args)
         source = str(args.model) if args.model is not None else "default model"
         return detector_frames(detector, args.data, cfg, wanted, args.scan_topic,
                                progress=not args.quiet, odom_topic=args.odom_topic), source

@@ -24,6 +24,7 @@ from drow_detect.checkpoint import save_checkpoint
 from drow_detect.config import BACKGROUND, VotingConfig
 from drow_detect.data.ground_truth import Annotations
 from drow_detect.data.sources import annotated_inputs
+from drow_detect.cli_options import add_temporal_arguments, apply_temporal_arguments
 from drow_detect.detector import Detector
 from drow_detect.voting import vote
 from evaluation.frames import DetArrays, EvalFrames, annotated_classes
@@ -44,10 +45,11 @@ class CachedScan:
 
 
 def cache_outputs(detector: Detector, data: str | Path, batch: int = 16,
-                  progress: bool = False) -> list[CachedScan]:
-    """Run the network once over every annotated scan of `data` (cutouts + network only)."""
+                  progress: bool = False, odom_topic: str | None = None) -> list[CachedScan]:
+    """Run the network once over every annotated scan of `data` (cutouts + network only;
+    temporal models read the odometry, of `odom_topic` in an MCAP log)."""
     out: list[CachedScan] = []
-    triples = list(annotated_inputs(data, detector.config))
+    triples = list(annotated_inputs(data, detector.config, odom_topic=odom_topic))
     if not triples:
         raise ValueError(f"{data}: no annotated scans to tune on")
     for start in tqdm(range(0, len(triples), batch), desc="network", unit="batch",
@@ -156,13 +158,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--config", type=Path, default=None,
                    help="evaluation YAML whose per_class protocol scores F1_c "
                         "(default: config/evaluation.yaml)")
+    add_temporal_arguments(p)
     p.add_argument("-q", "--quiet", action="store_true")
     args = p.parse_args(list(argv) if argv is not None else None)
     try:
         per_class = load_evaluation_config(args.config).per_class
-        detector = Detector.load(args.model)
+        detector = apply_temporal_arguments(Detector.load(args.model), args)
         t0 = time.perf_counter()
-        cached = cache_outputs(detector, args.data, progress=not args.quiet)
+        cached = cache_outputs(detector, args.data, progress=not args.quiet,
+                               odom_topic=args.odom_topic)
         classes = annotated_classes([_Frame(c.annotations) for c in cached], detector.classes)
         before, _ = score_voting(detector, cached, detector.config.voting, classes, args.radius,
                                  per_class)

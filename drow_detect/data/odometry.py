@@ -23,11 +23,12 @@ class OdometryTrack:
     """Poses (x, y, phi) at increasing stamps; `at(t)` interpolates.
 
     `source` names the file (and topic) for messages. A stamp outside the covered span by more
-    than `tolerance_s` is an error, not an extrapolation.
+    than `tolerance_s`, or between two poses more than `max_gap_s` apart, is an error, not an
+    extrapolation or a guess across the gap.
     """
 
     def __init__(self, stamps: Iterable[float], poses: Iterable[tuple[float, float, float]],
-                 source: str, tolerance_s: float = 0.1) -> None:
+                 source: str, tolerance_s: float = 0.1, max_gap_s: float = 1.0) -> None:
         t = np.asarray(list(stamps), dtype=np.float64)
         p = np.asarray(list(poses), dtype=np.float64).reshape(-1, 3)
         if t.size == 0:
@@ -40,6 +41,7 @@ class OdometryTrack:
         t, p = t[order], p[order]
         keep = np.concatenate([[True], np.diff(t) > 0])  # repeated stamps: the first one
         self.stamps, self.source, self.tolerance_s = t[keep], source, tolerance_s
+        self.max_gap_s = max_gap_s
         p = p[keep]
         self._x, self._y, self._phi = p[:, 0], p[:, 1], np.unwrap(p[:, 2])
 
@@ -52,6 +54,10 @@ class OdometryTrack:
         if not (t0 - self.tolerance_s <= stamp <= t1 + self.tolerance_s):
             raise OdometryError(f"{self.source}: no odometry at stamp {stamp:.6f} (odometry "
                                 f"covers {t0:.6f} to {t1:.6f})")
+        k = int(np.searchsorted(self.stamps, stamp))
+        if 0 < k < len(self.stamps) and self.stamps[k] - self.stamps[k - 1] > self.max_gap_s:
+            raise OdometryError(f"{self.source}: no odometry at stamp {stamp:.6f} (a gap from "
+                                f"{self.stamps[k - 1]:.6f} to {self.stamps[k]:.6f})")
         x = float(np.interp(stamp, self.stamps, self._x))
         y = float(np.interp(stamp, self.stamps, self._y))
         phi = float(np.interp(stamp, self.stamps, self._phi))

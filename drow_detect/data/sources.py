@@ -123,9 +123,11 @@ def recording_stream(rec: Recording, with_odometry: bool) -> Iterator[StreamItem
 
 
 def scan_streams(path: str | Path, with_odometry: bool, scan_topic: str | None = None,
-                 odom_topic: str | None = None) -> Iterator[Iterator[StreamItem]]:
+                 odom_topic: str | None = None, require_annotations: bool = False
+                 ) -> Iterator[Iterator[StreamItem]]:
     """One stream per recording at `path` (a DROW split folder or recording, an MCAP log): every
-    scan in order, with its odometry pose when `with_odometry` and its annotations if any."""
+    scan in order, with its odometry pose when `with_odometry` and its annotations if any (an
+    MCAP log without annotation topics is an error with `require_annotations`)."""
     path = Path(path)
     if path.is_dir():
         for rec in read_split(path):
@@ -135,7 +137,7 @@ def scan_streams(path: str | Path, with_odometry: bool, scan_topic: str | None =
     elif path.suffix == ".mcap":
         log = McapLog(path)
         yield _mcap_stream(log, scan_topic, mcap_odometry(log, odom_topic) if with_odometry
-                           else None)
+                           else None, require_annotations)
     else:
         raise ValueError(f"{path}: not a DROW split folder, a *{CSV_SUFFIX} recording "
                          f"or an .mcap log")
@@ -168,5 +170,6 @@ def annotated_inputs(path: str | Path, config: DetectorConfig, scan_topic: str |
                      ) -> Iterator[tuple[Scan, Annotations, np.ndarray]]:
     """(scan, annotations, input ranges (T, N)) of every annotated scan at `path`, in order;
     odometry is read only for temporal models."""
-    for stream in scan_streams(path, config.temporal.scans > 1, scan_topic, odom_topic):
+    for stream in scan_streams(path, config.temporal.scans > 1, scan_topic, odom_topic,
+                               require_annotations=True):
         yield from stream_inputs(stream, config)  # type: ignore[misc]

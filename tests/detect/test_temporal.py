@@ -105,6 +105,37 @@ def test_a_static_world_seen_while_moving_aligns_with_the_current_scan():
     assert np.median(raw[near]) > 5 * np.median(err[near])
 
 
+def test_alignment_with_a_negative_increment_mirrors_the_positive_one():
+    discs = np.array([[3.0, 0.5, 0.3], [4.0, -1.0, 0.3]])
+    past_pose, now_pose = (0.0, 0.0, 0.0), (0.2, 0.1, 0.15)
+    pos_past, pos_now = (Scan.drow(cast_discs(p, discs)) for p in (past_pose, now_pose))
+
+    def reversed_scan(sc):  # the same beams listed from the left: negative increment
+        return Scan(sc.ranges[::-1], sc.angle_max, -sc.angle_increment)
+
+    got = align_scan(reversed_scan(pos_past), past_pose, reversed_scan(pos_now), now_pose)
+    np.testing.assert_array_equal(np.isnan(got), np.isnan(align_scan(pos_past, past_pose, pos_now,
+                                                                       now_pose))[::-1])
+    want = align_scan(pos_past, past_pose, pos_now, now_pose)[::-1]
+    np.testing.assert_allclose(got[~np.isnan(got)], want[~np.isnan(want)], rtol=1e-12)
+
+
+def test_a_large_mount_with_yaw_must_be_right_to_align_a_turning_robot(tmp_path):
+    mount = (0.5, 0.2, 0.5)
+    split = moving_split(tmp_path / "m", 6, seed=4, speed=0.8, turn=2.0, mount=mount)
+
+    def misfit(cfg_mount):
+        cfg = temporal_config(5, laser_mount=cfg_mount)
+        (scan, _, ch), = [x for x in annotated_inputs(split, cfg) if x[0].seq == 5]
+        near = scan.valid & (ch[4] < 20) & (scan.ranges < 6)
+        return float(np.median(np.abs(ch[4] - ch[0])[near]))
+
+    right = misfit(mount)
+    assert right < 0.02
+    for wrong in ((0.0, 0.0, 0.0), (-0.5, -0.2, -0.5), (0.5, 0.2, 0.0), (0.5, -0.2, 0.5)):
+        assert misfit(wrong) > 3 * right, wrong
+
+
 # -- history ----------------------------------------------------------------------------------
 
 
@@ -127,13 +158,16 @@ def test_history_takes_every_stride_th_scan_and_repeats_the_oldest_at_the_start(
 @pytest.mark.parametrize("stamp, pose, words", [
     (5.0, (0.0, 0.0, 0.0), "gap"),
     (0.1, (2.0, 0.0, 0.0), "jumps"),
+    (0.1, (0.0, 0.0, 1.2), "turns 68.8 deg"),
     (0.0, (0.0, 0.0, 0.0), "does not increase"),
 ])
-def test_history_breaks_on_gaps_jumps_and_stamps_going_back(stamp, pose, words):
+def test_history_breaks_on_gaps_jumps_and_stamps_going_back(stamp, pose, words, caplog):
     h = ScanHistory(TemporalConfig(scans=2))
     h.step(constant_scan(3.0, 0.0), (0.0, 0.0, 0.0), PAD)
-    ch = h.step(constant_scan(4.0, stamp), pose, PAD)
+    with caplog.at_level("WARNING", logger="drow_detect.temporal"):
+        ch = h.step(constant_scan(4.0, stamp), pose, PAD)
     assert h.breaks == 1 and words in h.last_break
+    assert words in caplog.text and "history restarts" in caplog.text
     assert ch[1, 0] == 4.0  # nothing from before the break: the scan itself
     assert len(h) == 1
 
@@ -155,6 +189,14 @@ def test_odometry_interpolates_the_heading_across_pi():
     assert abs(math.remainder(phi - math.pi, 2 * math.pi)) < 1e-9  # through pi, not through 0
     with pytest.raises(OdometryError, match="test: no odometry at stamp 3.000000"):
         track.at(3.0)
+
+
+def test_odometry_refuses_to_interpolate_across_a_gap():
+    track = OdometryTrack([0.0, 0.1, 5.0], [(0, 0, 0), (0.1, 0, 0), (5, 0, 0)], "odo",
+                          max_gap_s=1.0)
+    assert track.at(0.05)[0] == pytest.approx(0.05)
+    with pytest.raises(OdometryError, match=r"odo: no odometry at stamp 2\.000000 \(a gap from "):
+        track.at(2.0)
 
 
 # -- windows ----------------------------------------------------------------------------------
@@ -203,6 +245,17 @@ def test_a_temporal_detector_needs_inputs_and_detects_a_sequence():
     # the same detections from inputs built by hand with one history
     h = ScanHistory(cfg.temporal)
     inputs = [h.step(s, p, PAD) for s, p in zip(scans, poses)]
+    # whose past channels are the earlier scans re-projected (not copies of the current one)
+    prev = align_scan(scans[3], poses[3], scans[4], poses[4])
+    np.testing.assert_array_equal(inputs[4][1], np.where(np.isnan(prev), PAD, prev))
+    assert np.abs(inputs[4][1] - inputs[4][0]).max() > 0.05
+    # base poses: the mount is composed in (the poses above taken as the base's this time)
+    mount = (0.3, -0.1, 0.2)
+    laser = [compose(p, mount) for p in poses]
+    want = list(det.detect_sequence(zip(scans, laser)))
+    got = list(det.with_laser_mount(mount).detect_sequence(zip(scans, poses), base_poses=True))
+    assert [[(d.x, d.y) for d in a] for a in got] == [[(d.x, d.y) for d in a] for a in want]
+    assert [[(d.x, d.y) for d in a] for a in got] != [[(d.x, d.y) for d in a] for a in seq]
     ref = det.detect_batch(scans, inputs)
     assert len(seq) == 5 and [len(d) for d in seq] == [len(d) for d in ref]
     assert sum(len(d) for d in seq) > 0
@@ -211,6 +264,8 @@ def test_a_temporal_detector_needs_inputs_and_detects_a_sequence():
             assert (da.x, da.y, da.cls) == (db.x, db.y, db.cls)
     with pytest.raises(ValueError, match=r"inputs must be \(3, 450\)"):
         det.detect_batch(scans[:1], [inputs[0][:2]])
+    with pytest.raises(ValueError, match="first input channel is not this scan"):
+        det.detect_batch(scans[1:2], [inputs[0]])
 
 
 def test_a_single_scan_detector_ignores_poses_in_a_sequence():

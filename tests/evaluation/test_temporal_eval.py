@@ -118,6 +118,22 @@ def test_tune_runs_a_temporal_model(temporal_case, tmp_path):
                       "--trials", "3", "-q"]) == 0
     tuned = Detector.load(out)
     assert tuned.temporal and tuned.config.temporal.laser_mount == MOUNT
+    # another robot's mount given on the command line is stored with the tuned model
+    other = tmp_path / "other.pt"
+    assert tune_main(["--model", str(ckpt), "--data", str(split), "--out", str(other),
+                      "--trials", "1", "--laser-mount", "0.1", "0.0", "0.0", "-q"]) == 0
+    assert Detector.load(other).config.temporal.laser_mount == (0.1, 0.0, 0.0)
+
+
+def test_drow_eval_laser_mount_option_changes_a_temporal_model_s_inputs(temporal_case, tmp_path):
+    split, ckpt = temporal_case
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert eval_main(["--data", str(split), "--out", str(a), "--model", str(ckpt), "-q",
+                      "--no-plots"]) == 0
+    assert eval_main(["--data", str(split), "--out", str(b), "--model", str(ckpt), "-q",
+                      "--no-plots", "--laser-mount", "-1.0", "0.5", "0.4"]) == 0
+    ma, mb = (json.loads((d / "metrics.json").read_text()) for d in (a, b))
+    assert ma["radius_0.5"]["agnostic"] != mb["radius_0.5"]["agnostic"]
 
 
 def test_a_temporal_model_on_data_without_odometry_is_a_clear_error(tmp_path, capsys):

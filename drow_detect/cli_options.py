@@ -1,0 +1,23 @@
+"""Command-line options shared by the commands that run a detector on data (no torch import)."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+
+def add_temporal_arguments(p: argparse.ArgumentParser) -> None:
+    """The options of temporal models: the odometry topic and the laser's mount on the base."""
+    p.add_argument("--odom-topic", default=None,
+                   help="temporal models: the Odometry topic of an MCAP log (needed if it has "
+                        "several)")
+    p.add_argument("--laser-mount", type=float, nargs=3, metavar=("X", "Y", "YAW"),
+                   help="temporal models: the laser's pose on the robot base (m, m, rad), "
+                        "replacing the model's temporal.laser_mount")
+
+
+def apply_temporal_arguments(detector: Any, args: argparse.Namespace) -> Any:
+    """`detector` (a `drow_detect.detector.Detector`) with the mount of `--laser-mount`, if given."""
+    if getattr(args, "laser_mount", None) is None:
+        return detector
+    return detector.with_laser_mount(tuple(args.laser_mount))
