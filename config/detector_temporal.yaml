@@ -3,7 +3,8 @@
 # follow-up (DR-SPAAM's "DROW3, T = 5" baseline) feeds past scans as extra input channels.
 #
 # Five scans per input, the current one and the four before it (0.32 s at the S300's 12.5 Hz):
-# in a paired pilot (4,000 annotated training scans, 1,500 batches, untuned voting) this gave
+# in a paired pilot (4,000 annotated training scans, 1,500 batches, untuned voting; before the
+# one-beam hole filling of drow_detect.temporal) this gave
 # on the validation split agnostic AP 0.628 against 0.616 for one scan, and wheelchair 0.654 /
 # 0.618, walker 0.194 / 0.165, person 0.516 / 0.465.
 

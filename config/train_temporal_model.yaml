@@ -4,11 +4,11 @@
 # single-scan model: 4 GB instead of 8 GB for the training split).
 
 detector_config: config/detector_temporal.yaml
-epochs: 80                        # 80 x 400 = 32,000 batches of 1024 windows (as the single-scan model)
+epochs: 50                        # 50 x 400 = 20,000 batches of 1024 windows (the single-scan model: 32,000)
 batches_per_epoch: 400
 window_dtype: float16
 optimiser:
   name: adam
   lr: 1.0e-3
-  schedule: cosine                # 1e-3 down to 1e-5 over the 32,000 batches
+  schedule: cosine                # 1e-3 down to 1e-5 over the 20,000 batches
   final_lr_factor: 0.01

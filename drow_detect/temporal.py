@@ -14,9 +14,10 @@ Poses are planar laser poses ``(x, y, phi)`` in one fixed frame (odometry's), me
 across it, when the stream has a gap, runs backwards, or the odometry jumps (moves or turns
 too far between two scans); each restart is logged.
 
-Known limit: a past return is drawn on one beam only, so where the robot has come closer to a
-surface, some beams between its re-projected returns read "no return" (holes). Training and
-inference share this.
+A past return lands on one beam only, so where the robot has come closer to a surface, beams
+between its re-projected returns read "no return"; one-beam holes between returns of about the
+same depth are filled with their mean (on the simulator's training split they were about four
+in five of the extra no-returns of a scan four back). Wider holes stay.
 """
 
 from __future__ import annotations
@@ -68,8 +69,9 @@ def project_points(points: np.ndarray, past_pose: Pose, now_pose: Pose, now: Sca
     """Ranges (N,) of `now`'s beams from points (K, 2) of a scan taken at `past_pose`.
 
     Each point goes to the nearest beam of `now` (outside its field of view: dropped); the
-    nearest point of a beam wins; beams without a point are NaN (no return). Points outside
-    `now`'s [range_min, range_max] are dropped.
+    nearest point of a beam wins; beams without a point are NaN (no return), except one-beam
+    holes on a surface (`fill_single_holes`). Points outside `now`'s [range_min, range_max] are
+    dropped.
     """
     out = np.full(now.n_beams, np.inf)
     if len(points):
@@ -83,6 +85,28 @@ def project_points(points: np.ndarray, past_pose: Pose, now_pose: Pose, now: Sca
         ok &= rho > 0.0
         np.minimum.at(out, idx[ok], rho[ok])
     out[np.isinf(out)] = np.nan
+    return fill_single_holes(out)
+
+
+HOLE_TOLERANCE_M = 0.1
+HOLE_TOLERANCE_REL = 0.02
+"""A one-beam hole is filled when its neighbours differ by at most 0.1 m + 2 % of their depth."""
+
+
+def fill_single_holes(ranges: np.ndarray) -> np.ndarray:
+    """`ranges` with each one-beam no-return (NaN) between two returns of about the same depth
+    set to their mean: the beam a surface the robot came closer to spreads over (a re-projected
+    return lands on one beam only). Holes at depth edges and wider gaps stay."""
+    r = ranges
+    if r.size < 3:
+        return r
+    mid, left, right = r[1:-1], r[:-2], r[2:]
+    with np.errstate(invalid="ignore"):
+        mean = 0.5 * (left + right)
+        fill = (np.isnan(mid) & (np.abs(left - right)
+                                 <= HOLE_TOLERANCE_M + HOLE_TOLERANCE_REL * mean))
+    out = r.copy()
+    out[1:-1][fill] = mean[fill]
     return out
 
 

@@ -3,6 +3,7 @@
 import numpy as np
 
 from drow_detect.detector import DEFAULT_WEIGHTS, Detector
+from drow_detect.temporal import compose
 from evaluation.sim.config import SimConfig
 from evaluation.sim.simulator import Recording
 
@@ -18,18 +19,26 @@ def test_default_model_ships_inside_the_package_and_loads_on_cpu():
 FLOOR = {"wheelchair": 0.8, "walker": 0.4, "person": 0.6}
 
 
-def test_default_model_finds_each_class_where_it_is():
-    """Clearly visible (>= 8 returns), close (<= 6 m) objects of four simulated test scenes.
-
-    The model card reports the shipped model's rates here (wheelchair 0.91, walker 0.55 of only
-    38, person 0.73). The floors sit about 0.1 below them (walker 0.15 below, for its small count), so
-    a retrained model must be about as good, and an untrained or broken one (about 0) fails.
-    """
-    det = Detector.load()
-    found = {c: [0, 0] for c in det.classes}  # class -> [found with the right class, present]
-    frames = [f for seed in (11, 12, 13, 14)
-              for f in Recording(SimConfig(), "test", seed=seed).frames(400) if f.index % 10 == 0]
-    for frame, dets in zip(frames, det.detect_batch([f.scan for f in frames])):
+def found_rates(det: Detector) -> dict[str, tuple[int, int]]:
+    """Per class (found with the right class within 0.5 m, present) over clearly visible (>= 8
+    returns), close (<= 6 m) objects on every 10th scan of four simulated test scenes. A
+    temporal model sees every scan of the scenes through its history (odometry poses)."""
+    found = {c: [0, 0] for c in det.classes}
+    frames, inputs = [], []
+    mount = det.config.temporal.laser_mount
+    for seed in (11, 12, 13, 14):
+        history = det.history()
+        for f in Recording(SimConfig(), "test", seed=seed).frames(400):
+            keep = f.index % 10 == 0
+            if det.temporal:
+                ch = history.step(f.scan, compose(f.odom, mount), det.config.cutout.padding_depth,
+                                  inputs=keep)
+            if keep:
+                frames.append(f)
+                if det.temporal:
+                    inputs.append(ch)
+    dets_all = det.detect_batch([f.scan for f in frames], inputs if det.temporal else None)
+    for frame, dets in zip(frames, dets_all):
         for obj in frame.gt.objects:
             if frame.returns.get(obj.id, 0) < 8 or np.hypot(obj.x, obj.y) > 6.0:
                 continue
@@ -37,6 +46,14 @@ def test_default_model_finds_each_class_where_it_is():
             hit = [d for d in dets if d.score > 0.3 and np.hypot(d.x - obj.x, d.y - obj.y) < 0.5]
             if hit and max(hit, key=lambda d: d.score).cls == obj.cls:
                 found[obj.cls][0] += 1
-    for cls, (ok, n) in found.items():
+    return {c: (ok, n) for c, (ok, n) in found.items()}
+
+
+def test_default_model_finds_each_class_where_it_is():
+    """The model card reports the shipped model's rates here (wheelchair 0.91, walker 0.55 of only
+    38, person 0.73). The floors sit about 0.1 below them (walker 0.15 below, for its small count), so
+    a retrained model must be about as good, and an untrained or broken one (about 0) fails.
+    """
+    for cls, (ok, n) in found_rates(Detector.load()).items():
         assert n >= 30, f"scenario has too few visible {cls}s ({n})"
         assert ok / n >= FLOOR[cls], f"{cls}: found {ok} of {n} with the right class within 0.5 m"

@@ -15,7 +15,8 @@ from drow_detect.detector import Detector
 from drow_detect.fast import FoldedDrowNet, FusedDrowNet, fast_network
 from drow_detect.network import DrowNet
 from drow_detect.scan import DROW_N_BEAMS, Scan
-from drow_detect.temporal import ScanHistory, align_scan, compose, relative
+from drow_detect.temporal import (ScanHistory, align_scan, compose, fill_single_holes,
+                                  project_points, relative)
 from drow_detect.training import build_windows
 from tests.synthetic import cast_discs, moving_split, synthetic_split
 
@@ -134,6 +135,22 @@ def test_a_large_mount_with_yaw_must_be_right_to_align_a_turning_robot(tmp_path)
     assert right < 0.02
     for wrong in ((0.0, 0.0, 0.0), (-0.5, -0.2, -0.5), (0.5, 0.2, 0.0), (0.5, -0.2, 0.5)):
         assert misfit(wrong) > 3 * right, wrong
+
+
+def test_one_beam_holes_on_a_surface_are_filled_and_depth_edges_are_not():
+    nan = np.nan
+    r = np.array([2.0, nan, 2.04, 2.0, nan, 5.0, nan, nan, 3.0, nan])
+    got = fill_single_holes(r)
+    # 2.0 | 2.04: same surface, filled with the mean; 2.0 | 5.0: a depth edge, kept; the
+    # two-beam hole and the hole at the end stay
+    np.testing.assert_allclose(got, [2.0, 2.02, 2.04, 2.0, nan, 5.0, nan, nan, 3.0, nan])
+    # a wall the robot came 0.3 m closer to: its returns spread over more beams (a sixth of
+    # the beams ahead would be holes), and the re-projected past scan has none left on it
+    past = Scan.drow(cast_discs((0.0, 0.0, 0.0), np.zeros((0, 3)), wall_x=1.5))
+    now = Scan.drow(cast_discs((0.3, 0.0, 0.0), np.zeros((0, 3)), wall_x=1.5))
+    raw = project_points(past.points(), (0, 0, 0), (0.3, 0, 0), now)
+    ahead = np.abs(now.angles) < 0.5
+    assert not np.isnan(raw[ahead]).any()
 
 
 # -- history ----------------------------------------------------------------------------------
