@@ -64,3 +64,24 @@ def test_corridor_odometry_and_tf_agree(realdata):
     assert odom[0].x == pytest.approx(3.64207) and odom[0].y == pytest.approx(-21.093501)
     np.testing.assert_allclose([o.phi for o in odom], [t.phi for t in tf], atol=1e-9)
     assert all(a.stamp < b.stamp for a, b in zip(odom, odom[1:]))
+
+
+def test_a_temporal_model_runs_along_the_corridor_log_with_its_odometry(realdata, tmp_path, caplog):
+    """Real odometry (/ODOM, 401 messages for 1563 scans) interpolated at every scan's stamp:
+    every scan gets its past, and the history never restarts on this continuous drive."""
+    import json
+
+    from drow_detect.checkpoint import save_checkpoint
+    from drow_detect.config import DetectorConfig, TemporalConfig
+    from drow_detect.detect_cli import main
+    from tests.detect.test_temporal import random_temporal_net
+
+    ckpt = save_checkpoint(tmp_path / "t.pt", random_temporal_net(5),
+                           DetectorConfig(temporal=TemporalConfig(scans=5)))
+    out = tmp_path / "dets.jsonl"
+    with caplog.at_level("WARNING", logger="drow_detect.temporal"):
+        assert main([str(realdata / "carmen_corridor_2008.mcap"), "--out", str(out), "--model",
+                     str(ckpt), "--topic", "/RAWLASER1", "--max-scans", "300"]) == 0
+    lines = [json.loads(x) for x in out.read_text().splitlines()]
+    assert len(lines) == 300 and all(ln["frame_id"] for ln in lines)
+    assert "history restarts" not in caplog.text
