@@ -28,6 +28,8 @@ from drow_detect.yaml_config import config_from_mapping
 
 DEFAULT_WEIGHTS = Path(__file__).resolve().parent / "weights" / "default.pt"
 """Where the shipped default model lives (inside the package, loads on the CPU)."""
+TEMPORAL_WEIGHTS = DEFAULT_WEIGHTS.with_name("temporal.pt")
+"""The shipped temporal model (five scans per input; needs odometry): ``Detector.load(TEMPORAL_WEIGHTS)``."""
 
 
 @dataclass(frozen=True)
