@@ -8,6 +8,7 @@ scans (`drow_detect.temporal`).
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,7 +23,7 @@ from drow_detect.fast import fast_network
 from drow_detect.network import DrowNet, build_network
 from drow_detect.scan import Scan
 from drow_detect.targets import offsets_to_xy
-from drow_detect.temporal import ScanHistory, check_pose, compose
+from drow_detect.temporal import ScanHistory, check_pose
 from drow_detect.voting import GridDetections, vote
 from drow_detect.yaml_config import config_from_mapping
 
@@ -118,8 +119,7 @@ class Detector:
         streams, and `detect_sequence(..., base_poses=True)`); same network."""
         temporal = self.config.temporal.model_copy(
             update={"laser_mount": check_pose(mount, "laser mount")})
-        other = object.__new__(Detector)
-        other.__dict__.update(self.__dict__)
+        other = copy.copy(self)  # shares the network
         other.config = self.config.model_copy(update={"temporal": temporal})
         return other
 
@@ -249,7 +249,6 @@ class Detector:
         """
         history = history if history is not None else self.history()
         pad = self.config.cutout.padding_depth
-        mount = self.config.temporal.laser_mount
         scans: list[Scan] = []
         inputs: list[np.ndarray] = []
         for scan, pose in items:
@@ -257,9 +256,7 @@ class Detector:
                 if pose is None:
                     raise ValueError(f"scan at stamp {scan.stamp:.6f}: a temporal model needs "
                                      f"the pose of every scan")
-                p = check_pose(pose, f"pose of the scan at stamp {scan.stamp:.6f}")
-                inputs.append(history.step(scan, compose(p, mount) if base_poses else p,
-                                           pad))  # type: ignore[arg-type]
+                inputs.append(history.step(scan, pose, pad, base=base_poses))  # type: ignore[arg-type]
             scans.append(scan)
             if len(scans) >= batch_scans:
                 yield from self.detect_batch(scans, inputs if self.temporal else None)

@@ -191,10 +191,14 @@ class ScanHistory:
         return out
 
     def step(self, scan: Scan, pose: Sequence[float], padding_depth: float,
-             inputs: bool = True) -> np.ndarray | None:
+             inputs: bool = True, base: bool = False) -> np.ndarray | None:
         """Input ranges (T, N) of `scan` (see the class doc; None unless `inputs`: the scan is
-        only remembered); then `scan` joins the history."""
-        p = check_pose(pose, f"laser pose of the scan at stamp {scan.stamp:.6f}")
+        only remembered); then `scan` joins the history. `pose` is the laser's, or with `base`
+        the robot base's (odometry), which `laser_mount` turns into the laser's."""
+        p = check_pose(pose, f"{'base' if base else 'laser'} pose of the scan at stamp "
+                             f"{scan.stamp:.6f}")
+        if base:
+            p = compose(p, self.cfg.laser_mount)
         self._check_continuity(scan, p)
         out = self.channels(scan, p, padding_depth) if inputs else None
         if self.cfg.scans > 1:

@@ -26,7 +26,6 @@ from tqdm import tqdm
 
 from drow_detect.data.ground_truth import GtObject
 from drow_detect.detector import Detection, Detector
-from drow_detect.temporal import compose
 from evaluation.matching import assign
 from evaluation.sim.config import SimConfig, load_sim_config, with_protocol
 from evaluation.sim.simulator import recordings
@@ -106,7 +105,6 @@ def count_split(detector: Detector, sim: SimConfig, split: str, seed: int, n_sca
     counts = VisibilityCounts(tuple(detector.classes), tuple(sorted(set(edges) | ({m} if m >= 1 else set()))))
     pending: list = []
     inputs: list = []
-    mount = detector.config.temporal.laser_mount
     pad = detector.config.cutout.padding_depth
 
     def flush() -> None:
@@ -128,7 +126,7 @@ def count_split(detector: Detector, sim: SimConfig, split: str, seed: int, n_sca
             for f in rec.frames(n):
                 bar.update(1)
                 if detector.temporal:
-                    ch = history.step(f.scan, compose(f.odom, mount), pad, inputs=f.annotated)
+                    ch = history.step(f.scan, f.odom, pad, inputs=f.annotated, base=True)
                     if f.annotated:
                         inputs.append(ch)
                 if f.annotated:

@@ -21,7 +21,7 @@ from drow_detect.data.ground_truth import Annotations
 from drow_detect.data.mcap_io import McapLog
 from drow_detect.data.odometry import OdometryError, OdometryTrack
 from drow_detect.scan import Scan
-from drow_detect.temporal import Pose, ScanHistory, compose
+from drow_detect.temporal import Pose, ScanHistory
 
 ODOMETRY_SCHEMA = "nav_msgs/msg/Odometry"
 
@@ -160,7 +160,7 @@ def stream_inputs(stream: Iterable[StreamItem], config: DetectorConfig,
         if pose is None:
             raise OdometryError(f"scan at stamp {scan.stamp:.6f}: a temporal model needs its "
                                 f"odometry pose")
-        ch = history.step(scan, compose(pose, t_cfg.laser_mount), pad, inputs=wanted)
+        ch = history.step(scan, pose, pad, inputs=wanted, base=True)
         if wanted:
             yield scan, ann, ch  # type: ignore[misc]
 

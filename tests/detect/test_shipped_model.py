@@ -3,7 +3,6 @@
 import numpy as np
 
 from drow_detect.detector import DEFAULT_WEIGHTS, TEMPORAL_WEIGHTS, Detector
-from drow_detect.temporal import compose
 from evaluation.sim.config import SimConfig
 from evaluation.sim.simulator import Recording
 
@@ -25,14 +24,13 @@ def found_rates(det: Detector) -> dict[str, tuple[int, int]]:
     temporal model sees every scan of the scenes through its history (odometry poses)."""
     found = {c: [0, 0] for c in det.classes}
     frames, inputs = [], []
-    mount = det.config.temporal.laser_mount
     for seed in (11, 12, 13, 14):
         history = det.history()
         for f in Recording(SimConfig(), "test", seed=seed).frames(400):
             keep = f.index % 10 == 0
             if det.temporal:
-                ch = history.step(f.scan, compose(f.odom, mount), det.config.cutout.padding_depth,
-                                  inputs=keep)
+                ch = history.step(f.scan, f.odom, det.config.cutout.padding_depth,
+                                  inputs=keep, base=True)
             if keep:
                 frames.append(f)
                 if det.temporal:

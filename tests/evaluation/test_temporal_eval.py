@@ -44,6 +44,13 @@ def assert_same_metrics(a: dict, b: dict) -> None:
                 assert a[name][k] == pytest.approx(b[name][k], abs=1e-9), (name, k)
 
 
+def eval_metrics(out, data, *args) -> dict:
+    """metrics.json of `drow-eval --data DATA --out OUT ARGS -q --no-plots` (which must succeed)."""
+    assert eval_main(["--data", str(data), "--out", str(out), *map(str, args), "-q",
+                      "--no-plots"]) == 0
+    return json.loads((out / "metrics.json").read_text())
+
+
 def by_hand(split, ckpt):
     """Detections of every scan from Detector.detect_sequence with laser poses by hand."""
     det = Detector.load(ckpt)
@@ -77,12 +84,8 @@ def test_drow_eval_of_a_temporal_model_equals_its_detections_file(temporal_case,
     split, ckpt = temporal_case
     jsonl = tmp_path / "dets.jsonl"
     assert detect_main([str(split), "--out", str(jsonl), "--model", str(ckpt)]) == 0
-    a, b = tmp_path / "a", tmp_path / "b"
-    assert eval_main(["--data", str(split), "--out", str(a), "--model", str(ckpt), "-q",
-                      "--no-plots"]) == 0
-    assert eval_main(["--data", str(split), "--out", str(b), "--detections", str(jsonl), "-q",
-                      "--no-plots"]) == 0
-    ma, mb = (json.loads((d / "metrics.json").read_text()) for d in (a, b))
+    ma = eval_metrics(tmp_path / "a", split, "--model", ckpt)
+    mb = eval_metrics(tmp_path / "b", split, "--detections", jsonl)
     assert ma["radius_0.5"]["agnostic"]["n_det"] > 0
     for key in ("radius_0.3", "radius_0.5"):
         assert_same_metrics(ma[key], mb[key])
@@ -100,12 +103,8 @@ def test_drow_eval_of_a_temporal_model_on_mcap_equals_the_drow_folder(temporal_c
             ann = rec.annotations.get(scan.seq)
             if ann is not None:
                 w.write_annotations(scan.stamp, scan.frame_id, ann)
-    a, b = tmp_path / "a", tmp_path / "b"
-    assert eval_main(["--data", str(split), "--out", str(a), "--model", str(ckpt), "-q",
-                      "--no-plots"]) == 0
-    assert eval_main(["--data", str(log), "--out", str(b), "--model", str(ckpt), "-q",
-                      "--no-plots"]) == 0
-    ma, mb = (json.loads((d / "metrics.json").read_text()) for d in (a, b))
+    ma = eval_metrics(tmp_path / "a", split, "--model", ckpt)
+    mb = eval_metrics(tmp_path / "b", log, "--model", ckpt)
     assert ma["n_frames"] == mb["n_frames"] == 5
     assert ma["radius_0.5"]["agnostic"]["n_det"] > 0
     assert_same_metrics(ma["radius_0.5"], mb["radius_0.5"])
@@ -127,12 +126,8 @@ def test_tune_runs_a_temporal_model(temporal_case, tmp_path):
 
 def test_drow_eval_laser_mount_option_changes_a_temporal_model_s_inputs(temporal_case, tmp_path):
     split, ckpt = temporal_case
-    a, b = tmp_path / "a", tmp_path / "b"
-    assert eval_main(["--data", str(split), "--out", str(a), "--model", str(ckpt), "-q",
-                      "--no-plots"]) == 0
-    assert eval_main(["--data", str(split), "--out", str(b), "--model", str(ckpt), "-q",
-                      "--no-plots", "--laser-mount", "-1.0", "0.5", "0.4"]) == 0
-    ma, mb = (json.loads((d / "metrics.json").read_text()) for d in (a, b))
+    ma = eval_metrics(tmp_path / "a", split, "--model", ckpt)
+    mb = eval_metrics(tmp_path / "b", split, "--model", ckpt, "--laser-mount", -1.0, 0.5, 0.4)
     assert ma["radius_0.5"]["agnostic"] != mb["radius_0.5"]["agnostic"]
 
 
