@@ -14,6 +14,7 @@ count, field of view and sign of the increment is handled and ``angle_min`` play
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -56,22 +57,63 @@ def sample_indices(depth: np.ndarray, angle_increment: np.ndarray | float,
     return u, spacing
 
 
-def _gather_linear(f: np.ndarray, u: np.ndarray, row_scan: np.ndarray, pad: float) -> np.ndarray:
-    """Linear interpolation of the scans `f` (B, N) at fractional indices u (K, n), row k of u
-    sampling scan ``row_scan[k]``; padding outside [0, N - 1]."""
+@dataclass(frozen=True)
+class _Samples:
+    """Where the samples of every window fall, in fractional beam indices: set by the windows'
+    centre depths alone, so a temporal input's channels share them."""
+
+    u: np.ndarray          # (K, n) fractional beam indices, K = rows x beams
+    spacing: np.ndarray    # (K,) sample spacing in beams (the bin width of area resampling)
+    wide: np.ndarray       # (K,) bool: the window spans more beams than samples (area rows)
+    depth: np.ndarray      # (K, 1) centre depth r of each window
+    shape: tuple[int, ...]  # shape of the windows, (..., N, n)
+    row_scan: np.ndarray   # (K,) which row of the ranges each window reads
+    taps: tuple[np.ndarray, np.ndarray, np.ndarray]  # linear rows: beam index, fraction, outside
+
+
+def _linear_taps(u: np.ndarray, n_beams: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Left beam (truncated, clipped), fraction towards the next beam, and outside-the-view mask
+    of fractional indices u."""
+    idx = u.astype(np.intp)          # truncation; negative u are outside and masked
+    np.clip(idx, 0, n_beams - 1, out=idx)
+    frac = u - idx
+    outside = u < 0.0
+    outside |= u > n_beams - 1
+    return idx, frac, outside
+
+
+def _samples(depth: np.ndarray, angle_increment: float | np.ndarray,
+             cfg: CutoutConfig) -> _Samples:
+    """The sample positions of the windows centred at `depth` (N,) or (B, N) (filled)."""
+    u, spacing = sample_indices(depth, angle_increment, cfg)
+    shape = u.shape
+    n_beams, n = depth.shape[-1], shape[-1]
+    rows = u.size // (n_beams * n)
+    u = u.reshape(-1, n)
+    spacing = spacing.reshape(-1)
+    if cfg.resampling == "area" and not cfg.fixed_angular_window:
+        wide = spacing > 1.0
+    else:
+        wide = np.zeros(u.shape[0], dtype=bool)
+    row_scan = np.repeat(np.arange(rows), n_beams)
+    narrow = u if not wide.any() else u[~wide]
+    return _Samples(u, spacing, wide, depth.reshape(-1, 1), shape, row_scan,
+                    _linear_taps(narrow, n_beams))
+
+
+def _gather_linear(f: np.ndarray, taps: tuple[np.ndarray, np.ndarray, np.ndarray],
+                   row_scan: np.ndarray, pad: float) -> np.ndarray:
+    """Linear interpolation of the scans `f` (B, N) at the taps of (K, n) fractional indices,
+    row k sampling scan ``row_scan[k]``; padding outside [0, N - 1]."""
     n_beams = f.shape[-1]
+    idx, frac, outside = taps
     # value at k and slope to k + 1 (the last beam's slope only ever gets weight 0)
     slope = np.zeros(f.shape)
     np.subtract(f[:, 1:], f[:, :-1], out=slope[:, :-1])
-    idx = u.astype(np.intp)          # truncation; negative u are outside and overwritten below
-    np.clip(idx, 0, n_beams - 1, out=idx)
-    frac = u - idx
-    idx += (row_scan * n_beams)[:, None]
-    out = np.take(slope.reshape(-1), idx)
+    flat = idx + (row_scan * n_beams)[:, None]
+    out = np.take(slope.reshape(-1), flat)
     out *= frac
-    out += np.take(f.reshape(-1), idx)
-    outside = u < 0.0
-    outside |= u > n_beams - 1
+    out += np.take(f.reshape(-1), flat)
     out[outside] = pad
     return out
 
@@ -112,6 +154,35 @@ def _gather_area(f: np.ndarray, u: np.ndarray, width: np.ndarray, row_scan: np.n
     return total
 
 
+def _cut(f: np.ndarray, s: _Samples, cfg: CutoutConfig) -> np.ndarray:
+    """Windows (..., N, n) float32 read from the filled ranges `f` (N,) or (B, N) at `s`."""
+    pad = cfg.padding_depth
+    f2 = f.reshape(-1, f.shape[-1])
+    wide = s.wide
+    if not wide.any():
+        win = _gather_linear(f2, s.taps, s.row_scan, pad)
+    elif wide.all():
+        win = _gather_area(f2, s.u, s.spacing, s.row_scan, pad)
+    else:
+        win = np.empty(s.u.shape)
+        narrow = ~wide
+        win[narrow] = _gather_linear(f2, s.taps, s.row_scan[narrow], pad)
+        win[wide] = _gather_area(f2, s.u[wide], s.spacing[wide], s.row_scan[wide], pad)
+    out = np.empty(s.u.shape, dtype=np.float32)
+    if cfg.raw:
+        out[...] = win
+        return out.reshape(s.shape)
+    r = s.depth
+    h = cfg.depth_clamp
+    win -= r                      # clamping to [r - H, r + H] == clamping win - r to [-H, H]
+    if cfg.clamp:
+        np.clip(win, -h, h, out=win)
+    if not cfg.centre:
+        win += r
+    np.multiply(win, 1.0 / h, out=out, casting="same_kind")
+    return out.reshape(s.shape)
+
+
 def cutout_windows(ranges: np.ndarray, angle_increment: float | np.ndarray,
                    cfg: CutoutConfig, depth: np.ndarray | None = None) -> np.ndarray:
     """Windows (..., N, n) float32 of ranges (N,) or (B, N), one increment per scan.
@@ -127,39 +198,7 @@ def cutout_windows(ranges: np.ndarray, angle_increment: float | np.ndarray,
     d = f if depth is None else fill_no_return(depth, cfg.padding_depth)
     if d.shape != f.shape:
         raise ValueError(f"depth {d.shape} and ranges {f.shape} must have the same shape")
-    pad = cfg.padding_depth
-    u, spacing = sample_indices(d, angle_increment, cfg)
-    shape = u.shape
-    f2 = f.reshape(-1, f.shape[-1])
-    n_beams, n = f2.shape[1], shape[-1]
-    u = u.reshape(-1, n)
-    row_scan = np.repeat(np.arange(f2.shape[0]), n_beams)
-    if cfg.resampling == "area" and not cfg.fixed_angular_window:
-        wide = spacing.reshape(-1) > 1.0   # the window spans more beams than samples
-    else:
-        wide = np.zeros(u.shape[0], dtype=bool)
-    if not wide.any():
-        win = _gather_linear(f2, u, row_scan, pad)
-    elif wide.all():
-        win = _gather_area(f2, u, spacing.reshape(-1), row_scan, pad)
-    else:
-        win = np.empty(u.shape)
-        narrow = ~wide
-        win[narrow] = _gather_linear(f2, u[narrow], row_scan[narrow], pad)
-        win[wide] = _gather_area(f2, u[wide], spacing.reshape(-1)[wide], row_scan[wide], pad)
-    out = np.empty(u.shape, dtype=np.float32)
-    if cfg.raw:
-        out[...] = win
-        return out.reshape(shape)
-    r = d.reshape(-1, 1)
-    h = cfg.depth_clamp
-    win -= r                      # clamping to [r - H, r + H] == clamping win - r to [-H, H]
-    if cfg.clamp:
-        np.clip(win, -h, h, out=win)
-    if not cfg.centre:
-        win += r
-    np.multiply(win, 1.0 / h, out=out, casting="same_kind")
-    return out.reshape(shape)
+    return _cut(f, _samples(d, angle_increment, cfg), cfg)
 
 
 def scan_cutouts(scan: Scan, cfg: CutoutConfig) -> np.ndarray:
@@ -184,17 +223,20 @@ def temporal_windows(channels: np.ndarray, angle_increment: float | np.ndarray,
     """Windows (..., N, T, n) float32 of input ranges (T, N) or (B, T, N) (`ScanHistory`).
 
     Channel 0 is the current scan; every channel is cut at the current scan's windows (its
-    depths set the angles and the centring), so a static world gives T equal windows.
+    depths set the angles and the centring), so a static world gives T equal windows. The
+    sample positions are computed once and each channel is read in turn, scan by scan: arrays
+    the size of one scan's windows stay in the allocator's cache instead of fresh pages.
     """
     c = np.asarray(channels, dtype=np.float64)
     if c.ndim not in (2, 3) or c.shape[-1] == 0 or c.shape[-2] == 0:
         raise ValueError(f"channels must be (T, N) or (B, T, N) with T, N > 0, got {c.shape}")
     single = c.ndim == 2
-    c3 = c[None] if single else c
+    c3 = fill_no_return(c[None] if single else c, cfg.padding_depth)
     b, t, n_beams = c3.shape
     inc = np.broadcast_to(np.asarray(angle_increment, dtype=np.float64), (b,))
-    depth = np.repeat(c3[:, :1], t, axis=1).reshape(b * t, n_beams)
-    win = cutout_windows(c3.reshape(b * t, n_beams), np.repeat(inc, t), cfg, depth=depth)
-    out = win.reshape(b, t, n_beams, -1).transpose(0, 2, 1, 3)
-    out = np.ascontiguousarray(out)
+    out = np.empty((b, n_beams, t, cfg.n_samples), dtype=np.float32)
+    for i in range(b):
+        s = _samples(c3[i, 0], inc[i], cfg)
+        for k in range(t):
+            out[i, :, k] = _cut(c3[i, k], s, cfg)
     return out[0] if single else out

@@ -6,7 +6,8 @@ first that works (and agrees with the folded reference on a probe batch) is used
 
 1. `FusedDrowNet`: channels-last (NHWC) all the way. The first layer (one input channel, where
    oneDNN's convolution reaches ~4 GFLOP/s and costs a third of the whole net) is an explicit
-   5-tap im2col GEMM; the four big convolutions are oneDNN convolutions with prepacked weights
+   5-tap im2col GEMM (with several input channels, a oneDNN convolution like the rest); the
+   four big convolutions are oneDNN convolutions with prepacked weights
    and the ReLU fused in (``torch.ops.mkldnn._convolution_pointwise``, the kernel torch's own
    compiler emits on CPU); max-pools are an elementwise maximum of even and odd positions; the
    output layer is a GEMM over the flattened last feature map.
@@ -88,6 +89,13 @@ class FusedDrowNet(nn.Module):
         conv = torch.ops.mkldnn._convolution_pointwise
         reorder = torch.ops.mkldnn._reorder_convolution_weight
         self._conv = conv
+        # With several input channels (a temporal model) oneDNN's convolution beats the im2col
+        # GEMM (0.23 against 0.7 ms for 450 five-channel windows), so layer 0 is one too.
+        self.first: tuple[torch.Tensor, torch.Tensor] | None = None
+        if self.in_channels > 1:
+            self.first = (reorder(w0[:, :, None, :].contiguous(), [0, 0], [1, 1], [1, 1], 1,
+                                  [plan_batch, self.in_channels, 1, self.n_samples]),
+                          b0.contiguous())
         self.hidden: list[tuple[torch.Tensor, torch.Tensor, bool]] = []
         length = self.n_samples - self.k0 + 1
         for i, (w, b) in enumerate(layers[1:-1], start=1):
@@ -109,15 +117,16 @@ class FusedDrowNet(nn.Module):
         b = windows.shape[0]
         x = windows.reshape(b, self.in_channels, self.n_samples)
         lo = self.n_samples - self.k0 + 1
-        cols = torch.ones(b, lo, self.taps + 1)
-        if self.in_channels == 1:
+        if self.first is None:
+            cols = torch.ones(b, lo, self.taps + 1)
             cols[:, :, : self.taps] = x[:, 0].unfold(1, self.k0, 1)      # (B, L, k0) taps
-        else:                                                   # (B, C, L, k0) -> (B, L, C k0)
-            cols[:, :, : self.taps] = x.unfold(2, self.k0, 1).permute(0, 2, 1, 3).reshape(
-                b, lo, self.taps)
-        h = torch.mm(cols.view(b * lo, self.taps + 1), self.w0).relu_()  # (B * L, C) = NHWC
-        length, chans = lo, self.c0
-        for w, bias, pool in self.hidden:
+            h = torch.mm(cols.view(b * lo, self.taps + 1), self.w0).relu_()  # (B * L, C) = NHWC
+            layers = self.hidden
+        else:                                     # (B, C, n) -> NHWC (B, 1, n, C) as NCHW view
+            h = x.permute(0, 2, 1).contiguous()
+            layers = [(*self.first, False), *self.hidden]
+        length, chans = (lo, self.c0) if self.first is None else (self.n_samples, self.in_channels)
+        for w, bias, pool in layers:
             nchw = h.view(b, 1, length, chans).permute(0, 3, 1, 2)      # channels-last view
             out = self._conv(nchw, w, bias, [0, 0], [1, 1], [1, 1], 1, "relu", [], "")
             chans, length = out.shape[1], out.shape[3]

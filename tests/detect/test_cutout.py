@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from drow_detect.config import CutoutConfig
-from drow_detect.cutout import batch_cutouts, cutout_windows, scan_cutouts
+from drow_detect.cutout import batch_cutouts, cutout_windows, scan_cutouts, temporal_windows
 from drow_detect.scan import Scan
 
 CFG = CutoutConfig()
@@ -16,13 +16,19 @@ def fine_scan(ranges_of_angle, n=1201, inc=math.radians(0.1)) -> Scan:
     return Scan(ranges_of_angle(angles), -(n // 2) * inc, inc, 0.01, 29.95)
 
 
-def brute_force(scan: Scan, cfg: CutoutConfig) -> np.ndarray:
-    """Per-beam, per-sample loop written from the definition (independent of the vectorised code)."""
-    f = scan.filled(cfg.padding_depth)
+def brute_force(scan: Scan, cfg: CutoutConfig, read: np.ndarray | None = None) -> np.ndarray:
+    """Per-beam, per-sample loop written from the definition (independent of the vectorised code).
+
+    The windows sit at `scan`'s depths; their samples are read from `read` (ranges of another
+    scan on the same beams, as a temporal input's past channels), by default from `scan` itself.
+    """
+    r_of = scan.filled(cfg.padding_depth)
+    f = r_of if read is None else Scan(read, scan.angle_min, scan.angle_increment, scan.range_min,
+                                        scan.range_max).filled(cfg.padding_depth)
     n_beams, n = scan.n_beams, cfg.n_samples
     out = np.zeros((n_beams, n))
     for i in range(n_beams):
-        r, phi = f[i], scan.angles[i]
+        r, phi = r_of[i], scan.angles[i]
         alpha = math.atan(0.5 * cfg.window_width / r)
         spacing = 2 * alpha / (n - 1) / abs(scan.angle_increment)
         for j in range(n):
@@ -65,6 +71,28 @@ def test_vectorised_equals_brute_force(mode, inc_deg):
     if mode == "area":  # close beams really took the area path and differ from linear
         lin = scan_cutouts(scan, CutoutConfig())
         assert np.abs(got - lin).max() > 0.05
+
+
+@pytest.mark.parametrize("mode", ["linear", "area"])
+def test_temporal_channels_equal_brute_force_at_the_current_windows(mode):
+    cfg = CutoutConfig(resampling=mode)
+    scans = [random_scan(2, inc=math.radians(-1.0)), random_scan(3, inc=math.radians(0.7))]
+    rng = np.random.default_rng(4)
+    channels = []
+    for scan in scans:
+        # past channels as `ScanHistory` gives them: returns within range, no-returns NaN
+        now = scan.filled(cfg.padding_depth)
+        past = [np.clip(now + rng.normal(0.0, 0.3, scan.n_beams), 0.2, 29.0) for _ in range(2)]
+        past[1][rng.choice(scan.n_beams, 6, replace=False)] = np.nan     # re-projection holes
+        channels.append(np.stack([now, *past]))
+    got = temporal_windows(np.stack(channels), np.array([s.angle_increment for s in scans]), cfg)
+    assert got.shape == (2, scans[0].n_beams, 3, 48) and got.dtype == np.float32
+    for b, scan in enumerate(scans):
+        for k in range(3):
+            np.testing.assert_allclose(got[b, :, k], brute_force(scan, cfg, channels[b][k]),
+                                       atol=2e-5, err_msg=f"scan {b}, channel {k}")
+        one = temporal_windows(channels[b], scan.angle_increment, cfg)
+        np.testing.assert_array_equal(one, got[b])
 
 
 def test_constant_depth_and_perpendicular_wall_are_flat():
