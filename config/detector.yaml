@@ -29,6 +29,7 @@ network:
   dropout: 0.25             # dropout after each hidden layer (training only)
   batch_norm_eps: 1.0e-5    # batch-norm epsilon
   mlp_hidden: [256, 256]    # hidden widths of the MLP (architecture: mlp only)
+  offsets: shared           # shared: one (dx, dy) per window (the paper); per_class: one per class, each class votes at its own centre
 
 labels:
   radius:                   # a window takes the class of the closest annotated centre within this radius (m)

@@ -84,6 +84,10 @@ class NetworkConfig(FrozenConfig):
     batch_norm_eps: float = Field(1e-5, gt=0)
     mlp_hidden: tuple[int, ...] = (256, 256)
     """Hidden layer widths of the MLP (architecture: mlp only)."""
+    offsets: Literal["shared", "per_class"] = "shared"
+    """shared: one (dx, dy) per window (the paper); per_class: one per class, each class voting
+    at its own centre (a window on a walker user's legs points at the walker's frame as a
+    walker and at the legs as a person, instead of between the two)."""
 
 
 class LabelConfig(FrozenConfig):
@@ -171,8 +175,14 @@ class DetectorConfig(FrozenConfig):
 
     @property
     def n_outputs(self) -> int:
-        """Network outputs per window: background + classes logits, then dx, dy."""
-        return 1 + len(self.classes) + 2
+        """Network outputs per window: background + classes logits, then dx, dy (one pair, or
+        one per class with `network.offsets: per_class`)."""
+        return 1 + len(self.classes) + 2 * self.offset_sets
+
+    @property
+    def offset_sets(self) -> int:
+        """Offset pairs per window: 1, or one per class (`network.offsets: per_class`)."""
+        return len(self.classes) if self.network.offsets == "per_class" else 1
 
 
 def default_config_path() -> Path:

@@ -81,6 +81,10 @@ class Detector:
         if getattr(model, "in_channels", 1) != self.config.temporal.scans:
             raise ValueError(f"model takes {getattr(model, 'in_channels', 1)} input channel(s), "
                              f"config temporal.scans is {self.config.temporal.scans}")
+        if getattr(model, "offset_sets", 1) != self.config.offset_sets:
+            raise ValueError(f"model predicts {getattr(model, 'offset_sets', 1)} offset pair(s) per "
+                             f"window, config network.offsets '{self.config.network.offsets}' "
+                             f"needs {self.config.offset_sets}")
         self.device = _device(device)
         if self.config.inference.num_threads > 0:
             torch.set_num_threads(self.config.inference.num_threads)
@@ -172,11 +176,13 @@ class Detector:
         return filled, wins  # type: ignore[return-value]
 
     def run_network(self, windows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Class probabilities (M, 1 + C) and offsets (M, 2) of windows (M, n) or (M, T, n)."""
+        """Class probabilities (M, 1 + C) and offsets (M, 2) (per-class offsets: (M, C, 2)) of
+        windows (M, n) or (M, T, n)."""
         n_cls = 1 + len(self.classes)
         m = windows.shape[0]
+        off_shape = (2,) if self.config.offset_sets == 1 else (self.config.offset_sets, 2)
         if m == 0:
-            return np.zeros((0, n_cls)), np.zeros((0, 2))
+            return np.zeros((0, n_cls)), np.zeros((0, *off_shape))
         step = self.config.inference.max_batch_windows
         outs = []
         with torch.inference_mode():
@@ -187,7 +193,8 @@ class Detector:
                 outs.append(self.net(x).reshape(x.shape[0], -1).float().cpu())
             out = torch.cat(outs) if len(outs) > 1 else outs[0]
             probs = torch.softmax(out[:, :n_cls], dim=1)
-        return probs.numpy().astype(np.float64), out[:, n_cls:].numpy().astype(np.float64)
+        offsets = out[:, n_cls:].numpy().astype(np.float64).reshape(m, *off_shape)
+        return probs.numpy().astype(np.float64), offsets
 
     def to_detections(self, det: GridDetections) -> list[Detection]:
         """`Detection` objects, named classes, from the voting arrays of one scan."""
@@ -205,7 +212,8 @@ class Detector:
 
     def votes(self, scans: Sequence[Scan], inputs: Sequence[np.ndarray] | None = None
               ) -> list[tuple[np.ndarray, np.ndarray]]:
-        """Per scan its windows' votes: predicted centres (M, 2) and softmax (M, 1 + C).
+        """Per scan its windows' votes: predicted centres (M, 2), or (M, C, 2) with per-class
+        offsets, and softmax (M, 1 + C).
 
         One network call for all the scans' windows; windows on no-return beams are skipped when
         `voting.skip_no_return`. This is everything before voting (tuning re-votes these).
@@ -221,8 +229,10 @@ class Detector:
         start = 0
         for scan, r, k in zip(scans, filled, keep):
             stop = start + int(k.sum())
-            out.append((offsets_to_xy(r[k], scan.angles[k], offsets[start:stop]),
-                        probs[start:stop]))
+            r_k, phi_k = r[k], scan.angles[k]
+            if offsets.ndim == 3:                       # one centre per class
+                r_k, phi_k = r_k[:, None], phi_k[:, None]
+            out.append((offsets_to_xy(r_k, phi_k, offsets[start:stop]), probs[start:stop]))
             start = stop
         return out
 

@@ -3,8 +3,9 @@
 Valid (unpadded) convolutions take a 48-sample window down to one output vector:
 48 -5-> 44 -5-> 40 -pool-> 20 -5-> 16 -3-> 14 -pool-> 7 -5-> 3 -3-> 1.
 Each hidden convolution is followed by batch-norm, ReLU and dropout; the output convolution
-gives ``1 + n_classes`` class logits (background first) and the offsets (dx, dy) in metres, and
-starts at zero (weights and bias), so an untrained net predicts uniform classes and no offset.
+gives ``1 + n_classes`` class logits (background first) and the offsets (dx, dy) in metres (one
+pair, or with `offset_sets` = n_classes one pair per class, class-major), and starts at zero
+(weights and bias), so an untrained net predicts uniform classes and no offset.
 """
 
 from __future__ import annotations
@@ -58,17 +59,19 @@ def output_length(n_samples: int) -> int:
 
 
 class DrowNet(nn.Module):
-    """Windows (B, C, n) -> (B, 1 + n_classes + 2): class logits then (dx, dy).
+    """Windows (B, C, n) -> (B, 1 + n_classes + 2 offset_sets): class logits then (dx, dy).
 
     C = `in_channels`: 1 for the paper's single-scan windows (which may also be given as (B, n)),
     T for temporal inputs (the current scan's window first, `drow_detect.temporal`).
     """
 
     def __init__(self, n_classes: int, n_samples: int = 48, dropout: float = 0.25,
-                 batch_norm_eps: float = 1e-5, in_channels: int = 1) -> None:
+                 batch_norm_eps: float = 1e-5, in_channels: int = 1, offset_sets: int = 1
+                 ) -> None:
         super().__init__()
         if n_classes < 1:
             raise ValueError(f"DrowNet needs at least one class, got {n_classes}")
+        check_offset_sets(offset_sets, n_classes)
         if output_length(n_samples) != 1:
             raise ValueError(f"DrowNet's valid convolutions need windows of 48 or 49 samples "
                              f"(one output per window), got n = {n_samples}")
@@ -77,6 +80,7 @@ class DrowNet(nn.Module):
         self.n_classes = n_classes
         self.n_samples = n_samples
         self.in_channels = in_channels
+        self.offset_sets = offset_sets
         layers: list[nn.Module] = []
         c_in = in_channels
         for i, (c_out, k) in enumerate(HIDDEN):
@@ -88,14 +92,14 @@ class DrowNet(nn.Module):
                 layers.append(nn.MaxPool1d(2))
             c_in = c_out
         self.features = nn.Sequential(*layers)
-        self.head = nn.Conv1d(c_in, 1 + n_classes + 2, OUT_KERNEL)
+        self.head = nn.Conv1d(c_in, 1 + n_classes + 2 * offset_sets, OUT_KERNEL)
         nn.init.zeros_(self.head.weight)
         nn.init.zeros_(self.head.bias)
 
     @classmethod
     def from_config(cls, config: DetectorConfig) -> "DrowNet":
         return cls(len(config.classes), config.cutout.n_samples, config.network.dropout,
-                   config.network.batch_norm_eps, config.temporal.scans)
+                   config.network.batch_norm_eps, config.temporal.scans, config.offset_sets)
 
     def forward(self, windows: torch.Tensor) -> torch.Tensor:
         if windows.dim() == 2:
@@ -103,9 +107,28 @@ class DrowNet(nn.Module):
         return self.head(self.features(windows)).squeeze(-1)
 
 
+def check_offset_sets(offset_sets: int, n_classes: int) -> None:
+    if offset_sets not in (1, n_classes):
+        raise ValueError(f"offset sets must be 1 (shared) or the number of classes "
+                         f"({n_classes}), got {offset_sets}")
+
+
 def split_outputs(out: torch.Tensor, n_classes: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """(class logits (B, 1 + n_classes), offsets (B, 2)) from the network output."""
-    return out[:, : 1 + n_classes], out[:, 1 + n_classes:]
+    """(class logits (B, 1 + n_classes), offsets (B, 2), or (B, n_classes, 2) with per-class
+    offsets) from the network output."""
+    logits, off = out[:, : 1 + n_classes], out[:, 1 + n_classes:]
+    if off.shape[1] == 2:
+        return logits, off
+    return logits, off.reshape(off.shape[0], -1, 2)
+
+
+def own_class_offsets(pred: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
+    """Offsets (B, 2) of each window's labelled class from (B, 2) or per-class (B, C, 2)
+    predictions (background windows get the first class's; their offsets are never used)."""
+    if pred.dim() == 2:
+        return pred
+    k = (labels - 1).clamp(min=0)
+    return pred[torch.arange(pred.shape[0], device=pred.device), k]
 
 
 class DrowMLP(nn.Module):
@@ -115,11 +138,13 @@ class DrowMLP(nn.Module):
     """
 
     def __init__(self, n_classes: int, n_samples: int = 48, hidden: tuple[int, ...] = (256, 256),
-                 dropout: float = 0.25, batch_norm_eps: float = 1e-5, in_channels: int = 1
-                 ) -> None:
+                 dropout: float = 0.25, batch_norm_eps: float = 1e-5, in_channels: int = 1,
+                 offset_sets: int = 1) -> None:
         super().__init__()
         if n_classes < 1:
             raise ValueError(f"DrowMLP needs at least one class, got {n_classes}")
+        check_offset_sets(offset_sets, n_classes)
+        self.offset_sets = offset_sets
         self.n_classes = n_classes
         self.n_samples = n_samples
         self.in_channels = in_channels
@@ -130,7 +155,7 @@ class DrowMLP(nn.Module):
                        nn.ReLU(inplace=True), FastDropout(dropout)]
             width = h
         self.features = nn.Sequential(*layers)
-        self.head = nn.Linear(width, 1 + n_classes + 2)
+        self.head = nn.Linear(width, 1 + n_classes + 2 * offset_sets)
         nn.init.zeros_(self.head.weight)
         nn.init.zeros_(self.head.bias)
 
@@ -143,5 +168,5 @@ def build_network(config: DetectorConfig) -> nn.Module:
     net = config.network
     if net.architecture == "mlp":
         return DrowMLP(len(config.classes), config.cutout.n_samples, net.mlp_hidden,
-                       net.dropout, net.batch_norm_eps, config.temporal.scans)
+                       net.dropout, net.batch_norm_eps, config.temporal.scans, config.offset_sets)
     return DrowNet.from_config(config)

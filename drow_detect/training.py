@@ -26,7 +26,7 @@ from drow_detect.checkpoint import save_checkpoint
 from drow_detect.config import DetectorConfig, load_detector_config
 from drow_detect.cutout import scan_cutouts, temporal_windows
 from drow_detect.data.sources import annotated_inputs, annotated_scans
-from drow_detect.network import build_network, split_outputs
+from drow_detect.network import build_network, own_class_offsets, split_outputs
 from drow_detect.targets import window_targets
 from drow_detect.train_config import OptimiserConfig, TrainConfig
 
@@ -84,8 +84,10 @@ def build_windows(sources: Iterable[str | Path], config: DetectorConfig,
 
 def drow_loss(out: torch.Tensor, labels: torch.Tensor, offsets: torch.Tensor, n_classes: int,
               offset_weight: float = 1.0) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """(total, nll, rmse): class NLL over all windows + RMSE of offsets over object windows."""
+    """(total, nll, rmse): class NLL over all windows + RMSE of offsets over object windows
+    (with per-class offsets, those of the window's labelled class)."""
     logits, pred = split_outputs(out, n_classes)
+    pred = own_class_offsets(pred, labels)
     nll = F.cross_entropy(logits, labels)
     fg = labels > 0
     if bool(fg.any()):
@@ -153,6 +155,7 @@ def evaluate_windows(model: torch.nn.Module, data: WindowSet, n_classes: int, of
         lab = torch.from_numpy(data.labels[j])
         off = torch.from_numpy(data.offsets[j])
         logits, pred = split_outputs(out, n_classes)
+        pred = own_class_offsets(pred, lab)
         nll_sum += float(F.cross_entropy(logits, lab, reduction="sum"))
         fg = lab > 0
         sq_sum += float(((pred[fg] - off[fg]) ** 2).sum())

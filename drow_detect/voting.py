@@ -7,6 +7,11 @@ sampled, truncated, normalised kernel, zero outside); local maxima of the blurre
 are detections at the cell centre. Their class is the class grid with the largest blurred value
 there, their class probabilities those values normalised to sum 1.
 
+Per-class offsets (`network.offsets: per_class`): a window predicts a centre per class, and
+its vote is split among them: the class-c part lands at its class-c centre with weight
+``p(object) q_c / sum_i q_i`` in the agnostic grid and ``q_c`` in the class-c grid. Where all
+centres coincide this is the one vote above.
+
 Score: with ``v`` the blurred agnostic value in votes (a lone vote of weight 1 peaks at v = 1),
 ``score = 1 - exp(-v / score_scale)``: in [0, 1), and monotone in the evidence (more votes, or
 more confident ones, nearer the cell, give a higher score).
@@ -63,6 +68,19 @@ def class_vote_weights(probs: np.ndarray, classes: Sequence[str], cfg: VotingCon
     return wp[:, 1:] / np.where(total > 0, total, 1.0)
 
 
+def _split_per_class(xy: np.ndarray, p_obj: np.ndarray, q: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-class centres xy (M, C, 2) as M C votes: (M C, 2) centres, agnostic weights
+    ``p_obj q_c / sum_i q_i`` and class weights with only ``q_c`` in column c (class-major
+    within each window)."""
+    m, c = q.shape
+    total = q.sum(axis=1, keepdims=True)
+    share = np.where(total > 0, q / np.where(total > 0, total, 1.0), 1.0 / c)
+    q_split = np.zeros((m, c, c))
+    q_split[:, np.arange(c), np.arange(c)] = q
+    return xy.reshape(m * c, 2), (p_obj[:, None] * share).reshape(-1), q_split.reshape(m * c, c)
+
+
 def _groups(cells: np.ndarray, gap: int) -> list[np.ndarray]:
     """Index sets of votes whose cells are more than `gap` apart (in x, then in y) from the rest."""
     out = []
@@ -87,18 +105,21 @@ def vote(xy: np.ndarray, probs: np.ndarray, classes: Sequence[str],
          cfg: VotingConfig) -> GridDetections:
     """Detections from the votes of one scan's windows.
 
-    xy (M, 2): each window's predicted centre (laser frame, m); probs (M, 1 + C): its softmax
-    (background first). Detections come sorted by decreasing score.
+    xy (M, 2): each window's predicted centre (laser frame, m), or (M, C, 2) one per class;
+    probs (M, 1 + C): its softmax (background first). Detections come sorted by decreasing score.
     """
     n_classes = len(classes)
     probs = np.asarray(probs, dtype=np.float64)
     xy = np.asarray(xy, dtype=np.float64)
     p_obj = 1.0 - probs[:, 0]
-    voting = (p_obj > cfg.threshold) & np.isfinite(xy).all(axis=1)
+    finite = np.isfinite(xy).all(axis=-1)
+    voting = (p_obj > cfg.threshold) & (finite if xy.ndim == 2 else finite.all(axis=1))
     if not voting.any():
         return GridDetections.empty(n_classes)
     xy, probs, p_obj = xy[voting], probs[voting], p_obj[voting]
     q = class_vote_weights(probs, classes, cfg)
+    if xy.ndim == 3:
+        xy, p_obj, q = _split_per_class(xy, p_obj, q)
     cells = np.floor(xy / cfg.cell_size).astype(np.int64)
     kernel = blur_kernel(cfg)
     radius = len(kernel) // 2

@@ -3,15 +3,15 @@ import pytest
 import torch
 
 from tests.detect.helpers import random_net
-from drow_detect.config import DetectorConfig, InferenceConfig
+from drow_detect.config import DetectorConfig, InferenceConfig, NetworkConfig
 from drow_detect.detector import Detector
 from drow_detect.fast import FoldedDrowNet, FusedDrowNet, fast_network
 from drow_detect.scan import Scan
 
 
-@pytest.mark.parametrize("n_classes", [2, 3])
-def test_fast_paths_equal_eager(n_classes):
-    net = random_net(n_classes, seed=n_classes)
+@pytest.mark.parametrize("n_classes,offset_sets", [(2, 1), (3, 1), (3, 3)])
+def test_fast_paths_equal_eager(n_classes, offset_sets):
+    net = random_net(n_classes, seed=n_classes, offset_sets=offset_sets)
     x = torch.randn(300, 1, 48).clamp(-1, 1)
     with torch.inference_mode():
         ref = net(x)
@@ -29,13 +29,15 @@ def test_fast_paths_equal_eager(n_classes):
                                            err_msg=name)
 
 
-def test_fast_detector_equals_reference_detector():
-    net = random_net(3, seed=5)
+@pytest.mark.parametrize("offsets", ["shared", "per_class"])
+def test_fast_detector_equals_reference_detector(offsets):
+    net = random_net(3, seed=5, offset_sets=1 if offsets == "shared" else 3)
     rng = np.random.default_rng(0)
     r = 3.0 + rng.normal(0, 0.3, 450)
     r[100:120] = np.nan
     scan = Scan.drow(r)
-    cfg = DetectorConfig(voting=DetectorConfig().voting.model_copy(update={"threshold": 0.0}))
+    cfg = DetectorConfig(voting=DetectorConfig().voting.model_copy(update={"threshold": 0.0}),
+                         network=NetworkConfig(offsets=offsets))
     fast = Detector(net, cfg)
     slow = Detector(net, cfg.model_copy(update={"inference": InferenceConfig(fast=False)}))
     assert not isinstance(slow.net, torch.jit.ScriptModule)

@@ -1,8 +1,9 @@
 import pytest
 import torch
 
-from drow_detect.config import DetectorConfig
-from drow_detect.network import DrowNet, FastDropout, output_length, split_outputs
+from drow_detect.config import DetectorConfig, NetworkConfig
+from drow_detect.network import (DrowMLP, DrowNet, FastDropout, output_length, own_class_offsets,
+                                 split_outputs)
 
 
 def test_parameter_count_paper_model():
@@ -20,6 +21,21 @@ def test_output_width_follows_classes_and_starts_at_zero(classes):
     assert torch.count_nonzero(out) == 0
     logits, off = split_outputs(out, len(classes))
     assert logits.shape == (7, 1 + len(classes)) and off.shape == (7, 2)
+
+
+def test_per_class_offsets_widen_the_head_and_split_class_major():
+    cfg = DetectorConfig(network=NetworkConfig(offsets="per_class"))
+    assert cfg.n_outputs == 1 + 3 + 6 and cfg.offset_sets == 3
+    for net in (DrowNet.from_config(cfg), DrowMLP(3, offset_sets=3)):
+        assert net.eval()(torch.randn(5, 1, 48)).shape == (5, 10)
+    out = torch.arange(2 * 10, dtype=torch.float32).reshape(2, 10)
+    logits, off = split_outputs(out, 3)
+    assert logits.shape == (2, 4) and off.shape == (2, 3, 2)
+    assert off[1, 2].tolist() == [18.0, 19.0]                 # class 2's pair: the last two
+    own = own_class_offsets(off, torch.tensor([3, 0]))
+    assert own.tolist() == [[8.0, 9.0], [14.0, 15.0]]         # window 0: class 2; 1: background
+    with pytest.raises(ValueError, match="offset sets"):
+        DrowNet(3, offset_sets=2)
 
 
 def test_valid_convolution_lengths():

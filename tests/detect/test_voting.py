@@ -34,6 +34,40 @@ def test_two_clusters_two_detections_right_cells_and_classes():
     np.testing.assert_allclose(det.probs.sum(axis=1), 1.0)
 
 
+def test_per_class_centres_that_coincide_vote_as_one_shared_centre():
+    rng = np.random.default_rng(3)
+    xy = np.concatenate([np.array([2.0, 1.0]) + rng.normal(0, 0.1, (15, 2)),
+                         np.array([-1.0, 2.5]) + rng.normal(0, 0.1, (9, 2))])
+    probs = rng.dirichlet(np.ones(4), len(xy))
+    probs[:, 0] *= 0.3
+    probs /= probs.sum(axis=1, keepdims=True)
+    cfg = VotingConfig(threshold=0.3)
+    shared = vote(xy, probs, CLASSES, cfg)
+    split = vote(np.repeat(xy[:, None], 3, axis=1), probs, CLASSES, cfg)
+    assert len(shared.score) >= 2
+    np.testing.assert_allclose(split.xy, shared.xy, atol=1e-12)
+    np.testing.assert_allclose(split.score, shared.score, atol=1e-12)
+    np.testing.assert_allclose(split.probs, shared.probs, atol=1e-12)
+
+
+def test_per_class_centres_put_each_class_where_its_offsets_point():
+    # walker-user's legs: unsure walker / person; as a walker they point 0.6 m ahead (to the
+    # walker's frame), as a person at the legs. Shared offsets would land in between.
+    n = 20
+    probs = probs_of(0.05, (0.0, 0.5, 0.45), n)
+    legs = np.array([3.0, 0.0]) + np.random.default_rng(1).normal(0, 0.02, (n, 2))
+    xy = np.zeros((n, 3, 2))
+    xy[:, 0] = legs                                  # wheelchair: p = 0, never counts
+    xy[:, 1] = legs + [0.6, 0.0]
+    xy[:, 2] = legs
+    det = vote(xy, probs, CLASSES, VotingConfig(threshold=0.5, blur_sigma=1.5))
+    assert len(det.score) == 2
+    by_class = {CLASSES[k]: p for k, p in zip(det.label, det.xy)}
+    np.testing.assert_allclose(by_class["walker"], [3.65, 0.05], atol=0.11)   # cell centres
+    np.testing.assert_allclose(by_class["person"], [3.05, 0.05], atol=0.11)
+    assert det.probs[:, 0].max() == 0.0
+
+
 def test_no_votes_below_threshold():
     xy = np.array([[1.0, 1.0]] * 10)
     det = vote(xy, probs_of(0.6, (0.3, 0.05, 0.05), 10), CLASSES, VotingConfig(threshold=0.4))

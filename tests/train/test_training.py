@@ -5,7 +5,9 @@ import pytest
 import torch
 
 from drow_detect.checkpoint import load_checkpoint
-from drow_detect.config import DetectorConfig
+from drow_detect.config import DetectorConfig, NetworkConfig
+from drow_detect.data.sources import annotated_scans
+from drow_detect.detector import Detector
 from drow_detect.scan import DROW_N_BEAMS
 from drow_detect.train_config import TrainConfig, load_train_config
 from drow_detect.train_cli import main as train_main
@@ -42,6 +44,18 @@ def test_loss_is_nll_plus_rmse_over_object_windows():
     assert total.item() == pytest.approx(math.log(4) + 2.5)
 
 
+def test_per_class_offsets_count_only_the_labelled_class_pair():
+    out = torch.zeros(4, 1 + 3 + 2 * 3)
+    pairs = torch.full((4, 3, 2), 7.0)                  # the other classes' pairs: never counted
+    pairs[0, 0] = torch.tensor([0.0, 0.0])              # window 0 is a wheelchair (class 0)
+    pairs[1, 1] = torch.tensor([3.0, 4.0])              # window 1 is a walker (class 1)
+    out[:, 4:] = pairs.reshape(4, 6)
+    labels = torch.tensor([1, 2, 0, 0])
+    total, nll, rmse = drow_loss(out, labels, torch.zeros(4, 2), 3)
+    assert rmse.item() == pytest.approx(2.5)            # as the shared case above
+    assert nll.item() == pytest.approx(math.log(4))
+
+
 def _tiny_cfg(tmp_path, **kw):
     base = dict(train_data=(str(tmp_path / "train"),), val_data=(str(tmp_path / "val"),),
                 epochs=3, batches_per_epoch=8, batch_size=128, seed=3, val_max_windows=2000)
@@ -67,6 +81,19 @@ def test_tiny_training_lowers_the_loss_and_saves_checkpoints(tiny_data):
                                      classes=["wheelchair", "walker", "person"])
     assert det_cfg == DetectorConfig() and "head.weight" in state
     assert (tiny_data / "run" / "history.json").is_file()
+
+
+def test_training_per_class_offsets_lowers_the_loss_and_loads_into_a_detector(tiny_data):
+    torch.set_num_threads(1)
+    det_cfg = DetectorConfig(network=NetworkConfig(offsets="per_class"))
+    history = train(_tiny_cfg(tiny_data, epochs=3), tiny_data / "run", progress=False,
+                    detector_config=det_cfg)
+    assert history[-1]["val"]["loss"] < history[0]["val"]["loss"]
+    det = Detector.load(tiny_data / "run" / "best.pt")
+    assert det.config == det_cfg and det.model.offset_sets == 3
+    scan, _ = next(iter(annotated_scans(sorted((tiny_data / "val").glob("*.csv"))[0])))
+    probs, offsets = det.run_network(det.windows([scan])[1][0])
+    assert offsets.shape == (probs.shape[0], 3, 2)
 
 
 def test_resume_continues_exactly(tiny_data):
