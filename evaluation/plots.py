@@ -54,7 +54,7 @@ def _draw(ax, c: PRCurve, colour: str, label: str, marks: bool) -> None:
     if marks:
         f1, k = peak_f1(c)
         eer, e = equal_error_rate(c)
-        if k is not None and f1:  # no marker where no point has a true positive
+        if k is not None:  # no marker where no point has a true positive
             ax.plot(c.recall[k], c.precision[k], "o", color=colour, ms=7, mfc="none", mew=1.5,
                     label=f"peak-F1 at t={c.thresholds[k]:.2f}", zorder=3)
         if e is not None:

@@ -94,10 +94,11 @@ def f1_scores(curve: PRCurve) -> np.ndarray:
 
 
 def peak_f1(curve: PRCurve) -> tuple[float | None, int | None]:
-    """(max F1, index of its point); (None, None) without ground truth, (0, None) without points."""
+    """(max F1, index of its point); (None, None) without ground truth, (0, None) without a
+    point that has a true positive (no threshold is better than another there)."""
     if curve.n_gt == 0:
         return None, None
-    if len(curve) == 0:
+    if len(curve) == 0 or not (curve.tp > 0).any():
         return 0.0, None
     f1 = f1_scores(curve)
     k = int(np.argmax(f1))

@@ -54,8 +54,9 @@ def test_hand_example_per_class():
     # point has P = R = 0 (no true positive), which is not an equal-error point: EER 0, no index
     k = curves["walker"]
     assert k.tp.tolist() == [0] and k.n_gt == 1 and k.n_det == 1
-    assert average_precision(k) == 0.0 and peak_f1(k)[0] == 0.0
+    assert average_precision(k) == 0.0 and peak_f1(k) == (0.0, None)
     assert equal_error_rate(k) == (0.0, None)
+    assert summary(k)["threshold_at_peak_f1"] is None  # no threshold to report
     # person: annotated, never present, never detected: undefined, not zero
     p = summary(curves["person"])
     assert p["ap"] is None and p["peak_f1"] is None and p["eer"] is None and p["n_gt"] == 0
