@@ -9,7 +9,8 @@ round so that load from other processes hits them alike.
 With ``--scans T`` (T > 1) the network is a temporal one (T input channels) and the cutout stage
 includes re-projecting the T - 1 past scans (a robot driving at 1 m/s) into the current frame.
 
-    python benchmarks/detector.py [--repeats 200] [--threads 2] [--scans 1] [--json]
+    python benchmarks/detector.py [--repeats 200] [--threads 2] [--scans 1] [--per-class-offsets]
+                                  [--json]
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from drow_detect.config import DetectorConfig, TemporalConfig  # noqa: E402
+from drow_detect.config import DetectorConfig, NetworkConfig, TemporalConfig  # noqa: E402
 from drow_detect.detector import Detector  # noqa: E402
 from drow_detect.fast import fast_network  # noqa: E402
 from drow_detect.network import DrowNet  # noqa: E402
@@ -63,9 +64,10 @@ def synthetic_scan(seed: int = 0) -> Scan:
     return Scan.drow(r)
 
 
-def random_net(n_classes: int, seed: int = 0, in_channels: int = 1) -> DrowNet:
+def random_net(n_classes: int, seed: int = 0, in_channels: int = 1, offset_sets: int = 1
+               ) -> DrowNet:
     torch.manual_seed(seed)
-    net = DrowNet(n_classes, in_channels=in_channels)
+    net = DrowNet(n_classes, in_channels=in_channels, offset_sets=offset_sets)
     with torch.no_grad():
         for m in net.modules():
             if isinstance(m, torch.nn.BatchNorm1d):
@@ -88,13 +90,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--vote-fraction", type=float, default=0.05)
     ap.add_argument("--scans", type=int, default=1,
                     help="scans per input (temporal model when > 1; default 1)")
+    ap.add_argument("--per-class-offsets", action="store_true",
+                    help="one (dx, dy) per class (network.offsets: per_class, as the shipped "
+                         "temporal model): each window votes at a centre per class")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     load_before = os.getloadavg()[0]
 
-    config = DetectorConfig(temporal=TemporalConfig(scans=args.scans))
-    net = random_net(len(config.classes), in_channels=args.scans)
+    config = DetectorConfig(temporal=TemporalConfig(scans=args.scans),
+                            network=NetworkConfig(offsets="per_class" if args.per_class_offsets
+                                                  else "shared"))
+    net = random_net(len(config.classes), in_channels=args.scans, offset_sets=config.offset_sets)
     scan = synthetic_scan()
     history = ScanHistory(config.temporal)
     pose = (0.0, 0.0, 0.0)
@@ -111,7 +118,8 @@ def main(argv: list[str] | None = None) -> int:
     config = config.model_copy(update={"voting": config.voting.model_copy(
         update={"threshold": threshold})})
     det = Detector(net, config)
-    baseline_net = random_net(len(config.classes), in_channels=args.scans)  # same weights, eager
+    baseline_net = random_net(len(config.classes), in_channels=args.scans,  # same weights, eager
+                              offset_sets=config.offset_sets)
     x_all = torch.from_numpy((wins[0] if temporal else wins[0][:, None, :]).copy())
     traced_net = fast_network(baseline_net, prefer="traced")  # frozen TorchScript, for context
 
@@ -126,7 +134,10 @@ def main(argv: list[str] | None = None) -> int:
 
     def stage_voting(r, probs, offsets):
         keep = scan.valid
-        xy = offsets_to_xy(r[keep], scan.angles[keep], offsets)
+        r_k, phi_k = r[keep], scan.angles[keep]
+        if offsets.ndim == 3:                       # per-class offsets: a centre per class
+            r_k, phi_k = r_k[:, None], phi_k[:, None]
+        xy = offsets_to_xy(r_k, phi_k, offsets)
         return det.to_detections(vote(xy, probs, det.classes, config.voting))
 
     def baseline():
@@ -162,7 +173,7 @@ def main(argv: list[str] | None = None) -> int:
     res = {f"{k}_ms": median_ms(v) for k, v in times.items()}
     res.update(beams=scan.n_beams, windows_run=int(scan.valid.sum()), votes=n_votes,
                detections=n_det, threads=torch.get_num_threads(), repeats=args.repeats,
-               scans=args.scans,
+               scans=args.scans, offsets=config.network.offsets,
                gflops_network=FLOP_PER_SCAN / 1e9 / (res["network_ms"] / 1e3),
                gflops_baseline=FLOP_PER_SCAN / 1e9 / (res["baseline_ms"] / 1e3),
                load_average=load_before)
@@ -171,7 +182,8 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     print(f"DROW detector, {scan.n_beams} beams ({res['windows_run']} windows run), "
           f"{n_votes} votes, {n_det} detections, {res['threads']} threads, "
-          f"{args.scans} scan(s) per input, median of {args.repeats}")
+          f"{args.scans} scan(s) per input, {config.network.offsets} offsets, median of "
+          f"{args.repeats}")
     print(f"{'stage':<28}{'ms/scan':>10}")
     for key, name in (("cutout", "cutout"), ("network", "network (fast)"),
                       ("voting", "voting + detections"), ("total", "total detect(scan)"),

@@ -12,3 +12,8 @@ temporal:
   scans: 5
   stride: 1
   laser_mount: [0.25, 0.0, 0.0]   # the simulated robot's laser (config/sim.yaml sensor.mount_x/y/yaw)
+
+network:
+  offsets: per_class    # one (dx, dy) per class (not in the paper): same recipe, test split at 0.5 m
+                        # walker AP 0.509 against 0.447 with the paper's shared offsets, agnostic
+                        # 0.711 / 0.707, wheelchair 0.717 / 0.698, person 0.656 / 0.662

@@ -1,7 +1,7 @@
 # The recipe of the shipped temporal model (drow_detect/weights/temporal.pt): the single-scan
-# model's recipe (config/train_default_model.yaml: Adam, cosine decay) on five-scan inputs
-# (config/detector_temporal.yaml), windows held as float16 (five times the windows of a
-# single-scan model: 4 GB instead of 8 GB for the training split).
+# model's recipe (config/train_default_model.yaml: Adam, cosine decay) on five-scan inputs with
+# per-class offsets (config/detector_temporal.yaml), windows held as float16 (five times the
+# windows of a single-scan model: 4 GB instead of 8 GB for the training split).
 
 detector_config: config/detector_temporal.yaml
 epochs: 50                        # 50 x 400 = 20,000 batches of 1024 windows (the single-scan model: 32,000)

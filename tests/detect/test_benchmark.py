@@ -8,16 +8,17 @@ from pathlib import Path
 BENCH = Path(__file__).resolve().parents[2] / "benchmarks" / "detector.py"
 
 
-@pytest.mark.parametrize("scans", [1, 5])
-def test_benchmark_json_keys(scans):
+@pytest.mark.parametrize("scans,extra", [(1, []), (5, ["--per-class-offsets"])])
+def test_benchmark_json_keys(scans, extra):
     out = subprocess.run([sys.executable, str(BENCH), "--json", "--repeats", "3",
-                          "--scans", str(scans)],
+                          "--scans", str(scans), *extra],
                          capture_output=True, text=True, timeout=120, check=True).stdout
     res = json.loads(out)
     for key in ("cutout_ms", "network_ms", "voting_ms", "total_ms", "baseline_ms"):
         assert res[key] > 0, key
     assert res["beams"] == 450 and res["votes"] > 0 and res["detections"] > 0
     assert res["scans"] == scans
+    assert res["offsets"] == ("per_class" if extra else "shared")
 
 
 def test_training_benchmark_runs_both_variants():

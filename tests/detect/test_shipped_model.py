@@ -62,12 +62,13 @@ TEMPORAL_FLOOR = {"wheelchair": 0.85, "walker": 0.65, "person": 0.55}
 
 def test_shipped_temporal_model_finds_each_class_where_it_is():
     """The shipped temporal model on the same scenes, each scan with its past (odometry): the
-    model card reports wheelchair 0.97, walker 0.82 (38 objects), person 0.67; the floors sit
+    model card reports wheelchair 0.94, walker 0.82 (38 objects), person 0.71; the floors sit
     about 0.1 to 0.15 below."""
     assert TEMPORAL_WEIGHTS.is_file() and TEMPORAL_WEIGHTS.stat().st_size < 2_000_000
     det = Detector.load(TEMPORAL_WEIGHTS)
     assert det.temporal and det.config.temporal.scans == 5
     assert det.config.temporal.laser_mount == (0.25, 0.0, 0.0)  # the simulated robot's
+    assert det.config.network.offsets == "per_class" and det.model.offset_sets == 3
     for cls, (ok, n) in found_rates(det).items():
         assert n >= 30, f"scenario has too few visible {cls}s ({n})"
         assert ok / n >= TEMPORAL_FLOOR[cls], f"{cls}: found {ok} of {n} with the right class"
