@@ -60,3 +60,10 @@ def test_chunked_network_calls_equal_one_call():
     chunked = Detector(net, DetectorConfig(inference=InferenceConfig(max_batch_windows=97)))
     for a, b in zip(one.run_network(w), chunked.run_network(w)):
         np.testing.assert_allclose(a, b, atol=1e-6)
+
+
+def test_a_detector_refuses_a_net_whose_offsets_differ_from_its_config():
+    with pytest.raises(ValueError, match="offset pair"):
+        Detector(random_net(3, offset_sets=3), DetectorConfig())
+    with pytest.raises(ValueError, match="per_class"):
+        Detector(random_net(3), DetectorConfig(network=NetworkConfig(offsets="per_class")))
