@@ -134,10 +134,7 @@ def main(argv: list[str] | None = None) -> int:
 
     def stage_voting(r, probs, offsets):
         keep = scan.valid
-        r_k, phi_k = r[keep], scan.angles[keep]
-        if offsets.ndim == 3:                       # per-class offsets: a centre per class
-            r_k, phi_k = r_k[:, None], phi_k[:, None]
-        xy = offsets_to_xy(r_k, phi_k, offsets)
+        xy = offsets_to_xy(r[keep], scan.angles[keep], offsets)
         return det.to_detections(vote(xy, probs, det.classes, config.voting))
 
     def baseline():

@@ -229,10 +229,8 @@ class Detector:
         start = 0
         for scan, r, k in zip(scans, filled, keep):
             stop = start + int(k.sum())
-            r_k, phi_k = r[k], scan.angles[k]
-            if offsets.ndim == 3:                       # one centre per class
-                r_k, phi_k = r_k[:, None], phi_k[:, None]
-            out.append((offsets_to_xy(r_k, phi_k, offsets[start:stop]), probs[start:stop]))
+            out.append((offsets_to_xy(r[k], scan.angles[k], offsets[start:stop]),
+                        probs[start:stop]))
             start = stop
         return out
 

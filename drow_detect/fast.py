@@ -83,16 +83,17 @@ class FusedDrowNet(nn.Module):
         self.c0 = w0.shape[0]
         self.in_channels = w0.shape[1]
         self.taps = self.in_channels * self.k0
-        # (C k0 + 1, 64): the taps (channel-major), then the bias (met by a column of ones in
-        # the im2col matrix)
-        self.w0 = torch.cat([w0.reshape(self.c0, self.taps).t(), b0[None, :]]).contiguous()
         conv = torch.ops.mkldnn._convolution_pointwise
         reorder = torch.ops.mkldnn._reorder_convolution_weight
         self._conv = conv
-        # With several input channels (a temporal model) oneDNN's convolution beats the im2col
+        # One input channel: (k0 + 1, 64), the taps then the bias (met by a column of ones in
+        # the im2col matrix). Several (a temporal model): oneDNN's convolution beats the im2col
         # GEMM (0.23 against 0.7 ms for 450 five-channel windows), so layer 0 is one too.
+        self.w0: torch.Tensor | None = None
         self.first: tuple[torch.Tensor, torch.Tensor] | None = None
-        if self.in_channels > 1:
+        if self.in_channels == 1:
+            self.w0 = torch.cat([w0.reshape(self.c0, self.taps).t(), b0[None, :]]).contiguous()
+        else:
             self.first = (reorder(w0[:, :, None, :].contiguous(), [0, 0], [1, 1], [1, 1], 1,
                                   [plan_batch, self.in_channels, 1, self.n_samples]),
                           b0.contiguous())

@@ -26,7 +26,11 @@ def offsets_to_xy(r: np.ndarray, phi: np.ndarray, offsets: np.ndarray) -> np.nda
     """Laser-frame points (..., 2) the offsets (dx, dy) of beams (r, phi) point at (votes).
 
     Inverse of `polar_to_offsets`: the object is at ``r + dy`` along the ray, ``dx`` to its left.
+    Per-class offsets (M, C, 2) of beams (M,) give a point per class, (M, C, 2).
     """
+    r, phi = np.asarray(r), np.asarray(phi)
+    if offsets.ndim == r.ndim + 2:                  # one pair per class
+        r, phi = r[..., None], phi[..., None]
     c, s = np.cos(phi), np.sin(phi)
     along = r + offsets[..., 1]
     dx = offsets[..., 0]

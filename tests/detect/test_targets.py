@@ -18,6 +18,16 @@ def test_offsets_round_trip():
                                atol=1e-9)
 
 
+def test_per_class_offsets_give_each_class_pair_its_own_point():
+    rng = np.random.default_rng(1)
+    r, phi = rng.uniform(0.2, 20, 50), rng.uniform(-np.pi, np.pi, 50)
+    off = rng.normal(0, 0.5, (50, 3, 2))
+    xy = offsets_to_xy(r, phi, off)
+    assert xy.shape == (50, 3, 2)
+    for c in range(3):
+        np.testing.assert_array_equal(xy[:, c], offsets_to_xy(r, phi, off[:, c]))
+
+
 def test_offset_frame():
     # object straight behind the beam's point along the ray: dx = 0, dy = distance
     np.testing.assert_allclose(polar_to_offsets(2.0, 0.3, 2.5, 0.3), [0.0, 0.5], atol=1e-12)
