@@ -37,13 +37,17 @@ from drow_detect.targets import offsets_to_xy  # noqa: E402
 from drow_detect.temporal import ScanHistory  # noqa: E402
 from drow_detect.voting import vote  # noqa: E402
 
-FLOP_PER_SCAN = 2 * 2.672e6 * 450
+FLOP_PER_WINDOW = 2 * 2.672e6
 
 
-def synthetic_scan(seed: int = 0) -> Scan:
-    """Walls of a 9 x 7 m room, four legs (two people) and a 0.6 m wheelchair, 1 cm noise."""
+def synthetic_scan(seed: int = 0, beams: int = 450) -> Scan:
+    """Walls of a 9 x 7 m room, four legs (two people) and a 0.6 m wheelchair, 1 cm noise.
+
+    450 beams: the DROW S300 geometry; any other count spreads the beams over 270 deg (768: the
+    0.35 deg Hokuyo of the real Leigh recordings)."""
     rng = np.random.default_rng(seed)
-    scan = Scan.drow(np.zeros(450))
+    scan = (Scan.drow(np.zeros(450)) if beams == 450 else
+            Scan(np.zeros(beams), -0.75 * math.pi, 1.5 * math.pi / (beams - 1)))
     ang = scan.angles
     c, s = np.cos(ang), np.sin(ang)
     with np.errstate(divide="ignore"):
@@ -60,8 +64,8 @@ def synthetic_scan(seed: int = 0) -> Scan:
         depth = d * np.cos(off) - np.sqrt(np.maximum(rad ** 2 - across ** 2, 0.0))
         r = np.where(hit & (depth < r), depth, r)
     r = r + rng.normal(0.0, 0.01, r.shape)
-    r[rng.choice(450, 5, replace=False)] = np.nan  # a few dropped returns
-    return Scan.drow(r)
+    r[rng.choice(beams, 5, replace=False)] = np.nan  # a few dropped returns
+    return scan.replace(ranges=r)
 
 
 def random_net(n_classes: int, seed: int = 0, in_channels: int = 1, offset_sets: int = 1
@@ -93,6 +97,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--per-class-offsets", action="store_true",
                     help="one (dx, dy) per class (network.offsets: per_class, as the shipped "
                          "temporal model): each window votes at a centre per class")
+    ap.add_argument("--beams", type=int, default=450,
+                    help="beams per scan (450: DROW's S300; others over 270 deg, e.g. 768)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
@@ -102,12 +108,12 @@ def main(argv: list[str] | None = None) -> int:
                             network=NetworkConfig(offsets="per_class" if args.per_class_offsets
                                                   else "shared"))
     net = random_net(len(config.classes), in_channels=args.scans, offset_sets=config.offset_sets)
-    scan = synthetic_scan()
+    scan = synthetic_scan(beams=args.beams)
     history = ScanHistory(config.temporal)
     pose = (0.0, 0.0, 0.0)
     if args.scans > 1:  # past scans of the same room from 8 cm steps back (1 m/s at 12.5 Hz)
         for k in range(args.scans - 1, 0, -1):
-            past = synthetic_scan(seed=k).replace(stamp=-0.08 * k)
+            past = synthetic_scan(seed=k, beams=args.beams).replace(stamp=-0.08 * k)
             history.step(past, (-0.08 * k, 0.0, 0.0), config.cutout.padding_depth, inputs=False)
     pad = config.cutout.padding_depth
     temporal = args.scans > 1
@@ -168,11 +174,13 @@ def main(argv: list[str] | None = None) -> int:
         n_det, n_votes = len(dets), int((1 - probs[:, 0] > threshold).sum())
 
     res = {f"{k}_ms": median_ms(v) for k, v in times.items()}
+    flop = FLOP_PER_WINDOW * int(scan.valid.sum())  # the fast path runs the valid beams only
+    flop_all = FLOP_PER_WINDOW * scan.n_beams       # the baseline runs every window
     res.update(beams=scan.n_beams, windows_run=int(scan.valid.sum()), votes=n_votes,
                detections=n_det, threads=torch.get_num_threads(), repeats=args.repeats,
                scans=args.scans, offsets=config.network.offsets,
-               gflops_network=FLOP_PER_SCAN / 1e9 / (res["network_ms"] / 1e3),
-               gflops_baseline=FLOP_PER_SCAN / 1e9 / (res["baseline_ms"] / 1e3),
+               gflops_network=flop / 1e9 / (res["network_ms"] / 1e3),
+               gflops_baseline=flop_all / 1e9 / (res["baseline_ms"] / 1e3),
                load_average=load_before)
     if args.json:
         print(json.dumps(res))
@@ -188,7 +196,7 @@ def main(argv: list[str] | None = None) -> int:
                       ("traced", "  (frozen TorchScript net)")):
         print(f"{name:<28}{res[key + '_ms']:>10.2f}")
     print(f"network {res['gflops_network']:.0f} GFLOP/s, baseline {res['gflops_baseline']:.0f} "
-          f"GFLOP/s ({FLOP_PER_SCAN / 1e9:.2f} GFLOP per 450-beam scan); "
+          f"GFLOP/s ({flop / 1e9:.2f} GFLOP per {scan.n_beams}-beam scan); "
           f"1-min load average {load_before:.2f} on {os.cpu_count()} CPUs")
     return 0
 

@@ -54,6 +54,11 @@ voting:
   score_scale: 5.0          # score = 1 - exp(-v / score_scale), v = blurred agnostic value in votes
   skip_no_return: true      # windows centred on a no-return beam are not run and never vote
 
+calibration:                # not in the paper: scores as probabilities (drow-eval calibrate fits these)
+  coefficients: {}          # per class [a, b, c]: score = sigmoid(a logit(s) + b log(p_class) + c); {} = uncalibrated (s * p_class)
+  thresholds: {}            # per class: operating threshold of published detections (peak-F1 on the tuning data); {} = none
+  fitted_on: []             # the data they were fitted on (provenance)
+
 inference:
   fast: true                # folded batch-norm, frozen channels-last GEMM network (same results within float tolerance)
   num_threads: 0            # torch intra-op threads set by the Detector; 0 keeps torch's setting

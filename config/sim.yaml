@@ -10,7 +10,7 @@ sensor:                       # the laser (default: SICK S300 as in the DROW dat
   range_max: 29.95            # readings beyond this are "no return" (DROW writes 29.96)
   rate_hz: 13.0               # scan rate
   stamp_jitter_s: 0.002       # std of the stamp jitter around the nominal period
-  mount_height: 0.37          # laser height above floor; the agent and clutter cross-sections are modelled at this height
+  mount_height: 0.37          # laser height above floor; the agent and clutter cross-sections are taken at this height
   mount_x: 0.25               # laser position in base_link (forward)
   mount_y: 0.0                # laser position in base_link (left)
   mount_yaw_deg: 0.0          # laser yaw in base_link
@@ -27,6 +27,11 @@ sensor:                       # the laser (default: SICK S300 as in the DROW dat
     shiny: {no_return_p: 0.45, transmit_p: 0.0}    # chrome tubes, polished metal (specular)
     glass: {no_return_p: 0.5, transmit_p: 0.85}    # glazed walls and doors
     spokes: {no_return_p: 0.1, transmit_p: 0.6}    # the spoked part of wheelchair wheels
+  veil_p: 0.0                 # probability per depth edge of a veiling trail (points strung between the surfaces)
+  veil_beams: 3               # at most this many beams in a veiling trail
+  edge_mask_deg: 0.0          # beams within this angle of both ends of the fan always read no return (housing)
+  no_return_codes: {inf: 1.0} # how a no-return is written, share per code: inf, nan, zero, above_max, below_min
+  no_return_above_m: 0.01     # above_max writes range_max + this (the MiR writes 29.96 / 30 at range_max 29)
 
 robot:                        # the robot carrying the laser (differential drive)
   radius: 0.35                # footprint radius others keep clear of
@@ -111,3 +116,37 @@ recording:                    # seed + split fix the scenario (area, agents, rob
   scans_per_recording: 1000   # --scans N is cut into recordings of this length, one area each
   epoch_s: [1400000000.0, 1500000000.0] # the simulated clock starts at a seed-dependent time in this range
   seq_start: [0, 100000]      # header seq of the first scan, seed-dependent in this range
+
+variety:                      # per-recording variety (all off here: every recording is as above, as drow-sim
+                              # always wrote it); config/sim_varied.yaml switches it on. Each part draws from
+                              # its own random stream, so the six streams above are never touched.
+  sensor:                     # ranges [lo, hi] drawn uniformly per recording; null keeps the `sensor` value
+    increment_deg: null       # |angle increment| (deg)
+    fov_deg: null             # field of view (deg, centred ahead; 360 = full circle); n_beams follows
+    negative_increment_p: 0.0 # share of lasers that publish a negative increment
+    range_max: null
+    noise_a: null
+    noise_b: null
+    dropout_p: null
+    mixed_pixel_p: null
+    veil_p: null
+    mount_height: null
+    edge_mask_deg: null
+    edge_mask_p: 0.0          # share of lasers with masked beams at the fan ends
+    no_return_codes: null     # weights of a recording's main no-return code (and of its second code)
+    no_return_secondary_share: [0.0, 0.0]  # share of no-returns written with the second code
+    no_return_above_m: null
+  objects:                    # object variants (probabilities per object)
+    walker_three_wheel_p: 0.0     # tri-wheel rollator (one front wheel)
+    walker_basket_p: 0.0          # bag/basket under the seat (seen at 0.38-0.55 m)
+    wheelchair_scale_p: 0.0       # resized chair: paediatric/narrow to bariatric, long recliners
+    wheelchair_width_scale: [0.8, 1.25]
+    wheelchair_length_scale: [0.9, 1.3]
+    wheelchair_transit_p: 0.0     # transit chair: small rear wheels
+    wheelchair_attendant_p: 0.0   # pushed by a caregiver (legs behind the push handles)
+    wheelchair_leg_rest_p: 0.0    # elevated leg rests: the occupant's legs stretched forward
+    person_legs_together_p: 0.0   # legs touching: one merged cluster
+    person_long_coat_p: 0.0       # extra share in a long skirt/coat whose hem is below the laser (one blob)
+  clutter:                    # hard negatives
+    door_frame_p: 0.0         # a doorway has jambs (leg-like faces at the wall ends)
+    poles_per_100m2: 0.0      # drip stands, coat stands, standard lamps

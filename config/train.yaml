@@ -23,3 +23,13 @@ optimiser:
 window_dtype: float32             # training windows in memory: float32, or float16 (half the memory; temporal models)
 val_max_windows: 200000           # validation windows (a fixed random subset) per epoch
 num_threads: 0                    # torch intra-op threads; 0 keeps torch's default
+init_weights: null                # start from this checkpoint's weights (fine-tuning); null: the paper's initialisation
+real:                             # real recordings of a standing robot in the mix (drow_detect/real_windows.py)
+  files: []                       # MCAP logs to train on: labelled (with /ground_truth/region) or unlabelled
+  val_files: []                   # real logs whose windows give a second validation loss (a tuning file, never a validation-only one)
+  share: 0.25                     # share of each batch's object and of its background draws taken from the real windows
+  hard_negative_share: 0.5        # share of the real background draws picked by the model's object probability (mined hard negatives)
+  hard_negative_every: 5          # re-mine the hard negatives every this many epochs
+  static_tolerance_m: 0.08        # a reading within this (+ 1 % of the range) of its beam's median is static structure
+  static_clear_m: 0.6             # a static beam is background only if no moving return lies within this distance
+  min_static_share: 0.5           # a beam must read its median in this share of scans to have a trusted background

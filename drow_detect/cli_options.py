@@ -14,6 +14,9 @@ def add_temporal_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--laser-mount", type=float, nargs=3, metavar=("X", "Y", "YAW"),
                    help="temporal models: the laser's pose on the robot base (m, m, rad), "
                         "replacing the model's temporal.laser_mount")
+    p.add_argument("--stationary", action="store_true",
+                   help="temporal models: the robot stood still and the log has no odometry "
+                        "(the real labelled recordings): the base is at the origin throughout")
 
 
 def apply_temporal_arguments(detector: Any, args: argparse.Namespace) -> Any:

@@ -127,6 +127,41 @@ class VotingConfig(FrozenConfig):
     background: no annotated centre lies within a label radius of the padding depth)."""
 
 
+class CalibrationConfig(FrozenConfig):
+    """Scores that mean what they say (not in the paper; `drow_detect.calibration`).
+
+    For a detection of class c (its most probable class) with voting score s and class belief
+    p_c, the published score is q = sigmoid(a_c logit(s) + b_c log(p_c) + c_c): the probability
+    that a real object of class c is there, fitted on tuning data (`drow-eval calibrate`).
+    A class without coefficients keeps s * p_c. `thresholds` are the operating points
+    (the peak-F1 threshold of each class on the tuning data) that published detections use;
+    the tracker takes every detection with its score."""
+
+    coefficients: dict[str, tuple[float, float, float]] = {}
+    """Per class (a_c, b_c, c_c) of the logistic map; empty: uncalibrated."""
+    thresholds: dict[str, float] = {}
+    """Per class, the least published score (a class without one: every detection)."""
+    fitted_on: tuple[str, ...] = ()
+    """The data the coefficients and thresholds were fitted on (provenance only)."""
+
+    @field_validator("thresholds")
+    @classmethod
+    def _unit_thresholds(cls, v: dict[str, float]) -> dict[str, float]:
+        bad = {k: t for k, t in v.items() if not 0.0 <= t <= 1.0}
+        if bad:
+            raise ValueError(f"operating thresholds must lie in [0, 1], got {bad}")
+        return v
+
+    @field_validator("coefficients")
+    @classmethod
+    def _finite_coefficients(cls, v: dict[str, tuple[float, float, float]]
+                             ) -> dict[str, tuple[float, float, float]]:
+        bad = [k for k, abc in v.items() if not all(math.isfinite(x) for x in abc)]
+        if bad:
+            raise ValueError(f"calibration coefficients of {bad} are not finite")
+        return v
+
+
 class InferenceConfig(FrozenConfig):
     """How the network is run (never changes results beyond float tolerance)."""
 
@@ -148,6 +183,7 @@ class DetectorConfig(FrozenConfig):
     network: NetworkConfig = NetworkConfig()
     labels: LabelConfig = LabelConfig()
     voting: VotingConfig = VotingConfig()
+    calibration: CalibrationConfig = CalibrationConfig()
     inference: InferenceConfig = InferenceConfig()
 
     @field_validator("classes")
@@ -171,6 +207,11 @@ class DetectorConfig(FrozenConfig):
         missing = [c for c in needed if c not in self.voting.class_weights]
         if missing:
             raise ValueError(f"key 'voting.class_weights' lacks {missing}")
+        cal = self.calibration
+        unknown = sorted((set(cal.coefficients) | set(cal.thresholds)) - set(self.classes))
+        if unknown:
+            raise ValueError(f"key 'calibration' names class(es) {unknown} outside 'classes' "
+                             f"{list(self.classes)}")
         return self
 
     @property

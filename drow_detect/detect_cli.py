@@ -29,12 +29,12 @@ from drow_detect.scan import Scan
 
 
 def iter_scans(path: Path, topic: str | None, config: DetectorConfig | None = None,
-               odom_topic: str | None = None
+               odom_topic: str | None = None, stationary: bool = False
                ) -> Iterator[tuple[Scan, Annotations | None, np.ndarray | None]]:
     """Every scan at `path` with its annotations where it has some, and, for a temporal
     `config`, its input ranges (past scans re-projected with the odometry of `path`)."""
     if config is not None and config.temporal.scans > 1:
-        for stream in scan_streams(path, True, topic, odom_topic):
+        for stream in scan_streams(path, True, topic, odom_topic, stationary=stationary):
             yield from stream_inputs(stream, config, want=lambda scan, ann: True)
         return
     if path.suffix == ".mcap":
@@ -79,12 +79,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--plot-every", type=int, default=100, metavar="N",
                    help="with --plot: draw every N-th scan and every annotated one (default 100)")
     p.add_argument("--max-scans", type=int, help="stop after this many scans")
+    p.add_argument("--all", action="store_true",
+                   help="write every detection, also those below their class's operating "
+                        "threshold (calibration.thresholds); for PR curves and trackers")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     n = n_det = 0
     try:
         detector = apply_temporal_arguments(Detector.load(args.model, device=args.device), args)
-        scans = iter_scans(args.input, args.topic, detector.config, args.odom_topic)
+        scans = iter_scans(args.input, args.topic, detector.config, args.odom_topic,
+                           args.stationary)
         if args.max_scans is not None:
             scans = islice(scans, args.max_scans)
         first = next(scans, None)  # open and check the input before creating the output
@@ -96,6 +100,7 @@ def main(argv: list[str] | None = None) -> int:
                 inputs = [ch for _, _, ch in pending] if detector.temporal else None
                 results = detector.detect_batch([s for s, _, _ in pending], inputs)
                 for (scan, ann, _), dets in zip(pending, results):
+                    dets = dets if args.all else detector.published(dets)
                     fp.write(dumps_line(ScanDetections(scan.seq, scan.stamp, scan.frame_id,
                                                        tuple(dets))) + "\n")
                     if args.plot and (ann is not None or n % max(args.plot_every, 1) == 0):

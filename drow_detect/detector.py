@@ -17,7 +17,8 @@ import numpy as np
 import torch
 
 from drow_detect.checkpoint import load_checkpoint
-from drow_detect.config import DetectorConfig, VotingConfig
+from drow_detect.calibration import calibrated
+from drow_detect.config import CalibrationConfig, DetectorConfig, VotingConfig
 from drow_detect.cutout import cutout_windows, temporal_windows
 from drow_detect.fast import fast_network
 from drow_detect.network import DrowNet, build_network
@@ -197,12 +198,39 @@ class Detector:
         return probs.numpy().astype(np.float64), offsets
 
     def to_detections(self, det: GridDetections) -> list[Detection]:
-        """`Detection` objects, named classes, from the voting arrays of one scan."""
+        """`Detection` objects, named classes, from the voting arrays of one scan, by
+        decreasing score; with `calibration` coefficients the score is the calibrated
+        probability of a real object of the detection's class (`drow_detect.calibration`)."""
+        cal = self.config.calibration
+        score = det.score
+        if cal.coefficients and len(score):
+            p = np.asarray(det.probs, dtype=np.float64)
+            total = p.sum(axis=1)
+            own = p[np.arange(len(p)), det.label] / np.where(total > 0, total, 1.0)
+            score = calibrated(det.score, own, det.label, self.classes, cal)
         out = []
-        for (x, y), s, p, k in zip(det.xy, det.score, det.probs, det.label):
+        for (x, y), s, p, k in zip(det.xy, score, det.probs, det.label):
             out.append(Detection(float(x), float(y), float(s), self.classes[int(k)],
                                  {c: float(v) for c, v in zip(self.classes, p)}))
+        if cal.coefficients:
+            out.sort(key=lambda d: -d.score)
         return out
+
+    def published(self, detections: Sequence[Detection]) -> list[Detection]:
+        """The detections at or above their class's operating threshold
+        (`calibration.thresholds`): what `drow-detect` and the ROS outputs publish by default.
+        The tracker takes every detection instead."""
+        th = self.config.calibration.thresholds
+        return [d for d in detections if d.score >= th.get(d.cls, 0.0)]
+
+    def with_calibration(self, calibration: CalibrationConfig) -> "Detector":
+        """This detector (same network) with another calibration section."""
+        other = copy.copy(self)
+        other.config = config_from_mapping(
+            DetectorConfig, {**self.config.model_dump(mode="json"),
+                             "calibration": calibration.model_dump(mode="json")},
+            "calibration override")
+        return other
 
     # -- detection ------------------------------------------------------------------------
 

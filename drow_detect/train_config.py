@@ -27,6 +27,31 @@ class OptimiserConfig(FrozenConfig):
     """The cosine schedule's last learning rate as a share of lr."""
 
 
+class RealDataConfig(FrozenConfig):
+    """Real recordings of a stationary robot in the training mix (`drow_detect.real_windows`):
+    labelled windows inside each file's region, static-structure background everywhere."""
+
+    files: tuple[str, ...] = ()
+    """Stationary-robot MCAP recordings to train on: labelled (with a region) or unlabelled."""
+    val_files: tuple[str, ...] = ()
+    """Real recordings whose windows give a second validation loss (a tuning file, never a
+    validation-only one); the best checkpoint then minimises the mean of both losses."""
+    share: float = Field(0.25, ge=0, le=1)
+    """Share of each batch's object windows, and of its background windows, drawn from the real
+    windows (the rest: from `train_data`)."""
+    hard_negative_share: float = Field(0.5, ge=0, le=1)
+    """Share of the real background draws picked in proportion to the model's object
+    probability (mined hard negatives: wall ends, door frames, furniture legs); the rest uniform."""
+    hard_negative_every: int = Field(5, ge=1)
+    """Re-mine the hard negatives with the current model every this many epochs."""
+    static_tolerance_m: float = Field(0.08, gt=0)
+    """A reading within this (+ 1 % of the range) of its beam's median is static structure."""
+    static_clear_m: float = Field(0.6, gt=0)
+    """A static beam is background only if no moving return lies within this distance."""
+    min_static_share: float = Field(0.5, gt=0, le=1)
+    """A beam must read its median in this share of the scans to have a trusted background."""
+
+
 class TrainConfig(FrozenConfig):
     """What to train on and how: data, batches, augmentation, budget, checkpoints."""
 
@@ -58,6 +83,10 @@ class TrainConfig(FrozenConfig):
     """Cap on validation windows (a fixed random subset) to keep validation quick."""
     num_threads: int = Field(0, ge=0)
     """torch intra-op threads; 0 keeps torch's default."""
+    init_weights: str | None = None
+    """Start from this checkpoint's weights (fine-tuning; its network must match
+    `detector_config`'s); None: the paper's initialisation."""
+    real: RealDataConfig = RealDataConfig()
 
 
 def default_train_config_path() -> Path:

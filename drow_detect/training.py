@@ -22,11 +22,12 @@ import torch
 import torch.nn.functional as F
 from tqdm import tqdm
 
-from drow_detect.checkpoint import save_checkpoint
+from drow_detect.checkpoint import load_checkpoint, save_checkpoint
 from drow_detect.config import DetectorConfig, load_detector_config
 from drow_detect.cutout import scan_cutouts, temporal_windows
 from drow_detect.data.sources import annotated_inputs, annotated_scans
 from drow_detect.network import build_network, own_class_offsets, split_outputs
+from drow_detect.real_windows import real_windows
 from drow_detect.targets import window_targets
 from drow_detect.train_config import OptimiserConfig, TrainConfig
 
@@ -114,32 +115,80 @@ def learning_rate(o: OptimiserConfig, step: int, total_steps: int) -> float:
 
 
 class BatchSampler:
-    """Draws batches with a fixed share of object windows, flips and target noise applied."""
+    """Draws batches with a fixed share of object windows, flips and target noise applied.
 
-    def __init__(self, data: WindowSet, cfg: TrainConfig, rng: np.random.Generator) -> None:
-        self.data, self.cfg, self.rng = data, cfg, rng
+    With a second, real window set (`real`, `RealDataConfig.share`), that share of the object
+    draws and of the background draws comes from it; of its background draws, the share
+    `hard_negative_share` is picked in proportion to `hard_weights` (mined hard negatives).
+    """
+
+    def __init__(self, data: WindowSet, cfg: TrainConfig, rng: np.random.Generator,
+                 real: WindowSet | None = None) -> None:
+        self.data, self.cfg, self.rng, self.real = data, cfg, rng, real
         self.fg = np.flatnonzero(data.labels > 0)
         self.bg = np.flatnonzero(data.labels == 0)
         if len(self.fg) == 0:
             raise ValueError("training data has no windows near an annotated object")
         if len(self.bg) == 0:
             raise ValueError("training data has no background windows")
+        self.real_fg = np.flatnonzero(real.labels > 0) if real is not None else np.zeros(0, int)
+        self.real_bg = np.flatnonzero(real.labels == 0) if real is not None else np.zeros(0, int)
+        self.hard_p: np.ndarray | None = None
+
+    def set_hard_weights(self, weights: np.ndarray) -> None:
+        """Weights (one per real background window, >= 0) of the hard-negative draws."""
+        w = np.asarray(weights, dtype=np.float64)
+        if w.shape != self.real_bg.shape or not np.isfinite(w).all() or (w < 0).any():
+            raise ValueError(f"hard-negative weights must be {self.real_bg.shape} finite "
+                             f"values >= 0, got {w.shape}")
+        self.hard_p = w / w.sum() if w.sum() > 0 else None
+
+    def _counts(self, n: int, pool: np.ndarray) -> tuple[int, int]:
+        """(from train_data, from real) of n draws."""
+        n_real = int(round(n * self.cfg.real.share)) if len(pool) else 0
+        return n - n_real, n_real
 
     def sample(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         cfg, rng = self.cfg, self.rng
         n_fg = int(round(cfg.batch_size * cfg.object_fraction))
-        idx = np.concatenate([rng.choice(self.fg, n_fg),
-                              rng.choice(self.bg, cfg.batch_size - n_fg)])
+        fg_sim, fg_real = self._counts(n_fg, self.real_fg)
+        bg_sim, bg_real = self._counts(cfg.batch_size - n_fg, self.real_bg)
+        idx = np.concatenate([rng.choice(self.fg, fg_sim), rng.choice(self.bg, bg_sim)])
         win = self.data.windows[idx].astype(np.float32)  # a copy, in float32
+        lab = self.data.labels[idx]
         off = self.data.offsets[idx].copy()
+        if fg_real or bg_real:
+            n_hard = int(round(bg_real * cfg.real.hard_negative_share)) if self.hard_p is not None else 0
+            ridx = np.concatenate([rng.choice(self.real_fg, fg_real) if fg_real else
+                                   np.zeros(0, np.int64),
+                                   rng.choice(self.real_bg, bg_real - n_hard),
+                                   rng.choice(self.real_bg, n_hard, p=self.hard_p)
+                                   if n_hard else np.zeros(0, np.int64)]).astype(np.int64)
+            real = self.real
+            assert real is not None
+            win = np.concatenate([win, real.windows[ridx].astype(np.float32)])
+            lab = np.concatenate([lab, real.labels[ridx]])
+            off = np.concatenate([off, real.offsets[ridx]])
         if cfg.flip:
-            flip = rng.random(len(idx)) < 0.5
+            flip = rng.random(len(lab)) < 0.5
             win[flip] = win[flip][..., ::-1]  # along the samples (of every channel)
             off[flip, 0] *= -1.0
         if cfg.target_noise > 0:
-            off *= (1.0 + cfg.target_noise * rng.standard_normal((len(idx), 1))).astype(np.float32)
-        return (torch.from_numpy(win), torch.from_numpy(self.data.labels[idx]),
-                torch.from_numpy(off))
+            off *= (1.0 + cfg.target_noise * rng.standard_normal((len(lab), 1))).astype(np.float32)
+        return torch.from_numpy(win), torch.from_numpy(lab), torch.from_numpy(off)
+
+
+@torch.no_grad()
+def object_probability(model: torch.nn.Module, windows: np.ndarray, n_classes: int,
+                       chunk: int = 16384) -> np.ndarray:
+    """1 - p(background) of every window (the model in eval mode): mines hard negatives."""
+    model.eval()
+    out = np.empty(len(windows))
+    for start in range(0, len(windows), chunk):
+        x = torch.from_numpy(windows[start:start + chunk].astype(np.float32, copy=False))
+        logits, _ = split_outputs(model(x), n_classes)
+        out[start:start + chunk] = 1.0 - torch.softmax(logits, 1)[:, 0].double().numpy()
+    return out
 
 
 @torch.no_grad()
@@ -173,6 +222,43 @@ def evaluate_windows(model: torch.nn.Module, data: WindowSet, n_classes: int, of
 STATE_FILE = "train_state.pt"
 
 
+def _selection_loss(entry: dict) -> float:
+    """What `best.pt` minimises: the validation loss, averaged with the real one if any."""
+    if "val_real" in entry:
+        return 0.5 * (entry["val"]["loss"] + entry["val_real"]["loss"])
+    return entry["val"]["loss"]
+
+
+def _real_sets(cfg: TrainConfig, det_cfg: DetectorConfig, progress: bool
+               ) -> tuple[WindowSet | None, WindowSet | None]:
+    """The real training and validation window sets of `cfg.real` (None where none given)."""
+    r = cfg.real
+    out: list[WindowSet | None] = []
+    for files, what in ((r.files, "training"), (r.val_files, "validation")):
+        if not files:
+            out.append(None)
+            continue
+        rw = real_windows(files, det_cfg, r.static_tolerance_m, r.static_clear_m,
+                          r.min_static_share, cfg.window_dtype)
+        for f, c in rw.counts.items():
+            log.info("real %s windows of %s: %s", what, f, c)
+        out.append(WindowSet(rw.windows, rw.labels, rw.offsets, rw.n_scans))
+    return out[0], out[1]
+
+
+def _load_init_weights(model: torch.nn.Module, path: str, det_cfg: DetectorConfig) -> None:
+    """Load a checkpoint's weights into `model` (fine-tuning); refuses another class set or net."""
+    state, stored = load_checkpoint(path, det_cfg.classes)
+    if stored.network != det_cfg.network or stored.cutout != det_cfg.cutout or (
+            stored.temporal.scans != det_cfg.temporal.scans):
+        raise ValueError(f"{path}: init_weights were trained with another cutout, network or "
+                         f"temporal input than detector_config asks for")
+    try:
+        model.load_state_dict(state)
+    except RuntimeError as exc:
+        raise ValueError(f"{path}: init_weights do not fit the network: {exc}") from None
+
+
 def train(cfg: TrainConfig, out_dir: str | Path, resume: bool = False, progress: bool = True,
           detector_config: DetectorConfig | None = None) -> list[dict]:
     """Train a DROW network as `cfg` says; checkpoints go to `out_dir`. Returns the history."""
@@ -191,7 +277,10 @@ def train(cfg: TrainConfig, out_dir: str | Path, resume: bool = False, progress:
              val_set.n_scans)
     val_idx = np.sort(np.random.default_rng(cfg.seed + 1).permutation(len(val_set))
                       [: cfg.val_max_windows])
+    real_set, real_val = _real_sets(cfg, det_cfg, progress)
     model = build_network(det_cfg)
+    if cfg.init_weights is not None:
+        _load_init_weights(model, cfg.init_weights, det_cfg)
     optimiser = make_optimiser(model, cfg)
     history: list[dict] = []
     start_epoch = 0
@@ -211,9 +300,15 @@ def train(cfg: TrainConfig, out_dir: str | Path, resume: bool = False, progress:
             raise ValueError(f"{state_path}: the cosine schedule of this run spans {made} batches, "
                              f"the config now asks for {total_steps} (epochs x batches_per_epoch); the "
                              f"learning rate would jump back up - resume with the same epochs")
-    sampler = BatchSampler(train_set, cfg, rng)
-    best = min((h["val"]["loss"] for h in history), default=math.inf)
+    sampler = BatchSampler(train_set, cfg, rng, real_set)
+    best = min((_selection_loss(h) for h in history), default=math.inf)
     for epoch in range(start_epoch, cfg.epochs):
+        if real_set is not None and cfg.real.hard_negative_share > 0 and (
+                (epoch - start_epoch) % cfg.real.hard_negative_every == 0):
+            p_obj = object_probability(model, real_set.windows[sampler.real_bg], n_classes)
+            sampler.set_hard_weights(p_obj)
+            log.info("hard negatives mined: %d real background windows, %d with p(object) > 0.5",
+                     len(p_obj), int((p_obj > 0.5).sum()))
         model.train()
         t0 = time.perf_counter()
         sums = np.zeros(3)
@@ -235,10 +330,13 @@ def train(cfg: TrainConfig, out_dir: str | Path, resume: bool = False, progress:
         val = evaluate_windows(model, val_set, n_classes, cfg.offset_weight, val_idx)
         entry = {"epoch": epoch + 1, "lr": lr, "train": train_terms, "val": val,
                  "seconds": time.perf_counter() - t0}
+        if real_val is not None:
+            entry["val_real"] = evaluate_windows(model, real_val, n_classes, cfg.offset_weight,
+                                                 np.arange(len(real_val)))
         history.append(entry)
         save_checkpoint(out_dir / "last.pt", model, det_cfg)
-        if val["loss"] < best:
-            best = val["loss"]
+        if _selection_loss(entry) < best:
+            best = _selection_loss(entry)
             save_checkpoint(out_dir / "best.pt", model, det_cfg)
         torch.save({"model": model.state_dict(), "optimiser": optimiser.state_dict(),
                     "numpy_rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
@@ -247,7 +345,9 @@ def train(cfg: TrainConfig, out_dir: str | Path, resume: bool = False, progress:
         msg = (f"epoch {epoch + 1}: train loss {train_terms['loss']:.4f} | val loss "
                f"{val['loss']:.4f} nll {val['nll']:.4f} rmse {val['rmse']:.3f} acc "
                f"{val['accuracy']:.3f} object recall {val['object_recall']:.3f} "
-               f"({entry['seconds']:.0f} s)")
+               + (f"| real val loss {entry['val_real']['loss']:.4f} object recall "
+                  f"{entry['val_real']['object_recall']:.3f} " if "val_real" in entry else "")
+               + f"({entry['seconds']:.0f} s)")
         if progress:
             tqdm.write(msg)
         log.info(msg)

@@ -8,6 +8,10 @@ PATH is a DROW-format split folder or an MCAP log with annotation topics. Detect
 `drow-detect`'s JSON Lines (`--detections`) or from running a checkpoint (`--model`; without
 either, the shipped default model). Writes DIR/metrics.json, DIR/report.md and PNG figures.
 
+An MCAP log's evaluation region (`/ground_truth/region`) is honoured: labels and detections
+outside it are dropped before matching (`evaluation.frames.region_keep`), and metrics.json /
+report.md say so; `--whole-scan` ignores it (for comparison). DROW folders have no region.
+
 Further forms are subcommands, ``drow-eval NAME ...``, registered in `SUBCOMMANDS`.
 """
 
@@ -23,10 +27,13 @@ from pathlib import Path
 from drow_detect.cli_options import add_temporal_arguments, apply_temporal_arguments
 from drow_detect.yaml_config import config_from_mapping
 from evaluation.config import load_evaluation_config
-from evaluation.frames import (EvalFrames, annotated_classes, detection_files, drow_frames,
-                               drow_recordings, drow_scans, is_mcap, join_by_stamp, join_drow,
-                               mcap_frames, mcap_inputs, mcap_scans, read_detection_lines,
+from evaluation.frames import (AnnotatedFrame, EvalDataError, EvalFrames, annotated_classes,
+                               check_region_frame, detection_files, drow_frames, drow_recordings,
+                               drow_scans, is_mcap, join_by_stamp, join_drow, mcap_frames,
+                               mcap_inputs, mcap_scans, read_detection_lines, read_region,
                                run_detector)
+from evaluation.calibrate import (at_thresholds, calibration_markdown, plot_reliability,
+                                  reliability)
 from evaluation.plots import write_plots
 from evaluation.report import evaluate, metrics, report_markdown, write_metrics
 
@@ -52,8 +59,29 @@ def _visibility(argv: list[str]) -> int:
     return visibility_main(argv)
 
 
+def _calibrate(argv: list[str]) -> int:
+    from evaluation.calibrate import main as calibrate_main  # lazily: runs the detector
+
+    return calibrate_main(argv)
+
+
+def _negatives(argv: list[str]) -> int:
+    from evaluation.negatives import main as negatives_main  # lazily: runs the detector
+
+    return negatives_main(argv)
+
+
+def _realstats(argv: list[str]) -> int:
+    from evaluation.real_stats import main as realstats_main  # lazily: reads many logs
+
+    return realstats_main(argv)
+
+
 SUBCOMMANDS: dict[str, Callable[[list[str]], int]] = {"tune": _tune, "ablations": _ablations,
-                                                      "visibility": _visibility}
+                                                      "visibility": _visibility,
+                                                      "calibrate": _calibrate,
+                                                      "negatives": _negatives,
+                                                      "realstats": _realstats}
 """name -> handler(argv) of `drow-eval NAME ...` forms."""
 
 
@@ -82,18 +110,42 @@ def build_parser() -> argparse.ArgumentParser:
                    help="score threshold of the distance figures (default: peak-F1 threshold)")
     p.add_argument("--scan-topic", default=None,
                    help="MCAP LaserScan topic to run the model on (default: all of them)")
+    p.add_argument("--whole-scan", action="store_true",
+                   help="ignore the MCAP log's evaluation region (/ground_truth/region) and score "
+                        "labels and detections over the whole scan (outside the region nothing "
+                        "is labelled, so people there count as false positives)")
     add_temporal_arguments(p)
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress output")
     return p
 
 
+def build_frames(data: Path, frames: list[AnnotatedFrame], dets, classes: tuple[str, ...],
+                 whole_scan: bool = False) -> EvalFrames:
+    """`EvalFrames` of annotated `frames` of `data` and their detections, restricted to the
+    data's evaluation region (if any) unless `whole_scan`, which only counts what lies outside
+    (on the frames of the region's laser)."""
+    region = read_region(data)
+    regions = []
+    for fr in frames:
+        try:
+            regions.append(check_region_frame(region, fr.frame_id, f"{data}: {fr.label}"))
+        except EvalDataError:
+            if not whole_scan:
+                raise
+            regions.append(None)
+    return EvalFrames.build(classes, ((f.label, f.annotations, d) for f, d in zip(frames, dets)),
+                            regions, apply_region=not whole_scan)
+
+
 def detector_frames(detector, data: Path, cfg, wanted: tuple[str, ...] | None = None,
                     scan_topic: str | None = None, progress: bool = False,
-                    odom_topic: str | None = None) -> EvalFrames:
+                    odom_topic: str | None = None, whole_scan: bool = False,
+                    stationary: bool = False) -> EvalFrames:
     """Annotated frames of `data` with the detections `detector` computes on their scans.
 
-    `wanted` defaults to the configured classes the detector knows.
+    `wanted` defaults to the configured classes the detector knows. The data's evaluation region
+    is applied unless `whole_scan`.
     """
     tol = cfg.stamp_tolerance_s
     mcap = is_mcap(data)
@@ -104,7 +156,8 @@ def detector_frames(detector, data: Path, cfg, wanted: tuple[str, ...] | None = 
     temporal = detector.config if detector.temporal else None
     if mcap:
         found = mcap_scans(data, frames, tol, scan_topic)
-        inputs = (mcap_inputs(data, found, temporal, scan_topic, odom_topic) if temporal
+        inputs = (mcap_inputs(data, found, temporal, scan_topic, odom_topic, stationary)
+                  if temporal
                   else [None] * len(found))
         scans = list(zip(found, inputs))
     else:
@@ -112,19 +165,23 @@ def detector_frames(detector, data: Path, cfg, wanted: tuple[str, ...] | None = 
     dets = run_detector(detector, scans, len(frames), cfg.detector_batch_scans,
                         progress=progress)
     classes = annotated_classes(frames, wanted)
-    return EvalFrames.build(classes, ((f.label, f.annotations, d)
-                                      for f, d in zip(frames, dets)))
+    return build_frames(data, frames, dets, classes, whole_scan)
 
 
-def load_frames(args: argparse.Namespace, cfg) -> tuple[EvalFrames, str]:
-    """Annotated frames with their detections, and a description of where detections came from."""
+def load_frames(args: argparse.Namespace, cfg) -> tuple[EvalFrames, str, dict[str, float]]:
+    """Annotated frames with their detections, a description of where detections came from, and
+    the model's operating thresholds (`calibration.thresholds`; none for detection files)."""
     wanted = tuple(args.classes) if args.classes else None
     if args.detections is None:
         from drow_detect.detector import Detector  # lazily: only this path needs torch
         detector = apply_temporal_arguments(Detector.load(args.model), args)
         source = str(args.model) if args.model is not None else "default model"
+        calibration = getattr(getattr(detector, "config", None), "calibration", None)
+        thresholds = dict(calibration.thresholds) if calibration is not None else {}
         return detector_frames(detector, args.data, cfg, wanted, args.scan_topic,
-                               progress=not args.quiet, odom_topic=args.odom_topic), source
+                               progress=not args.quiet, odom_topic=args.odom_topic,
+                               stationary=args.stationary,
+                               whole_scan=args.whole_scan), source, thresholds
     mcap = is_mcap(args.data)
     frames = mcap_frames(args.data) if mcap else drow_frames(drow_recordings(args.data))
     source = ", ".join(str(f) for f in detection_files(args.detections))
@@ -132,8 +189,7 @@ def load_frames(args: argparse.Namespace, cfg) -> tuple[EvalFrames, str]:
     tol = cfg.stamp_tolerance_s
     dets = join_by_stamp(frames, lines, tol) if mcap else join_drow(frames, lines, tol)
     classes = annotated_classes(frames, wanted or cfg.classes)
-    return EvalFrames.build(classes, ((f.label, f.annotations, d)
-                                      for f, d in zip(frames, dets))), source
+    return build_frames(args.data, frames, dets, classes, args.whole_scan), source, {}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -145,19 +201,31 @@ def run(args: argparse.Namespace) -> int:
         overrides["classes"] = list(args.classes)
     cfg = config_from_mapping(type(cfg), overrides, "command line")
     t0 = time.perf_counter()
-    frames, source = load_frames(args, cfg)
+    frames, source, thresholds = load_frames(args, cfg)
     t1 = time.perf_counter()
     result = evaluate(frames, cfg)
     t2 = time.perf_counter()
     args.out.mkdir(parents=True, exist_ok=True)
     m = metrics(result, str(args.data), source)
+    rel = reliability(frames, cfg.headline_radius)
+    m["reliability"] = rel
+    ops = None
+    if thresholds:
+        ops = at_thresholds(frames, thresholds, cfg.headline_radius)
+        m["operating_point"] = ops
     write_metrics(args.out / "metrics.json", m)
     plots = {} if args.no_plots else write_plots(result, args.out)
-    (args.out / "report.md").write_text(report_markdown(result, m, plots))
+    if not args.no_plots:
+        plot_reliability(args.out / "reliability.png", {args.data.name: rel})
+    (args.out / "report.md").write_text(report_markdown(result, m, plots)
+                                        + calibration_markdown(rel, ops))
     head = m[f"radius_{cfg.headline_radius:g}"]["agnostic"]
     if not args.quiet:
+        where = ("" if frames.region is None else
+                 " inside the evaluation region" if frames.region.applied else
+                 " over the whole scan (region ignored)")
         print(f"drow-eval: {result.n_frames} frames, loading {t1 - t0:.1f} s, evaluation "
-              f"{t2 - t1:.2f} s; agnostic at {cfg.headline_radius:g} m: AP {head['ap']}, "
+              f"{t2 - t1:.2f} s; agnostic at {cfg.headline_radius:g} m{where}: AP {head['ap']}, "
               f"peak-F1 {head['peak_f1']}, EER {head['eer']}; wrote {args.out}")
     return 0
 

@@ -14,10 +14,17 @@ so probabilities given either as a distribution or as joint values give the same
 detection without `probs` scores `score` for its own `class` and 0 for the others. Which
 detections are candidates for class c is the protocol's `per_class` choice (`evaluation.pr`).
 Detections of a class outside the evaluated ones are ignored.
+
+Evaluation regions: an MCAP log may carry `/ground_truth/region` (`read_region`), the polygon in
+the laser frame inside which its labels are complete. `EvalFrames.build` drops every label and
+every detection outside it before matching (`region_keep` is the one filter, used by `drow-eval`
+and `drow-eval tune` alike) and records what it dropped in `EvalFrames.region`; with
+``apply_region=False`` (`--whole-scan`) it only counts them. DROW folders have no region.
 """
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 from collections.abc import Iterable, Iterator, Sequence
@@ -31,6 +38,7 @@ from drow_detect.config import DetectorConfig
 from drow_detect.data.drow_dataset import DrowFormatError, Recording, read_split
 from drow_detect.data.ground_truth import CLASSES, Annotations
 from drow_detect.data.mcap_io import McapLog
+from drow_detect.data.region import Region
 from drow_detect.data.sources import recording_stream, scan_streams, stream_inputs
 
 
@@ -77,12 +85,83 @@ class AnnotatedFrame:
     annotations: Annotations
 
 
+# -- evaluation regions -------------------------------------------------------------------
+
+
+def region_keep(region: Region | None, xy: np.ndarray) -> np.ndarray:
+    """(n,) bool: which points xy (n, 2) of a frame are scored, i.e. lie inside `region` (or on
+    its edge); all of them without a region. The evaluation's one region filter."""
+    xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+    if region is None:
+        return np.ones(len(xy), dtype=bool)
+    return region.contains(xy)
+
+
+@dataclass(frozen=True)
+class RegionSummary:
+    """The evaluation region(s) of an `EvalFrames` and what lay outside them (evaluated classes
+    only): with `applied` those labels and detections were dropped before matching, without
+    (whole scan) they were scored and only counted. Totals are before dropping."""
+
+    regions: tuple[Region, ...]
+    applied: bool
+    n_frames: int  # frames that had a region
+    labels_total: int
+    labels_outside: int
+    detections_total: int
+    detections_outside: int
+
+    def to_json(self) -> dict:
+        one = len(self.regions) == 1
+        fids = [r.frame_id for r in self.regions]
+        verts = [int(len(r.polygon)) for r in self.regions]
+        return {"applied": self.applied,
+                "frame_id": fids[0] if one else fids,
+                "vertices": verts[0] if one else verts,
+                "frames": self.n_frames,
+                "labels_total": self.labels_total,
+                "labels_outside": self.labels_outside,
+                "labels_dropped": self.labels_outside if self.applied else 0,
+                "detections_total": self.detections_total,
+                "detections_outside": self.detections_outside,
+                "detections_dropped": self.detections_outside if self.applied else 0}
+
+    def describe(self) -> str:
+        """One line for report.md."""
+        shape = "; ".join(f"polygon of {len(r.polygon)} vertices in frame `{r.frame_id}`"
+                          for r in self.regions)
+        counts = (f"{self.labels_outside} of {self.labels_total} labels and "
+                  f"{self.detections_outside} of {self.detections_total} detections "
+                  f"lay outside it")
+        if self.applied:
+            return (f"applied ({shape}, `/ground_truth/region`): {counts} and were dropped "
+                    f"before matching")
+        return f"ignored (`--whole-scan`; {shape}): {counts} and were scored"
+
+
+def read_region(path: str | Path) -> Region | None:
+    """The evaluation region of `path`: an MCAP log's `/ground_truth/region`, else None (DROW
+    folders and recordings have none)."""
+    return McapLog(path).region() if is_mcap(path) else None
+
+
+def check_region_frame(region: Region | None, frame_id: str, where: str) -> Region | None:
+    """`region` for a frame of laser `frame_id`; an error when the region lies in another frame
+    (there is no transform between lasers here)."""
+    if region is not None and region.frame_id and frame_id and region.frame_id != frame_id:
+        raise EvalDataError(f"{where}: the evaluation region is in frame '{region.frame_id}', "
+                            f"this annotated scan in '{frame_id}'; choose that laser's data or "
+                            f"score the whole scan (--whole-scan)")
+    return region
+
+
 @dataclass(frozen=True)
 class EvalFrames:
     """All frames of an evaluation as flat arrays; rows of frame f are ``start[f]:start[f+1]``.
 
     gt_cls / det_cls index `classes`; det_class_score (D, C) is each detection's score for each
-    evaluated class (see the module doc).
+    evaluated class (see the module doc). `region`: the evaluation region(s) used and what lay
+    outside (None when no frame had one).
     """
 
     classes: tuple[str, ...]
@@ -95,6 +174,7 @@ class EvalFrames:
     det_cls: np.ndarray
     det_class_score: np.ndarray
     det_start: np.ndarray
+    region: RegionSummary | None = None
 
     @property
     def n_frames(self) -> int:
@@ -109,24 +189,49 @@ class EvalFrames:
         return np.repeat(np.arange(self.n_frames), np.diff(self.det_start))
 
     @classmethod
-    def build(cls, classes: Sequence[str], frames: Iterable[tuple[str, Annotations, DetArrays]]
-              ) -> "EvalFrames":
-        """From (label, annotations, detections) per frame, keeping only `classes`."""
+    def build(cls, classes: Sequence[str], frames: Iterable[tuple[str, Annotations, DetArrays]],
+              region: Region | None | Sequence[Region | None] = None,
+              apply_region: bool = True) -> "EvalFrames":
+        """From (label, annotations, detections) per frame, keeping only `classes`.
+
+        `region`: one evaluation region for every frame, or one (or None) per frame; labels and
+        detections outside it are dropped (`region_keep`), or with ``apply_region=False`` only
+        counted in `EvalFrames.region`.
+        """
         classes = tuple(classes)
         k_of = {c: CLASSES.index(c) for c in classes}
+        per_frame = (itertools.repeat(region) if region is None or isinstance(region, Region)
+                     else iter(region))
         labels: list[str] = []
         gxy, gcls, gn, dxy, dscore, dcls, dcs, dn = [], [], [], [], [], [], [], []
+        seen: dict[int, Region] = {}
+        n_reg = g_tot = g_out = d_tot = d_out = 0
+        sentinel = object()
         for label, ann, det in frames:
+            reg = next(per_frame, sentinel)
+            if reg is sentinel:
+                raise ValueError("EvalFrames.build: fewer regions than frames")
             labels.append(label)
-            n = 0
-            for ci, c in enumerate(classes):
-                xy = ann.xy(c)
-                gxy.append(xy)
-                gcls.append(np.full(len(xy), ci, dtype=np.intp))
-                n += len(xy)
-            gn.append(n)
+            g_xy = [ann.xy(c) for c in classes]
+            g_ci = [np.full(len(xy), ci, dtype=np.intp) for ci, xy in enumerate(g_xy)]
+            g_xy_all = np.concatenate(g_xy).reshape(-1, 2) if g_xy else np.zeros((0, 2))
+            g_ci_all = np.concatenate(g_ci) if g_ci else np.zeros(0, np.intp)
             keep = np.array([c in k_of for c in det.cls], dtype=bool)
-            ci = np.array([classes.index(c) for c in det.cls if c in k_of], dtype=np.intp)
+            if reg is not None:
+                seen.setdefault(id(reg), reg)  # type: ignore[arg-type]
+                g_in = region_keep(reg, g_xy_all)  # type: ignore[arg-type]
+                d_in = region_keep(reg, det.xy) & keep  # type: ignore[arg-type]
+                n_reg += 1
+                g_tot += len(g_in)
+                g_out += int((~g_in).sum())
+                d_tot += int(keep.sum())
+                d_out += int(keep.sum() - d_in.sum())
+                if apply_region:
+                    g_xy_all, g_ci_all, keep = g_xy_all[g_in], g_ci_all[g_in], d_in
+            gxy.append(g_xy_all)
+            gcls.append(g_ci_all)
+            gn.append(len(g_ci_all))
+            ci = np.array([classes.index(c) for c, k in zip(det.cls, keep) if k], dtype=np.intp)
             score = det.score[keep]
             probs = det.probs[keep]
             total = probs.sum(axis=1) if probs.size else np.zeros(len(score))
@@ -140,6 +245,11 @@ class EvalFrames:
             dcls.append(ci)
             dcs.append(score[:, None] * frac)
             dn.append(len(score))
+        if region is not None and not isinstance(region, Region) \
+                and next(per_frame, sentinel) is not sentinel:
+            raise ValueError("EvalFrames.build: more regions than frames")
+        summary = (RegionSummary(tuple(seen.values()), apply_region, n_reg, g_tot, g_out, d_tot,
+                                 d_out) if seen else None)
         c_n = len(classes)
         return cls(
             classes, tuple(labels),
@@ -150,7 +260,7 @@ class EvalFrames:
             np.concatenate(dscore) if dscore else np.zeros(0),
             np.concatenate(dcls) if dcls else np.zeros(0, np.intp),
             np.concatenate(dcs).reshape(-1, c_n) if dcs else np.zeros((0, c_n)),
-            np.concatenate([[0], np.cumsum(dn, dtype=np.intp)]).astype(np.intp))
+            np.concatenate([[0], np.cumsum(dn, dtype=np.intp)]).astype(np.intp), summary)
 
 
 # -- detections JSON Lines ------------------------------------------------------------------
@@ -439,12 +549,13 @@ def mcap_scans(path: str | Path, frames: Sequence[AnnotatedFrame], tolerance: fl
 
 
 def mcap_inputs(path: str | Path, scans: Sequence[Any], config: DetectorConfig,
-                topic: str | None = None, odom_topic: str | None = None) -> list[Any]:
+                topic: str | None = None, odom_topic: str | None = None,
+                stationary: bool = False) -> list[Any]:
     """The input ranges of a temporal detector for each of `scans` (from `mcap_scans`): one more
     pass over the log's scan topic with its odometry, feeding every scan to the history."""
     index = {(s.frame_id, s.stamp): i for i, s in enumerate(scans)}
     out: list[Any] = [None] * len(scans)
-    for stream in scan_streams(path, True, topic, odom_topic):
+    for stream in scan_streams(path, True, topic, odom_topic, stationary=stationary):
         for scan, _, inputs in stream_inputs(
                 stream, config, want=lambda sc, ann: (sc.frame_id, sc.stamp) in index):
             out[index[(scan.frame_id, scan.stamp)]] = inputs

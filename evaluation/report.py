@@ -3,7 +3,9 @@
 `evaluate` is the library entry point (the CLI and studies call it); `metrics` turns its result
 into the JSON of metrics.json: per ``radius_<R>`` per class (``agnostic`` first) the AP,
 peak-F1, EER, n_gt, n_det and the operating point at peak-F1, then ``n_frames``, ``data``,
-``model``, the evaluated ``classes``, the ``headline_radius`` and the ``distance`` tables.
+``model``, the evaluated ``classes``, the ``headline_radius``, the ``distance`` tables and the
+evaluation ``region`` (null without one; else whether it was applied, its frame and vertex count,
+and how many labels and detections lay outside it and were dropped, `RegionSummary.to_json`).
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from pathlib import Path
 
 from evaluation.config import EvaluationConfig
 from evaluation.distance import DistanceCurve, bin_edges, distance_curve
-from evaluation.frames import EvalFrames
+from evaluation.frames import EvalFrames, RegionSummary
 from evaluation.pr import AGNOSTIC, ModeMatches, PRCurve, match_frames, peak_f1, summary
 
 
@@ -31,6 +33,7 @@ class EvaluationResult:
     curves: dict[str, dict[float, PRCurve]]
     distance: dict[str, DistanceCurve]
     per_class: str = "all"
+    region: RegionSummary | None = None
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -54,7 +57,7 @@ def evaluate(frames: EvalFrames, cfg: EvaluationConfig = EvaluationConfig()) -> 
             t = float(c.thresholds[k])
         dist[name] = distance_curve(frames, mm, cfg.headline_radius, t, edges)
     return EvaluationResult(frames.classes, radii, cfg.headline_radius, frames.n_frames,
-                            matches, curves, dist, cfg.per_class)
+                            matches, curves, dist, cfg.per_class, frames.region)
 
 
 def radius_key(r: float) -> str:
@@ -73,6 +76,7 @@ def metrics(result: EvaluationResult, data: str, model: str) -> dict:
     out["headline_radius"] = result.headline_radius
     out["per_class"] = result.per_class
     out["distance"] = {name: d.to_json() for name, d in result.distance.items()}
+    out["region"] = None if result.region is None else result.region.to_json()
     return out
 
 
@@ -99,7 +103,9 @@ def report_markdown(result: EvaluationResult, m: dict, plots: dict[str, str]) ->
         "# DROW evaluation report", "",
         f"- data: `{m['data']}`", f"- model / detections: `{m['model']}`",
         f"- annotated frames: {m['n_frames']}; classes: {', '.join(result.classes)}; "
-        f"per-class candidates: `{result.per_class}`", "",
+        f"per-class candidates: `{result.per_class}`",
+        "- evaluation region: " + ("none; the whole scan is scored" if result.region is None
+                                   else result.region.describe()), "",
         f"## Headline: match radius {result.headline_radius:g} m", "",
         "| class | AP | peak-F1 | EER | threshold at peak-F1 | P / R at peak-F1 | n_gt | n_det |",
         "|---|---|---|---|---|---|---|---|",

@@ -4,6 +4,12 @@ The paper tuned T, the class weights w_c and the blur sigma with hyperopt to max
 ``max_T sum_c F1_c(T)`` at 0.5 m on the validation split; here the search is optuna's TPE
 sampler (seeded), the network runs once per scan (its outputs are cached), and every trial
 re-votes and re-scores with the evaluation package's exact protocol.
+
+Several `--data` paths (DROW splits, MCAP logs) are pooled into one objective. An MCAP log's
+evaluation region (`/ground_truth/region`) is honoured as in `drow-eval`: each cached scan keeps
+its region, and every trial's detections and the labels outside it are dropped when it is scored
+(`EvalFrames.build`, `evaluation.frames.region_keep`), not the votes before voting (a detection
+just inside the edge may gather votes from just outside). `--whole-scan` ignores regions.
 """
 
 from __future__ import annotations
@@ -23,11 +29,13 @@ from tqdm import tqdm
 from drow_detect.checkpoint import save_checkpoint
 from drow_detect.config import BACKGROUND, VotingConfig
 from drow_detect.data.ground_truth import Annotations
-from drow_detect.data.sources import annotated_inputs
+from drow_detect.data.region import Region
+from drow_detect.data.sources import annotated_inputs, mcap_folder
 from drow_detect.cli_options import add_temporal_arguments, apply_temporal_arguments
 from drow_detect.detector import Detector
 from drow_detect.voting import vote
-from evaluation.frames import DetArrays, EvalFrames, annotated_classes
+from evaluation.frames import (DetArrays, EvalFrames, annotated_classes, check_region_frame,
+                               read_region)
 from evaluation.config import load_evaluation_config
 from evaluation.pr import PRCurve, PerClass, match_frames
 
@@ -36,20 +44,32 @@ log = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class CachedScan:
-    """One annotated scan's network output: each voting window's predicted centre and softmax."""
+    """One annotated scan's network output: each voting window's predicted centre and softmax,
+    and the evaluation region its scoring keeps to (None: the whole scan)."""
 
     label: str
     annotations: Annotations
     xy: np.ndarray  # (M, 2)
     probs: np.ndarray  # (M, 1 + C)
+    region: Region | None = None
 
 
 def cache_outputs(detector: Detector, data: str | Path, batch: int = 16,
-                  progress: bool = False, odom_topic: str | None = None) -> list[CachedScan]:
+                  progress: bool = False, odom_topic: str | None = None,
+                  whole_scan: bool = False, stationary: bool = False) -> list[CachedScan]:
     """Run the network once over every annotated scan of `data` (cutouts + network only;
-    temporal models read the odometry, of `odom_topic` in an MCAP log)."""
+    temporal models read the odometry, of `odom_topic` in an MCAP log). Each scan carries the
+    data's evaluation region (`read_region`; None with `whole_scan`), applied at scoring; a
+    folder of MCAP logs (no DROW recordings in it) is read log by log, each with its region."""
+    logs = mcap_folder(Path(data)) if Path(data).is_dir() else []
+    if logs:
+        return [cs for f in logs for cs in cache_outputs(detector, f, batch, progress,
+                                                         odom_topic, whole_scan,
+                                                         stationary)]
+    region = None if whole_scan else read_region(data)
     out: list[CachedScan] = []
-    triples = list(annotated_inputs(data, detector.config, odom_topic=odom_topic))
+    triples = list(annotated_inputs(data, detector.config, odom_topic=odom_topic,
+                                    stationary=stationary))
     if not triples:
         raise ValueError(f"{data}: no annotated scans to tune on")
     for start in tqdm(range(0, len(triples), batch), desc="network", unit="batch",
@@ -58,7 +78,9 @@ def cache_outputs(detector: Detector, data: str | Path, batch: int = 16,
         inputs = [x for _, _, x in chunk] if detector.temporal else None
         for (scan, ann, _), (xy, probs) in zip(chunk, detector.votes([s for s, _, _ in chunk],
                                                                       inputs)):
-            out.append(CachedScan(f"{scan.frame_id}:{scan.seq}:{scan.stamp:.6f}", ann, xy, probs))
+            label = f"{scan.frame_id}:{scan.seq}:{scan.stamp:.6f}"
+            out.append(CachedScan(label, ann, xy, probs,
+                                  check_region_frame(region, scan.frame_id, f"{data}: {label}")))
     return out
 
 
@@ -89,15 +111,23 @@ def score_voting(detector: Detector, cached: Sequence[CachedScan], voting: Votin
                  ) -> tuple[float, float]:
     """The tuning objective of one voting configuration: (max_T sum_c F1_c(T), best T).
 
-    F1_c is scored with the evaluation's `per_class` candidates (`evaluation.pr`).
+    F1_c is scored with the evaluation's `per_class` candidates (`evaluation.pr`), inside each
+    scan's evaluation region.
     """
+    ef = voting_frames(detector, cached, voting, classes)
+    matches = match_frames(ef, (radius,), per_class)
+    return best_common_threshold_f1({c: matches[c].curve(radius) for c in classes})
+
+
+def voting_frames(detector: Detector, cached: Sequence[CachedScan], voting: VotingConfig,
+                  classes: Sequence[str]) -> EvalFrames:
+    """The `EvalFrames` of one voting configuration over the cached scans, each kept to its
+    region (labels and detections outside dropped, as `drow-eval` does)."""
     frames = []
     for cs in cached:
         det = detector.to_detections(vote(cs.xy, cs.probs, detector.classes, voting))
         frames.append((cs.label, cs.annotations, DetArrays.from_detections(det)))
-    ef = EvalFrames.build(classes, frames)
-    matches = match_frames(ef, (radius,), per_class)
-    return best_common_threshold_f1({c: matches[c].curve(radius) for c in classes})
+    return EvalFrames.build(classes, frames, [cs.region for cs in cached])
 
 
 def tune_voting(detector: Detector, cached: Sequence[CachedScan], trials: int = 60,
@@ -147,10 +177,16 @@ class _Frame:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """`drow-eval tune --model CKPT --data VAL --out TUNED.pt [--trials N] [--seed S]`."""
-    p = argparse.ArgumentParser(prog="drow-eval tune", description=__doc__)
+    """`drow-eval tune --model CKPT --data VAL [VAL ...] --out TUNED.pt [--trials N] [--seed S]`."""
+    p = argparse.ArgumentParser(prog="drow-eval tune", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--model", type=Path, required=True, help="checkpoint to tune")
-    p.add_argument("--data", type=Path, required=True, help="validation split or MCAP log")
+    p.add_argument("--data", type=Path, nargs="+", required=True,
+                   help="validation split(s) or MCAP log(s); several are pooled into one "
+                        "objective")
+    p.add_argument("--whole-scan", action="store_true",
+                   help="ignore MCAP evaluation regions (/ground_truth/region) and score the "
+                        "whole scan")
     p.add_argument("--out", type=Path, required=True, help="checkpoint with the tuned voting")
     p.add_argument("--trials", type=int, default=60)
     p.add_argument("--seed", type=int, default=0)
@@ -165,26 +201,41 @@ def main(argv: Sequence[str] | None = None) -> int:
         per_class = load_evaluation_config(args.config).per_class
         detector = apply_temporal_arguments(Detector.load(args.model), args)
         t0 = time.perf_counter()
-        cached = cache_outputs(detector, args.data, progress=not args.quiet,
-                               odom_topic=args.odom_topic)
+        cached, per_data = [], []
+        for d in args.data:
+            got = cache_outputs(detector, d, progress=not args.quiet,
+                                odom_topic=args.odom_topic, whole_scan=args.whole_scan,
+                                stationary=args.stationary)
+            cached += got
+            regions = list({id(cs.region): cs.region for cs in got if cs.region}.values())
+            shapes = [{"frame_id": r.frame_id, "vertices": int(len(r.polygon))} for r in regions]
+            per_data.append({"data": str(d), "scans": len(got),
+                             "region": shapes[0] if len(shapes) == 1 else shapes or None})
         classes = annotated_classes([_Frame(c.annotations) for c in cached], detector.classes)
         before, _ = score_voting(detector, cached, detector.config.voting, classes, args.radius,
                                  per_class)
         voting, history = tune_voting(detector, cached, args.trials, args.seed, args.radius,
                                       progress=not args.quiet, per_class=per_class)
         after, t_best = score_voting(detector, cached, voting, classes, args.radius, per_class)
+        final = voting_frames(detector, cached, voting, classes).region
         config = detector.config.model_copy(update={"voting": voting})
         save_checkpoint(args.out, detector.model, config)
     except (ValueError, OSError, RuntimeError) as exc:
         print(f"drow-eval tune: error: {exc}", file=sys.stderr)
         return 2
-    report = {"model": str(args.model), "data": str(args.data), "trials": args.trials,
+    report = {"model": str(args.model), "data": [str(d) for d in args.data],
+              "sources": per_data, "whole_scan": args.whole_scan,
+              "region": None if final is None else final.to_json(),
+              "trials": args.trials,
               "seed": args.seed, "radius": args.radius, "classes": list(classes),
               "per_class": per_class,
               "objective_before": before, "objective_after": after, "best_T": t_best,
               "voting": voting.model_dump(mode="json"), "history": history,
               "seconds": time.perf_counter() - t0}
     args.out.with_suffix(".tuning.json").write_text(json.dumps(report, indent=1))
-    print(f"drow-eval tune: max_T sum_c F1_c(T) at {args.radius:g} m over {list(classes)}: "
-          f"{before:.4f} -> {after:.4f} ({args.trials} trials); wrote {args.out}")
+    where = ("" if final is None else
+             f", inside the evaluation region of {final.n_frames} of {len(cached)} scans")
+    print(f"drow-eval tune: max_T sum_c F1_c(T) at {args.radius:g} m over {list(classes)}"
+          f"{where}: {before:.4f} -> {after:.4f} ({args.trials} trials, {len(cached)} scans "
+          f"from {len(args.data)} data paths); wrote {args.out}")
     return 0

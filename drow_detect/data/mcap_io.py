@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Iterator
 
+import numpy as np
 from mcap.exceptions import McapError
 from mcap.reader import NonSeekingReader, SeekingReader
 from mcap_ros2.decoder import DecoderFactory
@@ -23,6 +24,7 @@ from mcap_ros2.writer import Writer as Ros2Writer
 
 from drow_detect.data import ros_convert as rc
 from drow_detect.data.ground_truth import CLASSES, Annotations, GtFrame
+from drow_detect.data.region import POLYGON_STAMPED, REGION_TOPIC, Region
 from drow_detect.data.ros_msgdefs import message_definition
 from drow_detect.scan import Scan
 
@@ -187,6 +189,32 @@ class McapLog:
         """(stamp, laser frame, GtFrame) from `/ground_truth/objects`."""
         for _, _, m in self.messages([rc.GT_OBJECTS_TOPIC]):
             yield rc.decode_ground_truth(m)
+
+    def region(self) -> Region | None:
+        """The labelling region (`/ground_truth/region`, laser frame) or None if the log has none.
+
+        Labels are complete only inside it; a log with several regions is refused (one region
+        per recording is the convention)."""
+        info = self.topics().get(REGION_TOPIC)
+        if info is None:
+            return None
+        if info.schema != POLYGON_STAMPED:
+            raise ValueError(f"{self.path}: topic {REGION_TOPIC} has type {info.schema}, "
+                             f"expected {POLYGON_STAMPED}")
+        regions = []
+        for i, (_, _, m) in enumerate(self.messages([REGION_TOPIC])):
+            try:
+                regions.append(Region.from_message(m))
+            except ValueError as exc:
+                raise ValueError(f"{self.path}: topic {REGION_TOPIC}, message {i}: {exc}") from None
+        if not regions:
+            return None
+        first = regions[0]
+        for r in regions[1:]:
+            if r.frame_id != first.frame_id or not np.array_equal(r.polygon, first.polygon):
+                raise ValueError(f"{self.path}: topic {REGION_TOPIC} holds {len(regions)} "
+                                 f"different regions; one region per recording is supported")
+        return first
 
     def annotations(self) -> Iterator[tuple[float, str, Annotations]]:
         """Per annotated scan: (stamp, laser frame, Annotations), joined over class topics.

@@ -32,15 +32,27 @@ STAMP_TOLERANCE_S = 1e-3
 """An MCAP annotation belongs to the scan whose stamp is within this many seconds."""
 
 
+def mcap_folder(path: Path) -> list[Path]:
+    """The MCAP logs of a split folder that holds no DROW recordings (`drow-sim --format
+    mcap` writes such folders), sorted; empty for a DROW folder."""
+    if any(path.glob(f"*{CSV_SUFFIX}")):
+        return []
+    return sorted(path.glob("*.mcap"))
+
+
 def annotated_scans(path: str | Path, scan_topic: str | None = None
                     ) -> Iterator[tuple[Scan, Annotations]]:
     """(scan, annotations) of every annotated scan at `path`, in recording order.
 
-    `path` is a DROW split folder, a `<stem>.bag.csv` recording, or an MCAP log with
-    `/ground_truth/annotations/<class>` topics (joined to `scan_topic` by stamp).
+    `path` is a DROW split folder, a `<stem>.bag.csv` recording, an MCAP log with
+    `/ground_truth/annotations/<class>` topics (joined to `scan_topic` by stamp), or a folder of
+    such logs.
     """
     path = Path(path)
-    if path.is_dir():
+    if path.is_dir() and mcap_folder(path):
+        for f in mcap_folder(path):
+            yield from _mcap_annotated_scans(McapLog(f), scan_topic)
+    elif path.is_dir():
         for rec in read_split(path):
             yield from rec.annotated_scans()
     elif path.name.endswith(CSV_SUFFIX):
@@ -114,30 +126,47 @@ def mcap_odometry(log: McapLog, topic: str | None = None) -> OdometryTrack:
                          f"{log.path} topic {topic}")
 
 
-def recording_stream(rec: Recording, with_odometry: bool) -> Iterator[StreamItem]:
-    """Every scan of a DROW recording with its odometry pose (None unless `with_odometry`)."""
-    odom = recording_odometry(rec) if with_odometry else None
+def recording_stream(rec: Recording, with_odometry: bool, stationary: bool = False
+                     ) -> Iterator[StreamItem]:
+    """Every scan of a DROW recording with its odometry pose (None unless `with_odometry`;
+    the origin throughout when `stationary`)."""
+    odom = (None if not with_odometry else Stationary() if stationary
+            else recording_odometry(rec))
     for scan in rec.scans():
         yield (scan, odom.at(scan.stamp) if odom is not None else None,
                rec.annotations.get(scan.seq))  # type: ignore[arg-type]
 
 
+class Stationary:
+    """The odometry of a robot that never moves (logs without odometry of a standing robot,
+    such as the real labelled recordings): the base at the origin at every stamp."""
+
+    def at(self, stamp: float) -> Pose:
+        return (0.0, 0.0, 0.0)
+
+
 def scan_streams(path: str | Path, with_odometry: bool, scan_topic: str | None = None,
-                 odom_topic: str | None = None, require_annotations: bool = False
-                 ) -> Iterator[Iterator[StreamItem]]:
+                 odom_topic: str | None = None, require_annotations: bool = False,
+                 stationary: bool = False) -> Iterator[Iterator[StreamItem]]:
     """One stream per recording at `path` (a DROW split folder or recording, an MCAP log): every
-    scan in order, with its odometry pose when `with_odometry` and its annotations if any (an
-    MCAP log without annotation topics is an error with `require_annotations`)."""
+    scan in order, with its odometry pose when `with_odometry` (the origin throughout when
+    `stationary`) and its annotations if any (an MCAP log without annotation topics is an
+    error with `require_annotations`)."""
     path = Path(path)
-    if path.is_dir():
+    if path.is_dir() and mcap_folder(path):
+        for f in mcap_folder(path):
+            yield from scan_streams(f, with_odometry, scan_topic, odom_topic, require_annotations,
+                                    stationary)
+    elif path.is_dir():
         for rec in read_split(path):
-            yield recording_stream(rec, with_odometry)
+            yield recording_stream(rec, with_odometry, stationary)
     elif path.name.endswith(CSV_SUFFIX):
-        yield recording_stream(read_recording(path), with_odometry)
+        yield recording_stream(read_recording(path), with_odometry, stationary)
     elif path.suffix == ".mcap":
         log = McapLog(path)
-        yield _mcap_stream(log, scan_topic, mcap_odometry(log, odom_topic) if with_odometry
-                           else None, require_annotations)
+        odom = (None if not with_odometry else Stationary() if stationary
+                else mcap_odometry(log, odom_topic))
+        yield _mcap_stream(log, scan_topic, odom, require_annotations)  # type: ignore[arg-type]
     else:
         raise ValueError(f"{path}: not a DROW split folder, a *{CSV_SUFFIX} recording "
                          f"or an .mcap log")
@@ -166,10 +195,11 @@ def stream_inputs(stream: Iterable[StreamItem], config: DetectorConfig,
 
 
 def annotated_inputs(path: str | Path, config: DetectorConfig, scan_topic: str | None = None,
-                     odom_topic: str | None = None
+                     odom_topic: str | None = None, stationary: bool = False
                      ) -> Iterator[tuple[Scan, Annotations, np.ndarray]]:
     """(scan, annotations, input ranges (T, N)) of every annotated scan at `path`, in order;
     odometry is read only for temporal models."""
     for stream in scan_streams(path, config.temporal.scans > 1, scan_topic, odom_topic,
+                               stationary=stationary,
                                require_annotations=True):
         yield from stream_inputs(stream, config)  # type: ignore[misc]

@@ -57,7 +57,7 @@ def _write_drow(rec: Recording, frames: Iterable[SimFrame], split_dir: Path, bar
 def _write_mcap(rec: Recording, frames: Iterable[SimFrame], split_dir: Path, bar) -> list:
     from drow_detect.data.mcap_io import McapLogWriter
 
-    s = rec.cfg.sensor
+    s = rec.sensor
     kept = []
     with McapLogWriter(split_dir / f"{rec.stem}.mcap") as w:
         first = True
@@ -77,6 +77,24 @@ def _write_mcap(rec: Recording, frames: Iterable[SimFrame], split_dir: Path, bar
             kept.append(_keep(f))
             bar.update(1)
     return kept
+
+
+DROW_GEOMETRY = {"n_beams": 450, "angle_min_deg": -112.25, "angle_increment_deg": 0.5}
+
+
+def drow_geometry_problem(cfg) -> str | None:
+    """Why `cfg` cannot be written as DROW csv (450 beams, -112.25 deg, 0.5 deg fixed), naming
+    the key; None if it can."""
+    s = cfg.sensor
+    for key, want in DROW_GEOMETRY.items():
+        if getattr(s, key) != want:
+            return (f"--format drow needs the DROW geometry (450 beams, -112.25 deg, 0.5 deg) but "
+                    f"sensor.{key} is {getattr(s, key)} (want {want}); use --format mcap for other sensors")
+    key = cfg.variety.sensor.changes_geometry
+    if key is not None:
+        return (f"--format drow needs the DROW geometry (450 beams, -112.25 deg, 0.5 deg) but "
+                f"variety.sensor.{key} draws other beam layouts per recording; use --format mcap")
+    return None
 
 
 def _keep(f: SimFrame) -> Counter | None:
@@ -103,10 +121,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"drow-sim: --batch-every: {exc}", file=sys.stderr)
         return 2
     if args.format == "drow":
-        s = cfg.sensor
-        if s.n_beams != 450 or s.angle_min_deg != -112.25 or s.angle_increment_deg != 0.5:
-            print("drow-sim: the DROW format needs the S300 geometry (450 beams, -112.25 deg, 0.5 deg); "
-                  "use --format mcap for other sensors", file=sys.stderr)
+        problem = drow_geometry_problem(cfg)
+        if problem is not None:
+            print(f"drow-sim: {problem}", file=sys.stderr)
             return 2
     split_dir = args.out / args.split
     split_dir.mkdir(parents=True, exist_ok=True)
@@ -115,6 +132,8 @@ def main(argv: list[str] | None = None) -> int:
     n_annotated = 0
     with tqdm(total=args.scans, unit="scan", disable=args.quiet, desc=f"drow-sim {args.split}") as bar:
         for rec, n in recordings(cfg, args.split, args.seed, args.scans):
+            if args.format == "drow" and rec.sensor.n_beams != 450:  # drow_geometry_problem rules it out
+                raise ValueError(f"{rec.stem}: sensor.n_beams {rec.sensor.n_beams} is not DROW's 450")
             bar.set_postfix_str(f"{rec.stem} ({rec.world.kind})")
             if args.plot:
                 kept = _write_with_plot(rec, n, split_dir, bar, write)

@@ -35,6 +35,14 @@ class MaterialsConfig(FrozenConfig):
 MATERIAL_NAMES: tuple[str, ...] = ("matte", "dark", "shiny", "glass", "spokes")
 """Material index order used by the primitive arrays (index into this tuple)."""
 
+NO_RETURN_CODES: tuple[str, ...] = ("inf", "nan", "zero", "above_max", "below_min")
+"""How a laser writes "no return": +inf, NaN, 0, a value just beyond range_max (the MiR's 29.96 / 30
+at range_max 29), or a tiny value below range_min (the Leigh laser's 0.006-0.015 m)."""
+
+DEFAULT_MOUNT_HEIGHT = 0.37
+"""The laser height the agent and clutter cross-sections were first modelled at (the S300 of the
+DROW data); at exactly this height every height-dependent shape is today's."""
+
 
 class SensorConfig(FrozenConfig):
     """Laser geometry, mount and noise model (defaults: the SICK S300 of the DROW data)."""
@@ -58,9 +66,19 @@ class SensorConfig(FrozenConfig):
     mixed_pixel_p: float = Field(0.35, ge=0, le=1)
     mixed_edge_m: float = Field(0.3, gt=0)
     materials: MaterialsConfig = MaterialsConfig()
+    veil_p: float = Field(0.0, ge=0, le=1)
+    veil_beams: int = Field(3, ge=1)
+    edge_mask_deg: float = Field(0.0, ge=0)
+    no_return_codes: dict[str, float] = {"inf": 1.0}
+    no_return_above_m: float = Field(0.01, gt=0)
 
     @model_validator(mode="after")
     def _fov(self) -> "SensorConfig":
+        bad = sorted(set(self.no_return_codes) - set(NO_RETURN_CODES))
+        if bad:
+            raise ValueError(f"no_return_codes: unknown code(s) {bad} (known: {', '.join(NO_RETURN_CODES)})")
+        if any(v < 0 for v in self.no_return_codes.values()) or sum(self.no_return_codes.values()) <= 0:
+            raise ValueError("no_return_codes: shares must be >= 0 with a positive sum")
         if self.angle_increment_deg == 0.0:
             raise ValueError("angle_increment_deg must be non-zero")
         if abs(self.angle_increment_deg) * (self.n_beams - 1) > 360.0 + 1e-6:
@@ -179,6 +197,108 @@ class RecordingConfig(FrozenConfig):
     seq_start: tuple[int, int] = (0, 100000)
 
 
+Range = tuple[float, float]
+
+
+def _check_ranges(model: FrozenConfig) -> None:
+    for name, value in model:
+        if isinstance(value, tuple) and len(value) == 2 and all(isinstance(v, float) for v in value):
+            if value[0] > value[1]:
+                raise ValueError(f"{name}: [lo, hi] needs lo <= hi, got {list(value)}")
+
+
+class SensorVarietyConfig(FrozenConfig):
+    """Per-recording sensor variety: each range set here is drawn uniformly per recording (from the
+    recording's own `variety` stream) and replaces the `sensor` value; unset keys keep `sensor`.
+    Nothing set (the default): every recording uses `sensor` as it is."""
+
+    increment_deg: Range | None = None  # |angle increment|; with fov_deg it gives n_beams
+    fov_deg: Range | None = None  # field of view, centred straight ahead (360: a full circle)
+    negative_increment_p: float = Field(0.0, ge=0, le=1)  # share of lasers with a negative increment
+    range_max: Range | None = None
+    noise_a: Range | None = None
+    noise_b: Range | None = None
+    dropout_p: Range | None = None
+    mixed_pixel_p: Range | None = None
+    veil_p: Range | None = None
+    mount_height: Range | None = None
+    edge_mask_deg: Range | None = None  # masked beams at both ends of the field of view
+    edge_mask_p: float = Field(0.0, ge=0, le=1)  # share of lasers with such a mask
+    no_return_codes: dict[str, float] | None = None  # weights of the recording's main no-return code
+    no_return_secondary_share: Range = (0.0, 0.0)  # share of no-returns written with a second code
+    no_return_above_m: Range | None = None
+
+    @model_validator(mode="after")
+    def _ok(self) -> "SensorVarietyConfig":
+        _check_ranges(self)
+        if self.increment_deg is not None and self.increment_deg[0] <= 0:
+            raise ValueError("increment_deg must be > 0 (the sign comes from negative_increment_p)")
+        if self.fov_deg is not None and not (0 < self.fov_deg[0] and self.fov_deg[1] <= 360.0):
+            raise ValueError("fov_deg must lie in (0, 360]")
+        if self.no_return_codes is not None:
+            bad = sorted(set(self.no_return_codes) - set(NO_RETURN_CODES))
+            if bad:
+                raise ValueError(f"no_return_codes: unknown code(s) {bad} (known: {', '.join(NO_RETURN_CODES)})")
+            if any(v < 0 for v in self.no_return_codes.values()) or sum(self.no_return_codes.values()) <= 0:
+                raise ValueError("no_return_codes: weights must be >= 0 with a positive sum")
+        return self
+
+    @property
+    def enabled(self) -> bool:
+        return self != SensorVarietyConfig()
+
+    @property
+    def changes_geometry(self) -> str | None:
+        """The first key that draws a beam layout other than `sensor`'s (None: none does)."""
+        for key in ("increment_deg", "fov_deg"):
+            if getattr(self, key) is not None:
+                return key
+        return "negative_increment_p" if self.negative_increment_p > 0 else None
+
+
+class ObjectVarietyConfig(FrozenConfig):
+    """Object variants, drawn from the recording's own `bodies` stream after today's body is built
+    (so the agents' motion never changes). All probabilities 0 (the default): today's objects."""
+
+    walker_three_wheel_p: float = Field(0.0, ge=0, le=1)  # tri-wheel rollator: one front wheel
+    walker_basket_p: float = Field(0.0, ge=0, le=1)  # basket/bag under the seat (seen at 0.38-0.5 m)
+    wheelchair_scale_p: float = Field(0.0, ge=0, le=1)  # paediatric / bariatric / long reclining chairs
+    wheelchair_width_scale: Range = (0.8, 1.25)
+    wheelchair_length_scale: Range = (0.9, 1.3)
+    wheelchair_transit_p: float = Field(0.0, ge=0, le=1)  # small rear wheels (attendant-propelled)
+    wheelchair_attendant_p: float = Field(0.0, ge=0, le=1)  # pushed by a caregiver (legs at the handles)
+    wheelchair_leg_rest_p: float = Field(0.0, ge=0, le=1)  # elevated leg rests: the legs stretched forward
+    person_legs_together_p: float = Field(0.0, ge=0, le=1)  # legs touching: one merged cluster
+    person_long_coat_p: float = Field(0.0, ge=0, le=1)  # extra share in a long skirt/coat (one blob)
+
+    @model_validator(mode="after")
+    def _ok(self) -> "ObjectVarietyConfig":
+        _check_ranges(self)
+        return self
+
+
+class ClutterVarietyConfig(FrozenConfig):
+    """Extra hard negatives, drawn from the recording's own `extras` stream after the furniture
+    (all off by default: today's areas)."""
+
+    door_frame_p: float = Field(0.0, ge=0, le=1)  # a doorway has jambs standing proud of the wall
+    poles_per_100m2: float = Field(0.0, ge=0)  # drip stands, coat stands, standard lamps (thin poles)
+
+    @model_validator(mode="after")
+    def _ok(self) -> "ClutterVarietyConfig":
+        _check_ranges(self)
+        return self
+
+
+class VarietyConfig(FrozenConfig):
+    """Per-recording variety of sensors, objects and clutter (off by default: `config/sim.yaml`
+    writes today's recordings; `config/sim_varied.yaml` switches it on)."""
+
+    sensor: SensorVarietyConfig = SensorVarietyConfig()
+    objects: ObjectVarietyConfig = ObjectVarietyConfig()
+    clutter: ClutterVarietyConfig = ClutterVarietyConfig()
+
+
 class SimConfig(FrozenConfig):
     """The whole simulator configuration (`config/sim.yaml`)."""
 
@@ -189,6 +309,7 @@ class SimConfig(FrozenConfig):
     protocol: ProtocolConfig = ProtocolConfig()
     ground_truth: GroundTruthConfig = GroundTruthConfig()
     recording: RecordingConfig = RecordingConfig()
+    variety: VarietyConfig = VarietyConfig()
 
 
 def default_config_path() -> Path:

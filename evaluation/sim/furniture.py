@@ -1,8 +1,15 @@
-"""Clutter of a care facility as the laser sees it at 37 cm: legs, boxes and round things.
+"""Clutter of a care facility as the laser sees it at its height: legs, boxes and round things.
 
 Every item is built in its own frame (x along its front, y away from the wall behind it) with a
 footprint w x l, and placed by `Placer`, which keeps items from overlapping each other, doorways
 and the walking lanes of corridors.
+
+Laser height h (default 0.37 m, where every item is what it always was): a chair, a bench or a
+raised bed seen at h >= 0.44 m is at its seat or frame (a closed box, not four legs); a coffee table
+(0.40-0.45 m high) is not seen above 0.45 m; armchairs and sofas stand on short feet, seen as four
+legs below 0.16 m. Every item draws the same random numbers at every height, so the areas are the
+same whatever the laser height. `hard_negatives` adds door frames and thin poles (drip stands, coat
+stands, standard lamps) from a separate generator.
 """
 
 from __future__ import annotations
@@ -12,9 +19,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from evaluation.sim.config import WorldConfig
+from evaluation.sim.config import DEFAULT_MOUNT_HEIGHT, ClutterVarietyConfig, WorldConfig
 from evaluation.sim.layout import Layout, Space
 from evaluation.sim.shapes import Shapes
+
+H0 = DEFAULT_MOUNT_HEIGHT
+SEAT_LEVEL = 0.44  # a laser at or above this height sees chair and bench seats, bed frames
+COFFEE_TABLE_TOP = 0.45  # above this a coffee table is not seen
+FEET_BELOW = 0.16  # below this armchairs and sofas show their feet
 
 
 @dataclass
@@ -37,17 +49,27 @@ def _cloth(rng: np.random.Generator, cfg: WorldConfig) -> str:
     return "dark" if rng.random() < cfg.dark_p else "matte"
 
 
-def chair(rng, cfg) -> Item:
+def _on_feet(w: float, l: float, mat: str, h: float) -> Shapes:
+    """Upholstery: a closed box, or its four short feet when the laser is below the frame."""
+    if h < FEET_BELOW:
+        return Shapes().legs(0, 0, w, l, 0.025, "dark" if mat == "dark" else "matte", inset=0.04)
+    return Shapes().box(0, 0, w, l, mat)
+
+
+def chair(rng, cfg, h: float = H0) -> Item:
     s = _u(rng, 0.42, 0.5)
-    return Item("chair", s, s, Shapes().legs(0, 0, s, s, _u(rng, 0.01, 0.018), _leg_mat(rng, cfg)))
+    legs = Shapes().legs(0, 0, s, s, _u(rng, 0.01, 0.018), _leg_mat(rng, cfg))
+    if h >= SEAT_LEVEL:
+        return Item("chair", s, s, Shapes().box(0, 0, s - 0.04, s - 0.04))
+    return Item("chair", s, s, legs)
 
 
-def armchair(rng, cfg) -> Item:
+def armchair(rng, cfg, h: float = H0) -> Item:
     w, l = _u(rng, 0.7, 0.85), _u(rng, 0.7, 0.85)
-    return Item("armchair", w, l, Shapes().box(0, 0, w, l, _cloth(rng, cfg)))
+    return Item("armchair", w, l, _on_feet(w, l, _cloth(rng, cfg), h))
 
 
-def table(rng, cfg) -> Item:
+def table(rng, cfg, h: float = H0) -> Item:
     if rng.random() < 0.3:  # round table on a pedestal
         d = _u(rng, 0.7, 1.0)
         return Item("table", d, d, Shapes().circle(0, 0, _u(rng, 0.04, 0.07), _leg_mat(rng, cfg)))
@@ -55,59 +77,60 @@ def table(rng, cfg) -> Item:
     return Item("table", w, l, Shapes().legs(0, 0, w, l, _u(rng, 0.02, 0.035)))
 
 
-def table_group(rng, cfg) -> Item:
+def table_group(rng, cfg, h: float = H0) -> Item:
     """A table with chairs pulled up to it on its long sides (and sometimes the ends)."""
-    t = table(rng, cfg)
+    t = table(rng, cfg, h)
     sh = Shapes().extend(t.shapes)
     n_long = max(1, int(round(t.w / 0.6)))
     for side in (-1, 1):
         for k in range(n_long):
             if rng.random() < 0.25:
                 continue  # a chair is missing (or a wheelchair will sit here)
-            c = chair(rng, cfg)
+            c = chair(rng, cfg, h)
             x = (k + 0.5) * t.w / n_long - t.w / 2 + _u(rng, -0.05, 0.05)
             y = side * (t.l / 2 + _u(rng, 0.05, 0.3))
             sh.extend(c.shapes.placed(x, y, _u(rng, -0.3, 0.3)))
     if t.w < 1.3 and rng.random() < 0.5:
-        c = chair(rng, cfg)
+        c = chair(rng, cfg, h)
         sh.extend(c.shapes.placed(t.w / 2 + 0.3, 0.0, _u(rng, -0.3, 0.3)))
     return Item("table_group", t.w + 0.8, t.l + 1.1, sh)
 
 
-def sofa(rng, cfg) -> Item:
+def sofa(rng, cfg, h: float = H0) -> Item:
     w, l = _u(rng, 1.5, 2.2), _u(rng, 0.8, 0.95)
-    return Item("sofa", w, l, Shapes().box(0, 0, w, l, _cloth(rng, cfg)))
+    return Item("sofa", w, l, _on_feet(w, l, _cloth(rng, cfg), h))
 
 
-def bed(rng, cfg) -> Item:
+def bed(rng, cfg, h: float = H0) -> Item:
     """A care bed: a closed base, or raised so that the laser sees its four castor posts."""
     w, l = _u(rng, 0.95, 1.05), _u(rng, 2.0, 2.2)
     if rng.random() < 0.5:
         return Item("bed", w, l, Shapes().box(0, 0, w, l))
-    return Item("bed", w, l, Shapes().legs(0, 0, w, l, _u(rng, 0.025, 0.04), inset=0.05))
+    legs = Shapes().legs(0, 0, w, l, _u(rng, 0.025, 0.04), inset=0.05)
+    return Item("bed", w, l, Shapes().box(0, 0, w, l) if h >= SEAT_LEVEL else legs)
 
 
-def cabinet(rng, cfg) -> Item:
+def cabinet(rng, cfg, h: float = H0) -> Item:
     w, l = _u(rng, 0.8, 1.8), _u(rng, 0.45, 0.65)
     return Item("cabinet", w, l, Shapes().box(0, 0, w, l))
 
 
-def nightstand(rng, cfg) -> Item:
+def nightstand(rng, cfg, h: float = H0) -> Item:
     s = _u(rng, 0.4, 0.5)
     return Item("nightstand", s, s, Shapes().box(0, 0, s, s))
 
 
-def flower_pot(rng, cfg) -> Item:
+def flower_pot(rng, cfg, h: float = H0) -> Item:
     r = _u(rng, 0.12, 0.3)
     return Item("pot", 2 * r, 2 * r, Shapes().circle(0, 0, r, "dark" if rng.random() < 0.3 else "matte"))
 
 
-def bin_(rng, cfg) -> Item:
+def bin_(rng, cfg, h: float = H0) -> Item:
     r = _u(rng, 0.13, 0.2)
     return Item("bin", 2 * r, 2 * r, Shapes().circle(0, 0, r, _leg_mat(rng, cfg)))
 
 
-def trolley(rng, cfg) -> Item:
+def trolley(rng, cfg, h: float = H0) -> Item:
     """A service trolley: four thin posts, or a closed laundry / meal cart."""
     w, l = _u(rng, 0.7, 1.0), _u(rng, 0.45, 0.6)
     if rng.random() < 0.6:
@@ -116,21 +139,22 @@ def trolley(rng, cfg) -> Item:
     return Item("trolley", w, l, Shapes().box(0, 0, w, l, "shiny" if rng.random() < 0.3 else "matte"))
 
 
-def bench(rng, cfg) -> Item:
+def bench(rng, cfg, h: float = H0) -> Item:
     w, l = _u(rng, 1.2, 1.8), _u(rng, 0.4, 0.5)
     if rng.random() < 0.5:
         return Item("bench", w, l, Shapes().box(0, 0, w, l, _cloth(rng, cfg)))
     sh = Shapes().legs(0, 0, w, l, 0.02, _leg_mat(rng, cfg))
     sh.circle(0, -l / 2 + 0.05, 0.02).circle(0, l / 2 - 0.05, 0.02)
-    return Item("bench", w, l, sh)
+    return Item("bench", w, l, Shapes().box(0, 0, w, l) if h >= SEAT_LEVEL else sh)
 
 
-def coffee_table(rng, cfg) -> Item:
+def coffee_table(rng, cfg, h: float = H0) -> Item:
     w, l = _u(rng, 0.8, 1.2), _u(rng, 0.45, 0.6)
-    return Item("coffee_table", w, l, Shapes().legs(0, 0, w, l, _u(rng, 0.015, 0.03)))
+    legs = Shapes().legs(0, 0, w, l, _u(rng, 0.015, 0.03))
+    return Item("coffee_table", w, l, Shapes() if h > COFFEE_TABLE_TOP else legs)
 
 
-def pillar(rng, cfg) -> Item:
+def pillar(rng, cfg, h: float = H0) -> Item:
     if rng.random() < 0.5:
         r = _u(rng, 0.18, 0.3)
         return Item("pillar", 2 * r, 2 * r, Shapes().circle(0, 0, r))
@@ -232,8 +256,9 @@ class Placer:
         return None
 
 
-def furnish(rng: np.random.Generator, cfg: WorldConfig, lay: Layout) -> tuple[Shapes, Placer]:
-    """All the clutter of a layout, placed space by space."""
+def furnish(rng: np.random.Generator, cfg: WorldConfig, lay: Layout,
+            h: float = H0) -> tuple[Shapes, Placer]:
+    """All the clutter of a layout, placed space by space, as seen at laser height h."""
     placer = Placer(lay)
     out = Shapes()
 
@@ -255,12 +280,12 @@ def furnish(rng: np.random.Generator, cfg: WorldConfig, lay: Layout) -> tuple[Sh
             for make, per_m in ((chair, 0.12), (flower_pot, 0.06), (trolley, 0.05), (bench, 0.03),
                                 (bin_, 0.03), (cabinet, 0.02), (armchair, 0.02)):
                 for _ in range(count(per_m * length)):
-                    item = make(rng, cfg)
+                    item = make(rng, cfg, h)
                     put(item, placer.along_wall(rng, item, sp))
         elif sp.kind == "hall":
             area = sp.area
             if area > 110 and rng.random() < 0.6:  # a row of pillars through the hall
-                item = pillar(rng, cfg)
+                item = pillar(rng, cfg, h)
                 n = max(2, int((sp.x1 - sp.x0) / 5.0))
                 y = float(rng.uniform(sp.y0 + 2.5, sp.y1 - 2.5))
                 for k in range(n):
@@ -273,24 +298,71 @@ def furnish(rng: np.random.Generator, cfg: WorldConfig, lay: Layout) -> tuple[Sh
                                        (trolley, 0.008, False), (chair, 0.02, False),
                                        (bin_, 0.006, True)):
                 for _ in range(count(per_m2 * area)):
-                    item = make(rng, cfg)
+                    item = make(rng, cfg, h)
                     pose = placer.along_wall(rng, item, sp) if wall else \
                         placer.anywhere(rng, item, sp, margin=0.45)
                     put(item, pose)
         elif sp.kind == "room":
-            item = bed(rng, cfg)
+            item = bed(rng, cfg, h)
             # head end against the back wall: the bed's long axis (l) is across the room depth
             put(item, placer.along_wall(rng, item, sp, tries=60))
             for make, n in ((nightstand, 1.0), (cabinet, 0.8), (chair, 1.0), (armchair, 0.5),
                             (table, 0.4), (flower_pot, 0.2), (trolley, 0.15)):
                 for _ in range(count(n)):
-                    item = make(rng, cfg)
+                    item = make(rng, cfg, h)
                     pose = placer.along_wall(rng, item, sp) if make in (nightstand, cabinet) \
                         else placer.anywhere(rng, item, sp, margin=0.3)
                     put(item, pose)
         else:  # alcove / store: a few things along the walls
             for make, n in ((trolley, 0.8), (cabinet, 0.6), (chair, 0.5), (bin_, 0.3)):
                 for _ in range(count(n)):
-                    item = make(rng, cfg)
+                    item = make(rng, cfg, h)
                     put(item, placer.along_wall(rng, item, sp))
     return out, placer
+
+
+def door_frame(rng: np.random.Generator, lay: Layout, p: float) -> Shapes:
+    """Jambs at both sides of a doorway (probability p per doorway): a frame as deep as the wall
+    and a little proud of it, 4-8 cm wide, wood or painted steel. Seen end-on from the corridor it is
+    the short, leg-like face at a wall end."""
+    out = Shapes()
+    for d in lay.doors:
+        if rng.random() >= p:
+            continue
+        t, depth = _u(rng, 0.04, 0.08), _u(rng, 0.12, 0.22)
+        mat = "shiny" if rng.random() < 0.3 else "matte"
+        for side in (-1.0, 1.0):
+            off = side * (d.width / 2 + t / 2)
+            if d.axis == "h":
+                out.box(d.x + off, d.y, t, depth, mat)
+            else:
+                out.box(d.x, d.y + off, depth, t, mat)
+    return out
+
+
+def pole(rng: np.random.Generator) -> Item:
+    """A drip stand (chrome), coat stand or standard lamp: one thin pole at laser height."""
+    kind = rng.random()
+    if kind < 0.45:
+        return Item("drip_stand", 0.55, 0.55, Shapes().circle(0, 0, _u(rng, 0.01, 0.016), "shiny"))
+    if kind < 0.75:
+        return Item("coat_stand", 0.45, 0.45, Shapes().circle(0, 0, _u(rng, 0.02, 0.03),
+                                                             "dark" if rng.random() < 0.4 else "matte"))
+    return Item("lamp", 0.35, 0.35, Shapes().circle(0, 0, _u(rng, 0.01, 0.015),
+                                                   "shiny" if rng.random() < 0.5 else "matte"))
+
+
+def hard_negatives(rng: np.random.Generator, cfg: ClutterVarietyConfig, lay: Layout, placer: Placer,
+                   h: float = H0) -> Shapes:
+    """Door frames and thin poles (hard negatives: leg-like), drawn from `rng` only. Poles take
+    their footprint in `placer` (others keep clear of them); door frames stand in the wall line."""
+    out = door_frame(rng, lay, cfg.door_frame_p) if cfg.door_frame_p > 0 else Shapes()
+    if cfg.poles_per_100m2 > 0:
+        for sp in lay.spaces:
+            for _ in range(int(rng.poisson(cfg.poles_per_100m2 * sp.area / 100.0))):
+                item = pole(rng)
+                pose = placer.along_wall(rng, item, sp) if sp.kind == "corridor" or rng.random() < 0.5 \
+                    else placer.anywhere(rng, item, sp, margin=0.2)
+                if pose is not None:
+                    out.extend(item.shapes.placed(*pose))
+    return out

@@ -17,6 +17,14 @@ dropouts, material and grazing no-returns). Seed and split therefore fix the sce
 the agents' trajectories and the robot's true path - whatever the sensor's geometry (beam count,
 angles, mirroring) or noise settings, so sensor ablations are paired and see the same world. The
 scan rate is the exception: it is the simulation's time step, so it is part of the scenario.
+
+Variety (`SimConfig.variety`, off in `config/sim.yaml`, on in `config/sim_varied.yaml`) draws from
+four more streams, appended after the six above so that those stay what they always were:
+`variety` (the recording's sensor: beam layout, range, noise, height, no-return codes; see
+`variety.py`), `bodies` (object variants and the height-dependent parts of the bodies), `extras`
+(hard-negative clutter: door frames, poles) and `artefacts` (per scan: veiling and the no-return
+codes). The laser height is a sensor setting that does change the world as seen: the agents' and
+the clutter's cross-sections are taken at it (at the default 0.37 m they are exactly today's).
 """
 
 from __future__ import annotations
@@ -34,7 +42,8 @@ from evaluation.sim.config import SimConfig
 from evaluation.sim.protocol import is_annotated
 from evaluation.sim.raycast import BeamGeometry, cast
 from evaluation.sim.robot import Robot
-from evaluation.sim.sensor import material_tables, measure, noise_sigma
+from evaluation.sim.sensor import encode_no_return, material_tables, measure, noise_sigma
+from evaluation.sim.variety import draw_sensor
 from evaluation.sim.world import World, generate_world, recording_seed
 
 
@@ -43,7 +52,7 @@ class SimFrame:
     """One simulated scan with everything known about it."""
 
     index: int  # scan index within the recording (the annotation protocol counts this)
-    scan: Scan  # ranges, inf = no return
+    scan: Scan  # ranges; no return is inf (or as `sensor.no_return_codes` writes it)
     base_pose: tuple[float, float, float]  # true base_link pose in the area frame
     laser_pose: tuple[float, float, float]  # true laser pose in the area frame
     odom: tuple[float, float, float]  # noisy wheel-odometry pose of base_link (odom frame)
@@ -71,6 +80,10 @@ class RecordingStreams:
     agents: np.random.Generator
     clock: np.random.Generator
     sensor: np.random.Generator
+    variety: np.random.Generator
+    bodies: np.random.Generator
+    extras: np.random.Generator
+    artefacts: np.random.Generator
 
     @classmethod
     def spawn(cls, split: str, seed: int, k: int) -> "RecordingStreams":
@@ -91,10 +104,13 @@ class Recording:
         self.split, self.seed, self.k = split, seed, k
         self.stem = recording_stem(split, seed, k)
         self.streams = st = RecordingStreams.spawn(split, seed, k)
-        self.world: World = generate_world(st.area, cfg.world, kind)
+        self.sensor = s = draw_sensor(cfg.sensor, cfg.variety.sensor, st.variety)
+        self.world: World = generate_world(st.area, cfg.world, kind, height=s.mount_height,
+                                           clutter=cfg.variety.clutter, extras_rng=st.extras)
         self.robot = Robot(st.robot, self.world, cfg.robot, st.odometry)
-        self.agents = Population(st.agents, self.world, cfg.agents, self.robot.xy, cfg.robot.radius)
-        s = cfg.sensor
+        self.agents = Population(st.agents, self.world, cfg.agents, self.robot.xy, cfg.robot.radius,
+                                 height=s.mount_height, variety=cfg.variety.objects,
+                                 bodies_rng=st.bodies)
         self.geom = BeamGeometry(s.n_beams, s.angle_min, s.angle_increment, s.range_max)
         no_ret, transmit = material_tables(s)
         w, a = self.world, self.agents
@@ -112,7 +128,7 @@ class Recording:
         self._index = 0
 
     def laser_pose(self) -> tuple[float, float, float]:
-        s = self.cfg.sensor
+        s = self.sensor
         x, y, phi = self.robot.pose
         c, si = math.cos(phi), math.sin(phi)
         return (x + c * s.mount_x - si * s.mount_y, y + si * s.mount_x + c * s.mount_y,
@@ -121,7 +137,7 @@ class Recording:
     def frames(self, n: int) -> Iterator[SimFrame]:
         """Simulate n scans (the generator continues the recording's state)."""
         cfg, st, robot, agents = self.cfg, self.streams, self.robot, self.agents
-        s, gtc = cfg.sensor, cfg.ground_truth
+        s, gtc = self.sensor, cfg.ground_truth
         geom = self.geom
         half_fov = 0.5 * abs(s.angle_increment) * (s.n_beams - 1) + 0.5 * abs(s.angle_increment)
         fov_centre = s.angle_min + 0.5 * (s.n_beams - 1) * s.angle_increment
@@ -134,13 +150,13 @@ class Recording:
             circles = np.concatenate([self.world.circles, ac])
             segments = np.concatenate([self.world.segments, asg])
             hits = cast(geom, lx, ly, lyaw, circles, segments, self.transmit, st.sensor)
-            ranges = measure(hits, self.prim_mat, self.no_return_p, s, st.sensor)
+            ranges = measure(hits, self.prim_mat, self.no_return_p, s, st.sensor, st.artefacts)
             idx = self._index
             self._index += 1
             stamp = self.t0 + idx * self.dt + s.stamp_jitter_s * float(st.clock.standard_normal())
             seq = self.seq0 + idx
-            scan = Scan(ranges, s.angle_min, s.angle_increment, s.range_min, s.range_max,
-                        stamp, "laser", seq)
+            scan = Scan(encode_no_return(ranges, s, st.artefacts), s.angle_min, s.angle_increment,
+                        s.range_min, s.range_max, stamp, "laser", seq)
             # ground truth in the laser frame
             owner = np.where(hits.prim >= 0, self.prim_owner[np.maximum(hits.prim, 0)], -1)
             with np.errstate(invalid="ignore"):  # a return from the surface hit, not a mixed pixel

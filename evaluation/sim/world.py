@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from evaluation.sim.config import WorldConfig
-from evaluation.sim.furniture import Placer, furnish
+from evaluation.sim.config import DEFAULT_MOUNT_HEIGHT, ClutterVarietyConfig, WorldConfig
+from evaluation.sim.furniture import Placer, furnish, hard_negatives
 from evaluation.sim.layout import Layout, generate_layout
 from evaluation.sim.navigation import NavGrid, Planner
 
@@ -76,10 +76,20 @@ def _rasterise(placer: Placer, lay: Layout) -> np.ndarray:
     return blocked
 
 
-def generate_world(rng: np.random.Generator, cfg: WorldConfig, kind: str | None = None) -> World:
-    """A random care-facility area with its clutter, ready to ray-cast and to move in."""
+def generate_world(rng: np.random.Generator, cfg: WorldConfig, kind: str | None = None,
+                   height: float = DEFAULT_MOUNT_HEIGHT, clutter: ClutterVarietyConfig | None = None,
+                   extras_rng: np.random.Generator | None = None) -> World:
+    """A random care-facility area with its clutter, ready to ray-cast and to move in.
+
+    `height` is the laser height the clutter's cross-sections are taken at; `clutter` adds hard
+    negatives (door frames, poles) drawn from `extras_rng` only, after everything `rng` draws."""
     lay = generate_layout(rng, cfg, kind)
-    clutter, placer = furnish(rng, cfg, lay)
+    clutter_shapes, placer = furnish(rng, cfg, lay, height)
+    if clutter is not None and clutter != ClutterVarietyConfig():
+        if extras_rng is None:
+            raise ValueError("generate_world: clutter variety needs extras_rng")
+        clutter_shapes.extend(hard_negatives(extras_rng, clutter, lay, placer, height))
+    clutter = clutter_shapes
     shapes = lay.walls.placed(0.0, 0.0, 0.0).extend(clutter)
     circles, cmat, segments, smat = shapes.arrays()
     grid = NavGrid(placer.x0, placer.y0, placer.res, _rasterise(placer, lay))

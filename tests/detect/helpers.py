@@ -7,11 +7,12 @@ import torch
 from drow_detect.network import DrowNet
 
 
-def random_net(n_classes: int = 3, seed: int = 0, offset_sets: int = 1) -> DrowNet:
+def random_net(n_classes: int = 3, seed: int = 0, offset_sets: int = 1,
+               in_channels: int = 1) -> DrowNet:
     """A DrowNet in eval mode with random weights, non-zero head and random BN statistics, all
     drawn from `seed` (the same network in every process)."""
     gen = torch.Generator().manual_seed(seed)
-    net = DrowNet(n_classes, offset_sets=offset_sets)
+    net = DrowNet(n_classes, offset_sets=offset_sets, in_channels=in_channels)
     with torch.no_grad():
         for m in net.modules():
             if isinstance(m, torch.nn.Conv1d) and m is not net.head:  # He-style init, seeded

@@ -8,7 +8,8 @@ from pathlib import Path
 BENCH = Path(__file__).resolve().parents[2] / "benchmarks" / "detector.py"
 
 
-@pytest.mark.parametrize("scans,extra", [(1, []), (5, ["--per-class-offsets"])])
+@pytest.mark.parametrize("scans,extra", [(1, []), (5, ["--per-class-offsets"]),
+                                         (1, ["--beams", "768"])])
 def test_benchmark_json_keys(scans, extra):
     out = subprocess.run([sys.executable, str(BENCH), "--json", "--repeats", "3",
                           "--scans", str(scans), *extra],
@@ -16,9 +17,10 @@ def test_benchmark_json_keys(scans, extra):
     res = json.loads(out)
     for key in ("cutout_ms", "network_ms", "voting_ms", "total_ms", "baseline_ms"):
         assert res[key] > 0, key
-    assert res["beams"] == 450 and res["votes"] > 0 and res["detections"] > 0
+    assert res["beams"] == (768 if "--beams" in extra else 450)
+    assert res["votes"] > 0 and res["detections"] > 0
     assert res["scans"] == scans
-    assert res["offsets"] == ("per_class" if extra else "shared")
+    assert res["offsets"] == ("per_class" if "--per-class-offsets" in extra else "shared")
 
 
 def test_training_benchmark_runs_both_variants():

@@ -107,3 +107,39 @@ def test_writer_numbers_scans_without_seq(tmp_path):
         for s in _scans(3):
             w.add(s.replace(seq=None))
     assert [s.seq for s in read_split(tmp_path / "s")[0].scans()] == [0, 1, 2]
+
+
+def test_detect_cli_publishes_above_operating_thresholds_unless_all(tmp_path):
+    from drow_detect.config import CalibrationConfig
+    base = Detector.load(save_checkpoint(tmp_path / "m.pt", random_net(3), DetectorConfig()))
+    with DrowRecordingWriter(tmp_path / "test", "rec") as w:
+        for s in _scans(6):
+            w.add(s)
+    from drow_detect.data.drow_dataset import read_split
+    scans = list(read_split(tmp_path / "test")[0].scans())  # as stored (rounded ranges)
+    every = [d for ds in base.detect_batch(scans) for d in ds]
+    assert len(every) > 4
+    cut = float(np.median([d.score for d in every]))
+    det = base.with_calibration(CalibrationConfig(thresholds={c: cut for c in base.classes}))
+    ckpt = save_checkpoint(tmp_path / "t.pt", det.model, det.config)
+    out_pub, out_all = tmp_path / "pub.jsonl", tmp_path / "all.jsonl"
+    assert main([str(tmp_path / "test"), "--out", str(out_pub), "--model", str(ckpt)]) == 0
+    assert main([str(tmp_path / "test"), "--out", str(out_all), "--model", str(ckpt), "--all"]) == 0
+    pub = [d for l in read_jsonl(out_pub) for d in l.detections]
+    alld = [d for l in read_jsonl(out_all) for d in l.detections]
+    assert len(alld) == len(every)
+    assert len(pub) == sum(d.score >= cut for d in every) and all(d.score >= cut for d in pub)
+
+
+def test_temporal_model_on_a_log_without_odometry_needs_stationary(tmp_path):
+    from drow_detect.config import TemporalConfig
+    cfg = DetectorConfig(temporal=TemporalConfig(scans=3))
+    ckpt = save_checkpoint(tmp_path / "m.pt", random_net(3, in_channels=3), cfg)
+    log = tmp_path / "still.mcap"
+    with McapLogWriter(log) as w:
+        for s in _scans(5):
+            w.write_scan("/scan", s)
+    out = tmp_path / "d.jsonl"
+    assert main([str(log), "--out", str(out), "--model", str(ckpt)]) == 2
+    assert main([str(log), "--out", str(out), "--model", str(ckpt), "--stationary"]) == 0
+    assert len(list(read_jsonl(out))) == 5

@@ -121,7 +121,8 @@ def test_noise_settings_reuse_the_same_random_numbers():
 
 def test_streams_are_deterministic_and_distinct():
     # the spawn order is fixed (append only): reordering would change every recording
-    assert STREAM_NAMES == ("area", "robot", "odometry", "agents", "clock", "sensor")
+    assert STREAM_NAMES == ("area", "robot", "odometry", "agents", "clock", "sensor",
+                            "variety", "bodies", "extras", "artefacts")
     a, b = RecordingStreams.spawn("val", 3, 1), RecordingStreams.spawn("val", 3, 1)
     first = {n: getattr(a, n).random() for n in STREAM_NAMES}
     assert first == {n: getattr(b, n).random() for n in STREAM_NAMES}

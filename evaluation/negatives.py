@@ -1,0 +1,154 @@
+"""False positives on a recording without objects (`drow-eval negatives`).
+
+A log of a scene with no wheelchairs, walkers or persons (`../shared/realdata/leigh_empty_room.mcap`)
+is the plain real-world false-positive check: every detection there is wrong. This counts, per
+laser topic, the detections per scan of each class (counted by `class`, the most probable class,
+what a consumer reads) at a score threshold (default 0.5: with calibrated scores, "more likely
+real than not") and at the model's operating thresholds (`calibration.thresholds`), and draws
+where they were on top of the scans.
+
+    drow-eval negatives --data LOG.mcap --out DIR [--model CKPT] [--topics T ...] [--threshold S]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from drow_detect.data.mcap_io import McapLog
+from drow_detect.detector import Detection, Detector
+
+log = logging.getLogger(__name__)
+
+
+def count_detections(detector: Detector, log_path: Path, topic: str, threshold: float,
+                     batch: int = 32, progress: bool = False
+                     ) -> tuple[dict, np.ndarray, list[tuple[float, float, str]]]:
+    """(counts, points of the last scan, detections >= threshold as (x, y, class)) of one topic.
+
+    counts: scans, and per class detections per scan at `threshold` and at the operating
+    thresholds, plus the score distribution's upper quantiles.
+    """
+    if detector.temporal:
+        raise ValueError("negatives counts single-scan models (a temporal model needs odometry)")
+    mlog = McapLog(log_path)
+    n_scans = 0
+    at_t = {c: 0 for c in detector.classes}
+    at_op = {c: 0 for c in detector.classes}
+    scores: list[float] = []
+    where: list[tuple[float, float, str]] = []
+    last_points = np.zeros((0, 2))
+    pending = []
+
+    def flush() -> None:
+        nonlocal n_scans
+        for dets in detector.detect_batch(pending):
+            n_scans += 1
+            _tally(dets, threshold, at_t, where)
+            for d in detector.published(dets):
+                at_op[d.cls] += 1
+            scores.extend(d.score for d in dets)
+        pending.clear()
+
+    total = mlog.topics()[topic].count
+    for scan in tqdm(mlog.scans(topic), total=total, desc=topic, unit="scan",
+                     disable=not progress, leave=False):
+        pending.append(scan)
+        last_points = scan.points()
+        if len(pending) >= batch:
+            flush()
+    if pending:
+        flush()
+    if n_scans == 0:
+        raise ValueError(f"{log_path}: topic {topic} has no scans")
+    q = np.quantile(scores, [0.5, 0.9, 0.99]).tolist() if scores else [None] * 3
+    counts = {"scans": n_scans,
+              "per_scan_at_threshold": {c: at_t[c] / n_scans for c in detector.classes},
+              "per_scan_at_operating": {c: at_op[c] / n_scans for c in detector.classes},
+              "operating_thresholds": dict(detector.config.calibration.thresholds),
+              "score_quantiles_50_90_99": q}
+    return counts, last_points, where
+
+
+def _tally(dets: Sequence[Detection], threshold: float, counts: dict[str, int],
+           where: list[tuple[float, float, str]]) -> None:
+    for d in dets:
+        if d.score >= threshold:
+            counts[d.cls] += 1
+            where.append((d.x, d.y, d.cls))
+
+
+def plot_negatives(path: Path, panels: list[tuple[str, np.ndarray, list]], threshold: float
+                   ) -> Path:
+    """One panel per topic: the last scan's points and every detection >= threshold."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from drow_detect.data.ros_convert import CLASS_COLOURS
+
+    fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 5), squeeze=False)
+    for ax, (topic, pts, where) in zip(axes[0], panels):
+        ax.scatter(pts[:, 0], pts[:, 1], s=1, c="0.4", label="last scan")
+        for cls, colour in CLASS_COLOURS.items():
+            xy = np.array([(x, y) for x, y, c in where if c == cls]).reshape(-1, 2)
+            if len(xy):
+                ax.scatter(xy[:, 0], xy[:, 1], s=6, color=colour, alpha=0.3,
+                           label=f"{cls} ({len(xy)})")
+        ax.plot(0, 0, "k^")
+        ax.set_title(f"{topic}: detections with score >= {threshold:g}")
+        ax.set_aspect("equal")
+        ax.legend(loc="upper right", fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="drow-eval negatives", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--data", type=Path, required=True, help="MCAP log of a scene without objects")
+    p.add_argument("--out", type=Path, required=True, help="output folder (created)")
+    p.add_argument("--model", type=Path, default=None, help="checkpoint (default: shipped model)")
+    p.add_argument("--topics", nargs="+", default=None,
+                   help="LaserScan topics (default: every LaserScan topic of the log)")
+    p.add_argument("--threshold", type=float, default=0.5, help="score threshold (default 0.5)")
+    p.add_argument("-q", "--quiet", action="store_true")
+    args = p.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
+                        format="%(name)s: %(message)s")
+    try:
+        detector = Detector.load(args.model)
+        topics = args.topics or McapLog(args.data).scan_topics()
+        result, panels = {}, []
+        for t in topics:
+            counts, pts, where = count_detections(detector, args.data, t, args.threshold,
+                                                  progress=not args.quiet)
+            result[t] = counts
+            panels.append((t, pts, where))
+        args.out.mkdir(parents=True, exist_ok=True)
+        summary = {"data": str(args.data), "model": str(args.model or "default model"),
+                   "threshold": args.threshold, "topics": result}
+        (args.out / "negatives.json").write_text(json.dumps(summary, indent=1))
+        plot_negatives(args.out / "negatives.png", panels, args.threshold)
+    except (ValueError, OSError, RuntimeError) as exc:
+        print(f"drow-eval negatives: error: {exc}", file=sys.stderr)
+        return 2
+    for t, c in result.items():
+        at_t = ", ".join(f"{k} {v:.3f}" for k, v in c["per_scan_at_threshold"].items())
+        at_op = ", ".join(f"{k} {v:.3f}" for k, v in c["per_scan_at_operating"].items())
+        print(f"{t}: {c['scans']} scans; per scan at >= {args.threshold:g}: {at_t}; "
+              f"at operating thresholds: {at_op}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,147 @@
+"""Real-recording windows: labels inside the region, static background outside, movers left out."""
+
+import math
+
+import numpy as np
+import pytest
+
+from drow_detect.config import DetectorConfig
+from drow_detect.data.ground_truth import Annotations
+from drow_detect.data.mcap_io import McapLogWriter
+from drow_detect.data.region import POLYGON_STAMPED, REGION_TOPIC, Region
+from drow_detect.data import ros_convert as rc
+from drow_detect.real_windows import recording_windows, static_model
+from drow_detect.scan import Scan
+
+N = 181
+INC = math.radians(1.0)
+A0 = math.radians(-90.0)
+ANGLES = A0 + INC * np.arange(N)
+
+
+def _scan(i: int, mover_beam: int | None, person_beam: int | None) -> Scan:
+    """A wall 4 m away (tiny noise); a 'mover' at 2 m on beams around mover_beam, a labelled
+    person at 2 m on beams around person_beam."""
+    rng = np.random.default_rng(i)
+    r = 4.0 / np.maximum(np.cos(ANGLES), 0.3) + rng.normal(0, 0.005, N)
+    for b in (mover_beam, person_beam):
+        if b is not None:
+            r[b - 2:b + 3] = 2.0
+    r[10] = 0.0  # a dead beam: no return, never a window
+    return Scan(r, A0, INC, 0.05, 29.0, stamp=100.0 + 0.1 * i, frame_id="laser", seq=i)
+
+
+def _write(path, labelled: bool, n: int = 30):
+    person_beam = 90   # straight ahead, inside the region
+    with McapLogWriter(path) as w:
+        for i in range(n):
+            mover = 20 + i              # walks across the right half, outside the region
+            s = _scan(i, mover, person_beam if labelled else None)
+            w.write_scan("/scan", s)
+            if labelled:
+                if i == 0:
+                    reg = Region(np.array([[0.0, -1.0], [5.0, -1.0], [5.0, 1.0], [0.0, 1.0]]))
+                    w.write(REGION_TOPIC, POLYGON_STAMPED, reg.to_message(rc.stamp_to_ros(s.stamp)),
+                            s.stamp)
+                ann = Annotations(i, {"person": np.array([[2.1, ANGLES[person_beam]]]),
+                                      "wheelchair": np.zeros((0, 2)), "walker": np.zeros((0, 2))})
+                w.write_annotations(s.stamp, "laser", ann)
+    return person_beam
+
+
+def test_labelled_recording_keeps_region_and_static_background(tmp_path):
+    path = tmp_path / "real.mcap"
+    _write(path, labelled=True)
+    cfg = DetectorConfig()
+    rw = recording_windows(path, cfg)
+    counts = rw.counts[str(path)]
+    # person windows: the 5 beams of the person in each of the 30 scans
+    assert (rw.labels == cfg.classes.index("person") + 1).sum() == 5 * 30
+    assert rw.in_region[rw.labels > 0].all()
+    # the mover (5 beams) and the wall beams within 0.6 m of it are never kept as background
+    assert counts["static_background"] < 30 * (N - 1 - 5 - 5)
+    assert counts["static_background"] > 30 * (N - 1 - 5 - 5 - 40)
+    # no kept background window lies on the mover: every kept window outside the region is
+    # centred on the wall (its centre sample is ~0 and the wall is 4 m+ away)
+    assert (rw.labels[~rw.in_region] == 0).all()
+    assert rw.windows.shape[1] == cfg.cutout.n_samples
+
+
+def test_unlabelled_recording_gives_background_only(tmp_path):
+    path = tmp_path / "unlabelled.mcap"
+    _write(path, labelled=False)
+    rw = recording_windows(path, DetectorConfig())
+    assert (rw.labels == 0).all() and not rw.in_region.any()
+    assert rw.counts[str(path)]["region"] == 0
+
+
+def test_static_model_flags_movers():
+    scans = [_scan(i, 20 + i, None) for i in range(30)]
+    model = static_model(scans, 0.08, 0.5, "test")
+    s = scans[12]
+    static = model.is_static(s)
+    mover = 20 + 12
+    assert not static[mover - 2:mover + 3].any()
+    assert static[120:170].all()
+    assert not static[10]  # the dead beam
+
+
+def test_static_model_refuses_mixed_geometry():
+    a = _scan(0, None, None)
+    b = Scan(np.ones(N + 1), A0, INC)
+    with pytest.raises(ValueError, match="another geometry"):
+        static_model([a, b], 0.08, 0.5, "mixed.mcap")
+
+
+def test_labelled_file_without_region_is_refused(tmp_path):
+    path = tmp_path / "noregion.mcap"
+    with McapLogWriter(path) as w:
+        for i in range(3):
+            s = _scan(i, None, 90)
+            w.write_scan("/scan", s)
+            w.write_annotations(s.stamp, "laser", Annotations(i, {"person": np.array([[2.1, 0.0]])}))
+    with pytest.raises(ValueError, match="region"):
+        recording_windows(path, DetectorConfig())
+
+
+def test_real_training_files_yield_persons_and_background(realdata):
+    cfg = DetectorConfig()
+    rw = recording_windows(realdata / "labelled" / "leigh_walking_person_2.mcap", cfg)
+    person = cfg.classes.index("person") + 1
+    assert (rw.labels == person).sum() > 500
+    assert (rw.labels == 0).sum() > 10 * (rw.labels == person).sum()
+    assert set(np.unique(rw.labels)) == {0, person}
+
+
+def _set(value: float, n_fg: int, n_bg: int):
+    from drow_detect.training import WindowSet
+    n = n_fg + n_bg
+    w = np.full((n, 48), value, np.float32)
+    w[:, 0] = np.arange(n)  # which window it is, in sample 0 (flips move it to sample 47)
+    labels = np.r_[np.full(n_fg, 3), np.zeros(n_bg)].astype(np.int64)
+    return WindowSet(w, labels, np.zeros((n, 2), np.float32), 1)
+
+
+def test_sampler_mixes_real_windows_and_hard_negatives():
+    from drow_detect.train_config import RealDataConfig, TrainConfig
+    from drow_detect.training import BatchSampler
+    cfg = TrainConfig(batch_size=1000, object_fraction=0.3, flip=False, target_noise=0.0,
+                      real=RealDataConfig(share=0.2, hard_negative_share=0.5))
+    sim, real = _set(0.1, 50, 500), _set(0.9, 20, 400)
+    sampler = BatchSampler(sim, cfg, np.random.default_rng(0), real)
+    win, lab, _ = sampler.sample()
+    is_real = win[:, 1].numpy() == np.float32(0.9)
+    assert is_real.sum() == round(300 * 0.2) + round(700 * 0.2)
+    assert (lab.numpy()[is_real] > 0).sum() == 60
+    # hard negatives: only real background window 7 has weight, so 70 of its 140 draws are it
+    weights = np.zeros(400)
+    weights[7] = 1.0
+    sampler.set_hard_weights(weights)
+    counts = []
+    for _ in range(5):
+        win, lab, _ = sampler.sample()
+        real_bg = (win[:, 1].numpy() == np.float32(0.9)) & (lab.numpy() == 0)
+        counts.append(int((win[real_bg, 0].numpy() == 20 + 7).sum()))
+    assert all(c >= 70 for c in counts) and np.mean(counts) < 75
+    with pytest.raises(ValueError, match="hard-negative weights"):
+        sampler.set_hard_weights(np.ones(3))
