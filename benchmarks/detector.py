@@ -35,7 +35,7 @@ from drow_detect.network import DrowNet  # noqa: E402
 from drow_detect.scan import Scan  # noqa: E402
 from drow_detect.targets import offsets_to_xy  # noqa: E402
 from drow_detect.temporal import ScanHistory  # noqa: E402
-from drow_detect.voting import vote  # noqa: E402
+from drow_detect.voting import vote, vote_weight  # noqa: E402
 
 FLOP_PER_WINDOW = 2 * 2.672e6
 
@@ -141,7 +141,8 @@ def main(argv: list[str] | None = None) -> int:
     def stage_voting(r, probs, offsets):
         keep = scan.valid
         xy = offsets_to_xy(r[keep], scan.angles[keep], offsets)
-        return det.to_detections(vote(xy, probs, det.classes, config.voting))
+        return det.to_detections(vote(xy, probs, det.classes, config.voting,
+                                      vote_weight(scan.angle_increment, config.voting)))
 
     def baseline():
         with torch.no_grad():

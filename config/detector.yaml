@@ -53,6 +53,8 @@ voting:
   min_peak: 0.5             # least blurred agnostic value to detect, in votes (a lone vote of weight 1 peaks at 1)
   score_scale: 5.0          # score = 1 - exp(-v / score_scale), v = blurred agnostic value in votes
   skip_no_return: true      # windows centred on a no-return beam are not run and never vote
+  refine_peaks: true        # not in the paper: detections at the sub-cell peak (Gaussian fit along each axis), not the cell centre
+  reference_increment_deg: 0.5  # not in the paper: votes weigh |increment| / this (same evidence at any resolution); 0 = weight 1
 
 calibration:                # not in the paper: scores as probabilities (drow-eval calibrate fits these)
   coefficients: {}          # per class [a, b, c]: score = sigmoid(a logit(s) + b log(p_class) + c); {} = uncalibrated (s * p_class)

@@ -125,6 +125,14 @@ class VotingConfig(FrozenConfig):
     skip_no_return: bool = True
     """Windows centred on a no-return beam are not run and never vote (their label is always
     background: no annotated centre lies within a label radius of the padding depth)."""
+    refine_peaks: bool = True
+    """Not in the paper (detections at the cell centre): a detection sits at the sub-cell maximum
+    of a Gaussian fitted through the peak and its neighbours along each axis, so its position
+    does not jump by a cell when the votes move a little (another laser, another resolution)."""
+    reference_increment_deg: float = Field(0.5, ge=0)
+    """Not in the paper: each vote weighs |angle_increment| / this, the angle its beam covers, so
+    an object gets the same evidence from a 0.25 deg as from a 1 deg laser and a score means the
+    same on every laser (0.5: DROW's S300, whose votes keep weight 1); 0: every vote weighs 1."""
 
 
 class CalibrationConfig(FrozenConfig):

@@ -25,7 +25,7 @@ from drow_detect.network import DrowNet, build_network
 from drow_detect.scan import Scan
 from drow_detect.targets import offsets_to_xy
 from drow_detect.temporal import ScanHistory, check_pose
-from drow_detect.voting import GridDetections, vote
+from drow_detect.voting import GridDetections, vote, vote_weight
 from drow_detect.yaml_config import config_from_mapping
 
 DEFAULT_WEIGHTS = Path(__file__).resolve().parent / "weights" / "default.pt"
@@ -266,8 +266,10 @@ class Detector:
                      ) -> list[list[Detection]]:
         """Detections of each scan; one network call for all their windows (a temporal model
         needs their `inputs`, see `votes`)."""
-        return [self.to_detections(vote(xy, p, self.classes, self.config.voting))
-                for xy, p in self.votes(scans, inputs)]
+        cfg = self.config.voting
+        return [self.to_detections(vote(xy, p, self.classes, cfg,
+                                        vote_weight(s.angle_increment, cfg)))
+                for s, (xy, p) in zip(scans, self.votes(scans, inputs))]
 
     def history(self) -> ScanHistory:
         """An empty history of this model's temporal input, for one laser stream."""

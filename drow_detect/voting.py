@@ -12,6 +12,14 @@ its vote is split among them: the class-c part lands at its class-c centre with 
 ``p(object) q_c / sum_i q_i`` in the agnostic grid and ``q_c`` in the class-c grid. Where all
 centres coincide this is the one vote above.
 
+Position: with `refine_peaks` a detection sits at the sub-cell maximum of a Gaussian fitted
+through the peak cell and its neighbours along each axis (not in the paper, which puts it at the
+cell centre), so detections move smoothly with their votes.
+
+Resolution: a vote weighs ``|angle_increment| / reference_increment_deg`` (the angle of the beam
+it comes from, 1 at DROW's 0.5 deg), so a 0.25 deg laser's twice as many beams on an object add
+up to the evidence of a 0.5 deg laser's (`vote_weight`).
+
 Score: with ``v`` the blurred agnostic value in votes (a lone vote of weight 1 peaks at v = 1),
 ``score = 1 - exp(-v / score_scale)``: in [0, 1), and monotone in the evidence (more votes, or
 more confident ones, nearer the cell, give a higher score).
@@ -101,12 +109,35 @@ def _kernel_rows(pos: np.ndarray, size: int, kernel: np.ndarray) -> np.ndarray:
     return np.where(inside, kernel[np.clip(d, 0, 2 * radius)], 0.0)
 
 
+def _subcell(grid: np.ndarray, pi: np.ndarray, pj: np.ndarray, along_j: int) -> np.ndarray:
+    """Sub-cell offset (in cells, within +-0.5) of the maxima at (pi, pj) along one axis: the
+    vertex of the parabola through the logs of the peak and its two neighbours (exact for a
+    Gaussian peak). The grid's margin keeps the neighbours inside it."""
+    di, dj = (0, 1) if along_j else (1, 0)
+    lo = np.log(np.maximum(grid[pi - di, pj - dj], 1e-300))
+    mid = np.log(np.maximum(grid[pi, pj], 1e-300))
+    hi = np.log(np.maximum(grid[pi + di, pj + dj], 1e-300))
+    curv = lo - 2.0 * mid + hi
+    with np.errstate(divide="ignore", invalid="ignore"):
+        off = np.where(curv < 0, 0.5 * (lo - hi) / curv, 0.0)
+    return np.clip(off, -0.5, 0.5)
+
+
+def vote_weight(angle_increment: float, cfg: VotingConfig) -> float:
+    """The weight of each vote of a scan with this increment (rad): the angle a beam covers
+    against `reference_increment_deg`; 1 when the reference is 0 (the paper)."""
+    if cfg.reference_increment_deg <= 0:
+        return 1.0
+    return abs(float(angle_increment)) / np.deg2rad(cfg.reference_increment_deg)
+
+
 def vote(xy: np.ndarray, probs: np.ndarray, classes: Sequence[str],
-         cfg: VotingConfig) -> GridDetections:
+         cfg: VotingConfig, weight: float = 1.0) -> GridDetections:
     """Detections from the votes of one scan's windows.
 
     xy (M, 2): each window's predicted centre (laser frame, m), or (M, C, 2) one per class;
-    probs (M, 1 + C): its softmax (background first). Detections come sorted by decreasing score.
+    probs (M, 1 + C): its softmax (background first); `weight`: of every vote (`vote_weight`).
+    Detections come sorted by decreasing score.
     """
     n_classes = len(classes)
     probs = np.asarray(probs, dtype=np.float64)
@@ -116,7 +147,7 @@ def vote(xy: np.ndarray, probs: np.ndarray, classes: Sequence[str],
     voting = (p_obj > cfg.threshold) & (finite if xy.ndim == 2 else finite.all(axis=1))
     if not voting.any():
         return GridDetections.empty(n_classes)
-    xy, probs, p_obj = xy[voting], probs[voting], p_obj[voting]
+    xy, probs, p_obj = xy[voting], probs[voting], p_obj[voting] * weight
     q = class_vote_weights(probs, classes, cfg)
     if xy.ndim == 3:
         xy, p_obj, q = _split_per_class(xy, p_obj, q)
@@ -148,7 +179,10 @@ def vote(xy: np.ndarray, probs: np.ndarray, classes: Sequence[str],
         total = cls_val.sum(axis=1, keepdims=True)
         found_p.append(cls_val / np.where(total > 0, total, 1.0))
         found_v.append(blurred[pi, pj] / unit_peak)
-        found_xy.append((np.stack([pi, pj], axis=1) + lo + 0.5) * cfg.cell_size)
+        at = np.stack([pi, pj], axis=1) + 0.5
+        if cfg.refine_peaks:
+            at = at + np.stack([_subcell(blurred, pi, pj, 0), _subcell(blurred, pi, pj, 1)], axis=1)
+        found_xy.append((at + lo) * cfg.cell_size)
     if not found_v:
         return GridDetections.empty(n_classes)
     v = np.concatenate(found_v)

@@ -33,7 +33,8 @@ from drow_detect.data.region import Region
 from drow_detect.data.sources import annotated_inputs, mcap_folder
 from drow_detect.cli_options import add_temporal_arguments, apply_temporal_arguments
 from drow_detect.detector import Detector
-from drow_detect.voting import vote
+from drow_detect.scan import DROW_ANGLE_INCREMENT
+from drow_detect.voting import vote, vote_weight
 from evaluation.frames import (DetArrays, EvalFrames, annotated_classes, check_region_frame,
                                read_region)
 from evaluation.config import load_evaluation_config
@@ -52,6 +53,7 @@ class CachedScan:
     xy: np.ndarray  # (M, 2)
     probs: np.ndarray  # (M, 1 + C)
     region: Region | None = None
+    angle_increment: float = DROW_ANGLE_INCREMENT  # of the scan (rad): sets each vote's weight
 
 
 def cache_outputs(detector: Detector, data: str | Path, batch: int = 16,
@@ -80,7 +82,8 @@ def cache_outputs(detector: Detector, data: str | Path, batch: int = 16,
                                                                       inputs)):
             label = f"{scan.frame_id}:{scan.seq}:{scan.stamp:.6f}"
             out.append(CachedScan(label, ann, xy, probs,
-                                  check_region_frame(region, scan.frame_id, f"{data}: {label}")))
+                                  check_region_frame(region, scan.frame_id, f"{data}: {label}"),
+                                  scan.angle_increment))
     return out
 
 
@@ -125,7 +128,8 @@ def voting_frames(detector: Detector, cached: Sequence[CachedScan], voting: Voti
     region (labels and detections outside dropped, as `drow-eval` does)."""
     frames = []
     for cs in cached:
-        det = detector.to_detections(vote(cs.xy, cs.probs, detector.classes, voting))
+        det = detector.to_detections(vote(cs.xy, cs.probs, detector.classes, voting,
+                                          vote_weight(cs.angle_increment, voting)))
         frames.append((cs.label, cs.annotations, DetArrays.from_detections(det)))
     return EvalFrames.build(classes, frames, [cs.region for cs in cached])
 

@@ -46,3 +46,21 @@ def test_training_benchmark_baseline_really_uses_nn_dropout():
     net = mod.with_nn_dropout(DrowNet(3))
     kinds = [type(m) for m in net.modules()]
     assert kinds.count(torch.nn.Dropout) == 5 and FastDropout not in kinds
+
+
+def test_operating_point_benchmark_of_a_model_against_itself(tmp_path):
+    """A model against itself: its own curve passes through its operating point, so the best
+    baseline recall at that precision is at least the model's recall (difference <= 0)."""
+    from evaluation.sim.cli import main as sim_main
+
+    assert sim_main(["--out", str(tmp_path / "s"), "--split", "val", "--scans", "120", "--seed", "6",
+                     "--annotate-all", "--quiet"]) == 0
+    default = BENCH.parents[1] / "drow_detect" / "weights" / "default.pt"
+    out = subprocess.run([sys.executable, str(BENCH.parent / "operating_point.py"), "--json",
+                          "--model", str(default), "--baseline", str(default),
+                          "--data", str(tmp_path / "s" / "val")],
+                         capture_output=True, text=True, timeout=300, check=True).stdout
+    rows = json.loads(out)
+    assert {r["class"] for r in rows} == {"wheelchair", "walker", "person"}
+    assert all(r["difference"] <= 1e-12 and r["threshold"] > 0 for r in rows)
+    assert any(r["recall"] > 0.3 for r in rows)

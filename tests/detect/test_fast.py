@@ -49,7 +49,9 @@ def test_fast_detector_equals_reference_detector(offsets):
     df, ds = fast.detect(scan), slow.detect(scan)
     assert len(df) == len(ds) > 0
     for a, b in zip(df, ds):
-        assert a.cls == b.cls and abs(a.x - b.x) < 1e-9 and abs(a.y - b.y) < 1e-9
+        # sub-cell peaks (voting.refine_peaks) carry the networks' 1e-5 differences into the
+        # position: a micrometre; at the cell centres they were equal
+        assert a.cls == b.cls and abs(a.x - b.x) < 1e-6 and abs(a.y - b.y) < 1e-6
         assert abs(a.score - b.score) < 1e-4
 
 

@@ -15,7 +15,7 @@ def test_default_model_ships_inside_the_package_and_loads_on_cpu():
     assert next(det.model.parameters()).device.type == "cpu"
 
 
-FLOOR = {"wheelchair": 0.8, "walker": 0.4, "person": 0.6}
+FLOOR = {"wheelchair": 0.8, "walker": 0.5, "person": 0.5}
 
 
 def found_rates(det: Detector) -> dict[str, tuple[int, int]]:
@@ -48,9 +48,9 @@ def found_rates(det: Detector) -> dict[str, tuple[int, int]]:
 
 
 def test_default_model_finds_each_class_where_it_is():
-    """The model card reports the shipped model's rates here (wheelchair 0.91, walker 0.55 of only
-    38, person 0.73). The floors sit about 0.1 below them (walker 0.15 below, for its small count), so
-    a retrained model must be about as good, and an untrained or broken one (about 0) fails.
+    """The shipped model (simulator and real data) finds wheelchair 0.91, walker 0.61 of only 38,
+    person 0.61 here (the simulator-only model: 0.90, 0.55, 0.73). The floors sit about 0.1 below,
+    so a retrained model must be about as good, and an untrained or broken one (about 0) fails.
     """
     for cls, (ok, n) in found_rates(Detector.load()).items():
         assert n >= 30, f"scenario has too few visible {cls}s ({n})"
@@ -72,3 +72,26 @@ def test_shipped_temporal_model_finds_each_class_where_it_is():
     for cls, (ok, n) in found_rates(det).items():
         assert n >= 30, f"scenario has too few visible {cls}s ({n})"
         assert ok / n >= TEMPORAL_FLOOR[cls], f"{cls}: found {ok} of {n} with the right class"
+
+
+def test_default_model_on_real_scans(realdata, tmp_path):
+    """Guards of the model card's real numbers: person AP inside the region of a validation file
+    (0.981 shipped; the simulator-only model 0.966), and false detections per scan in the first
+    150 scans of the real empty room's left laser (shipped about 1.2 person and 0.3
+    wheelchair/walker at score >= 0.5 over the whole file; the simulator-only model 3.0 and 1.3)."""
+    import json
+
+    from drow_detect.data.mcap_io import McapLog
+    from evaluation.cli import main as eval_main
+
+    out = tmp_path / "ev"
+    assert eval_main(["--data", str(realdata / "labelled" / "leigh_walking_person_7.mcap"),
+                      "--out", str(out), "--no-plots", "-q"]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["region"]["applied"] and m["radius_0.5"]["person"]["ap"] >= 0.95
+    det = Detector.load()
+    scans = list(McapLog(realdata / "leigh_empty_room.mcap").scans("/left_scan"))[:150]
+    dets = [d for ds in det.detect_batch(scans) for d in ds if d.score >= 0.5]
+    person = sum(d.cls == "person" for d in dets) / len(scans)
+    aids = sum(d.cls != "person" for d in dets) / len(scans)
+    assert person <= 2.0 and aids <= 0.6, (person, aids)

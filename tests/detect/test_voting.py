@@ -116,20 +116,28 @@ def reference_vote(xy, probs, cfg):
     pi, pj = np.nonzero(peaks)
     v = b[pi, pj] / unit
     pc = bc[:, pi, pj].T
-    out_xy = (np.stack([pi, pj], 1) + lo + 0.5) * cfg.cell_size
+    at = np.stack([pi, pj], 1) + 0.5
+    if cfg.refine_peaks:  # the vertex of a parabola fitted (np.polyfit) to the log values
+        for k, (i, j) in enumerate(zip(pi, pj)):
+            for axis, nb in ((0, [b[i - 1, j], b[i, j], b[i + 1, j]]),
+                             (1, [b[i, j - 1], b[i, j], b[i, j + 1]])):
+                a2, a1, _ = np.polyfit([-1.0, 0.0, 1.0], np.log(nb), 2)
+                at[k, axis] += np.clip(-a1 / (2 * a2), -0.5, 0.5) if a2 < 0 else 0.0
+    out_xy = (at + lo) * cfg.cell_size
     order = np.argsort(-v)
     return out_xy[order], v[order], (pc / pc.sum(1, keepdims=True))[order]
 
 
+@pytest.mark.parametrize("refine", [True, False])
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_equals_full_grid_reference(seed):
+def test_equals_full_grid_reference(seed, refine):
     rng = np.random.default_rng(seed)
     centres = rng.uniform(-12, 12, (6, 2))
     centres[1] = centres[0] + [0.5, 0.2]          # two objects close enough to share a grid
     xy = np.concatenate([c + rng.normal(0, 0.15, (25, 2)) for c in centres])
     logits = rng.normal(0, 2, (len(xy), 4))
     probs = np.exp(logits) / np.exp(logits).sum(1, keepdims=True)
-    cfg = VotingConfig(threshold=0.3)
+    cfg = VotingConfig(threshold=0.3, refine_peaks=refine)
     det = vote(xy, probs, CLASSES, cfg)
     rxy, rv, rp = reference_vote(xy, probs, cfg)
     assert len(det.score) == len(rv) >= 4
@@ -143,3 +151,24 @@ def test_score_monotone_in_evidence():
     scores = [vote(np.repeat(base, n, 0), probs_of(0.3, (0.5, 0.1, 0.1), n), CLASSES, CFG).score[0]
               for n in (1, 3, 10, 30)]
     assert scores == sorted(scores) and len(set(scores)) == 4
+
+
+def test_twice_the_beams_at_half_the_increment_give_the_same_detection():
+    import math
+
+    from drow_detect.voting import vote_weight
+    rng = np.random.default_rng(3)
+    xy = rng.normal([2.0, 1.0], 0.05, (12, 2))
+    probs = probs_of(0.2, (0.1, 0.1, 0.6), 12)
+    cfg = VotingConfig()
+    coarse = vote(xy, probs, CLASSES, cfg, vote_weight(math.radians(0.5), cfg))
+    fine = vote(np.repeat(xy, 2, axis=0), np.repeat(probs, 2, axis=0), CLASSES, cfg,
+                vote_weight(math.radians(0.25), cfg))
+    assert vote_weight(math.radians(0.25), cfg) == 0.5
+    np.testing.assert_allclose(fine.score, coarse.score)
+    np.testing.assert_allclose(fine.xy, coarse.xy)
+    # the paper's unweighted votes: twice the beams, a higher score
+    raw = VotingConfig(reference_increment_deg=0.0)
+    assert vote_weight(math.radians(0.25), raw) == 1.0
+    assert vote(np.repeat(xy, 2, axis=0), np.repeat(probs, 2, axis=0), CLASSES, raw).score[0] > \
+        coarse.score[0]
