@@ -57,7 +57,7 @@ voting:
   reference_increment_deg: 0.5  # not in the paper: votes weigh |increment| / this (same evidence at any resolution); 0 = weight 1
 
 calibration:                # not in the paper: scores as probabilities (drow-eval calibrate fits these)
-  coefficients: {}          # per class [a, b, c]: score = sigmoid(a logit(s) + b log(p_class) + c); {} = uncalibrated (s * p_class)
+  coefficients: {}          # per class [a, b, c]: score = sigmoid(a logit(s) + b log(p_class) + c); {} = uncalibrated (the voting score s)
   thresholds: {}            # per class: operating threshold of published detections (peak-F1 on the tuning data); {} = none
   fitted_on: []             # the data they were fitted on (provenance)
 

@@ -35,11 +35,12 @@ def features(score: np.ndarray, p_class: np.ndarray) -> np.ndarray:
 def calibrated(score: np.ndarray, p_class: np.ndarray, labels: Sequence[int] | np.ndarray,
                classes: Sequence[str], cfg: CalibrationConfig) -> np.ndarray:
     """Calibrated scores (n,) of detections with voting `score`, own-class belief `p_class` and
-    class index `labels`; a class without coefficients gives s * p_c."""
+    class index `labels`; a class without coefficients keeps its voting score (as an
+    uncalibrated detector publishes it)."""
     score = np.asarray(score, dtype=np.float64)
     p_class = np.asarray(p_class, dtype=np.float64)
     labels = np.asarray(labels, dtype=np.intp)
-    out = score * p_class
+    out = score.copy()
     if not cfg.coefficients or out.size == 0:
         return out
     x = features(score, p_class)

@@ -141,7 +141,7 @@ class CalibrationConfig(FrozenConfig):
     For a detection of class c (its most probable class) with voting score s and class belief
     p_c, the published score is q = sigmoid(a_c logit(s) + b_c log(p_c) + c_c): the probability
     that a real object of class c is there, fitted on tuning data (`drow-eval calibrate`).
-    A class without coefficients keeps s * p_c. `thresholds` are the operating points
+    A class without coefficients keeps its voting score s. `thresholds` are the operating points
     (the peak-F1 threshold of each class on the tuning data) that published detections use;
     the tracker takes every detection with its score."""
 

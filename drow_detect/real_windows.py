@@ -11,7 +11,9 @@ Static structure, per beam: the median of the beam's valid readings over the rec
 background depth b; a reading within `static_tolerance_m` (+ 1 % of the range) of b is static.
 That needs the robot to stand still through the recording (every file used here does); a beam
 that reads its background in fewer than `min_static_share` of the scans has no trusted
-background (e.g. a doorway people keep crossing) and gives no windows outside the region.
+background (e.g. a doorway people keep crossing) and gives no windows outside the region. A
+person who stands still through the whole recording reads as static structure: outside the
+region (or in a scan without labels) such a person would be taken for background.
 """
 
 from __future__ import annotations
@@ -112,11 +114,13 @@ def recording_windows(path: str | Path, config: DetectorConfig, tolerance_m: flo
     for scan, ann in items:
         r = scan.filled(cut.padding_depth)
         valid = scan.valid
-        ann = ann if ann is not None else Annotations(scan.seq or 0, {})
+        annotated = ann is not None
+        ann = ann if annotated else Annotations(scan.seq or 0, {})
         lab, off = window_targets(r, scan.angles, ann, config.classes, config.labels.radius)
         pts = np.stack([r * np.cos(scan.angles), r * np.sin(scan.angles)], axis=1)
-        inside = region.contains(pts) & valid if region is not None and labelled else \
-            np.zeros(scan.n_beams, bool)
+        # only an annotated scan's region is labelled; elsewhere only static background counts
+        inside = (region.contains(pts) & valid if region is not None and annotated
+                  else np.zeros(scan.n_beams, bool))
         static = model.is_static(scan)
         moving = valid & ~static
         clear = static.copy()

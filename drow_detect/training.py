@@ -25,7 +25,8 @@ from tqdm import tqdm
 from drow_detect.checkpoint import load_checkpoint, save_checkpoint
 from drow_detect.config import DetectorConfig, load_detector_config
 from drow_detect.cutout import scan_cutouts, temporal_windows
-from drow_detect.data.sources import annotated_inputs, annotated_scans
+from drow_detect.data.mcap_io import McapLog
+from drow_detect.data.sources import annotated_inputs, annotated_scans, mcap_folder
 from drow_detect.network import build_network, own_class_offsets, split_outputs
 from drow_detect.real_windows import real_windows
 from drow_detect.targets import window_targets
@@ -65,6 +66,7 @@ def build_windows(sources: Iterable[str | Path], config: DetectorConfig,
     radius = config.labels.radius
     temporal = config.temporal.scans > 1
     for source in sources:
+        _refuse_region_logs(Path(source))
         it = (annotated_inputs(source, config) if temporal
               else ((scan, ann, None) for scan, ann in annotated_scans(source)))
         for scan, ann, ch in tqdm(it, desc=f"windows {Path(source).name}", unit="scan",
@@ -81,6 +83,18 @@ def build_windows(sources: Iterable[str | Path], config: DetectorConfig,
     if not n_scans:
         raise ValueError(f"no annotated scans in {list(map(str, sources))}")
     return WindowSet(np.concatenate(wins), np.concatenate(labs), np.concatenate(offs), n_scans)
+
+
+def _refuse_region_logs(path: Path) -> None:
+    """A log whose labels are complete only inside a region must not be cut over the whole
+    scan: its unlabelled people outside would become background."""
+    logs = ([path] if path.suffix == ".mcap" else
+            mcap_folder(path) if path.is_dir() else [])
+    for f in logs:
+        if f.is_file() and McapLog(f).region() is not None:
+            raise ValueError(f"{f}: its labels are complete only inside /ground_truth/region; "
+                             f"train on it through real.files (drow_detect.real_windows), not "
+                             f"train_data or val_data")
 
 
 def drow_loss(out: torch.Tensor, labels: torch.Tensor, offsets: torch.Tensor, n_classes: int,

@@ -123,6 +123,19 @@ def _subcell(grid: np.ndarray, pi: np.ndarray, pj: np.ndarray, along_j: int) -> 
     return np.clip(off, -0.5, 0.5)
 
 
+def _one_per_plateau(grid: np.ndarray, pi: np.ndarray, pj: np.ndarray) -> np.ndarray:
+    """(D,) bool: drop a maximum whose equal-valued neighbour is also a maximum earlier in
+    (row, column) order, so that a plateau of equal maxima gives one detection."""
+    peak = set(zip(pi.tolist(), pj.tolist()))
+    keep = np.ones(pi.size, dtype=bool)
+    for k, (i, j) in enumerate(zip(pi.tolist(), pj.tolist())):
+        for a, b in ((i - 1, j - 1), (i - 1, j), (i - 1, j + 1), (i, j - 1)):
+            if (a, b) in peak and grid[a, b] == grid[i, j]:
+                keep[k] = False
+                break
+    return keep
+
+
 def vote_weight(angle_increment: float, cfg: VotingConfig) -> float:
     """The weight of each vote of a scan with this increment (rad): the angle a beam covers
     against `reference_increment_deg`; 1 when the reference is 0 (the paper)."""
@@ -174,6 +187,9 @@ def vote(xy: np.ndarray, probs: np.ndarray, classes: Sequence[str],
         pi, pj = np.nonzero(peaks)
         if pi.size == 0:
             continue
+        if cfg.refine_peaks and pi.size > 1:  # a plateau's equal maxima refine to one point
+            keep = _one_per_plateau(blurred, pi, pj)
+            pi, pj = pi[keep], pj[keep]
         # Blurred class grids at the peaks only, from the same kernel rows.
         cls_val = (ax[:, pi] * ay[:, pj]).T @ q[idx]              # (D, C)
         total = cls_val.sum(axis=1, keepdims=True)

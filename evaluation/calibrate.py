@@ -288,6 +288,42 @@ def pooled(frames: Sequence[EvalFrames]) -> EvalFrames:
         det_start=offsets([f.det_start for f in frames]), **kw)
 
 
+def at_thresholds(frames: EvalFrames, thresholds: dict[str, float], radius: float
+                  ) -> dict[str, dict]:
+    """Per class precision and recall of the consumer's view at the given score thresholds."""
+    view = consumer_view(frames)
+    matches = match_frames(view, (radius,), "argmax")
+    out = {}
+    for c in frames.classes:
+        m = matches[c]
+        t = float(thresholds.get(c, 0.0))
+        keep = m.scores >= t
+        tp = int(m.gains[0][keep].sum())
+        kept = int(keep.sum())
+        out[c] = {"threshold": t, "precision": tp / kept if kept else None,
+                  "recall": tp / m.n_gt if m.n_gt else None, "n_gt": m.n_gt, "n_kept": kept}
+    return out
+
+
+def calibration_markdown(rel: dict, ops: dict[str, dict] | None) -> str:
+    """The report's section on calibration and the operating thresholds."""
+    lines = ["", "## Calibration", "",
+             f"Expected calibration error of the scores at {rel['radius']:g} m (each detection "
+             f"for its own class): **{rel['ece']:.3f}** over {rel['n_detections']} detections.",
+             ""]
+    if rel["per_class"]:
+        lines += ["| class | ECE | detections | share true positive |", "|---|---|---|---|"]
+        lines += [f"| {c} | {v['ece']:.3f} | {v['n']} | {v['true_positive_share']:.3f} |"
+                  for c, v in rel["per_class"].items()]
+    if ops:
+        lines += ["", "At the model's operating thresholds:", "",
+                  "| class | threshold | precision | recall | ground truth |", "|---|---|---|---|---|"]
+        fmt = lambda v: "-" if v is None else f"{v:.3f}"  # noqa: E731
+        lines += [f"| {c} | {o['threshold']:.3f} | {fmt(o['precision'])} | {fmt(o['recall'])} | "
+                  f"{o['n_gt']} |" for c, o in ops.items()]
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="drow-eval calibrate", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -356,38 +392,3 @@ def main(argv: Sequence[str] | None = None) -> int:
 if __name__ == "__main__":
     sys.exit(main())
 
-
-def at_thresholds(frames: EvalFrames, thresholds: dict[str, float], radius: float
-                  ) -> dict[str, dict]:
-    """Per class precision and recall of the consumer's view at the given score thresholds."""
-    view = consumer_view(frames)
-    matches = match_frames(view, (radius,), "argmax")
-    out = {}
-    for c in frames.classes:
-        m = matches[c]
-        t = float(thresholds.get(c, 0.0))
-        keep = m.scores >= t
-        tp = int(m.gains[0][keep].sum())
-        kept = int(keep.sum())
-        out[c] = {"threshold": t, "precision": tp / kept if kept else None,
-                  "recall": tp / m.n_gt if m.n_gt else None, "n_gt": m.n_gt, "n_kept": kept}
-    return out
-
-
-def calibration_markdown(rel: dict, ops: dict[str, dict] | None) -> str:
-    """The report's section on calibration and the operating thresholds."""
-    lines = ["", "## Calibration", "",
-             f"Expected calibration error of the scores at {rel['radius']:g} m (each detection "
-             f"for its own class): **{rel['ece']:.3f}** over {rel['n_detections']} detections.",
-             ""]
-    if rel["per_class"]:
-        lines += ["| class | ECE | detections | share true positive |", "|---|---|---|---|"]
-        lines += [f"| {c} | {v['ece']:.3f} | {v['n']} | {v['true_positive_share']:.3f} |"
-                  for c, v in rel["per_class"].items()]
-    if ops:
-        lines += ["", "At the model's operating thresholds:", "",
-                  "| class | threshold | precision | recall | ground truth |", "|---|---|---|---|---|"]
-        fmt = lambda v: "-" if v is None else f"{v:.3f}"  # noqa: E731
-        lines += [f"| {c} | {o['threshold']:.3f} | {fmt(o['precision'])} | {fmt(o['recall'])} | "
-                  f"{o['n_gt']} |" for c, o in ops.items()]
-    return "\n".join(lines) + "\n"

@@ -27,7 +27,7 @@ import numpy as np
 from tqdm import tqdm
 
 from drow_detect.checkpoint import save_checkpoint
-from drow_detect.config import BACKGROUND, VotingConfig
+from drow_detect.config import BACKGROUND, CalibrationConfig, VotingConfig
 from drow_detect.data.ground_truth import Annotations
 from drow_detect.data.region import Region
 from drow_detect.data.sources import annotated_inputs, mcap_folder
@@ -204,6 +204,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         per_class = load_evaluation_config(args.config).per_class
         detector = apply_temporal_arguments(Detector.load(args.model), args)
+        if detector.config.calibration != CalibrationConfig():
+            # the calibration was fitted to the old voting's scores: tune on the raw scores and
+            # write the checkpoint without it (fit it again with drow-eval calibrate)
+            log.warning("%s: its calibration is dropped, since it fits the old voting; run "
+                        "drow-eval calibrate on the tuned checkpoint", args.model)
+            detector = detector.with_calibration(CalibrationConfig())
         t0 = time.perf_counter()
         cached, per_data = [], []
         for d in args.data:

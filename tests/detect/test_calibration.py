@@ -66,7 +66,7 @@ def test_calibrated_scores_by_class():
     s = np.array([0.8, 0.8, 0.3])
     p = np.array([0.5, 0.9, 0.6])
     q = calibrated(s, p, [0, 2, 2], classes, cfg)
-    assert q[0] == pytest.approx(0.8 * 0.5)  # no coefficients: s * p_c
+    assert q[0] == pytest.approx(0.8)  # no coefficients: the voting score
     logit = lambda v: math.log(v / (1 - v))  # noqa: E731
     assert q[1] == pytest.approx(expit(2 * logit(0.8) + math.log(0.9) - 1.0))
     assert q[2] == pytest.approx(expit(2 * logit(0.3) + math.log(0.6) - 1.0))

@@ -145,3 +145,33 @@ def test_sampler_mixes_real_windows_and_hard_negatives():
     assert all(c >= 70 for c in counts) and np.mean(counts) < 75
     with pytest.raises(ValueError, match="hard-negative weights"):
         sampler.set_hard_weights(np.ones(3))
+
+
+def test_a_region_log_is_refused_as_whole_scan_training_data(tmp_path):
+    from drow_detect.training import build_windows
+    path = tmp_path / "real.mcap"
+    _write(path, labelled=True, n=3)
+    with pytest.raises(ValueError, match="real.files"):
+        build_windows([path], DetectorConfig())
+
+
+def test_an_unannotated_scan_of_a_labelled_file_gives_static_background_only(tmp_path):
+    path = tmp_path / "gap.mcap"
+    with McapLogWriter(path) as w:
+        for i in range(20):
+            s = _scan(i, None, 90)
+            w.write_scan("/scan", s)
+            if i == 0:
+                reg = Region(np.array([[0.0, -1.0], [5.0, -1.0], [5.0, 1.0], [0.0, 1.0]]))
+                w.write(REGION_TOPIC, POLYGON_STAMPED, reg.to_message(rc.stamp_to_ros(s.stamp)),
+                        s.stamp)
+            if i < 10:  # the second half of the scans carries no labels
+                w.write_annotations(s.stamp, "laser", Annotations(i, {
+                    "person": np.array([[2.1, ANGLES[90]]]), "wheelchair": np.zeros((0, 2)),
+                    "walker": np.zeros((0, 2))}))
+    rw = recording_windows(path, DetectorConfig())
+    # the person is labelled in the 10 annotated scans only, never from the unannotated ones
+    # (standing still through the whole log, it reads as static structure there: the module
+    # doc's limitation)
+    assert (rw.labels > 0).sum() == 5 * 10
+    assert rw.in_region.sum() == 10 * rw.counts[str(path)]["region"] // 10
