@@ -31,21 +31,22 @@ def _scan(i: int, mover_beam: int | None, person_beam: int | None) -> Scan:
     return Scan(r, A0, INC, 0.05, 29.0, stamp=100.0 + 0.1 * i, frame_id="laser", seq=i)
 
 
-def _write(path, labelled: bool, n: int = 30):
+def _write(path, labelled: bool, n: int = 30, mover: bool = True, annotated=lambda i: True):
     person_beam = 90   # straight ahead, inside the region
     with McapLogWriter(path) as w:
         for i in range(n):
-            mover = 20 + i              # walks across the right half, outside the region
-            s = _scan(i, mover, person_beam if labelled else None)
+            # the mover walks across the right half, outside the region
+            s = _scan(i, 20 + i if mover else None, person_beam if labelled else None)
             w.write_scan("/scan", s)
             if labelled:
                 if i == 0:
                     reg = Region(np.array([[0.0, -1.0], [5.0, -1.0], [5.0, 1.0], [0.0, 1.0]]))
                     w.write(REGION_TOPIC, POLYGON_STAMPED, reg.to_message(rc.stamp_to_ros(s.stamp)),
                             s.stamp)
-                ann = Annotations(i, {"person": np.array([[2.1, ANGLES[person_beam]]]),
-                                      "wheelchair": np.zeros((0, 2)), "walker": np.zeros((0, 2))})
-                w.write_annotations(s.stamp, "laser", ann)
+                if annotated(i):
+                    ann = Annotations(i, {"person": np.array([[2.1, ANGLES[person_beam]]]),
+                                          "wheelchair": np.zeros((0, 2)), "walker": np.zeros((0, 2))})
+                    w.write_annotations(s.stamp, "laser", ann)
     return person_beam
 
 
@@ -157,18 +158,7 @@ def test_a_region_log_is_refused_as_whole_scan_training_data(tmp_path):
 
 def test_an_unannotated_scan_of_a_labelled_file_gives_static_background_only(tmp_path):
     path = tmp_path / "gap.mcap"
-    with McapLogWriter(path) as w:
-        for i in range(20):
-            s = _scan(i, None, 90)
-            w.write_scan("/scan", s)
-            if i == 0:
-                reg = Region(np.array([[0.0, -1.0], [5.0, -1.0], [5.0, 1.0], [0.0, 1.0]]))
-                w.write(REGION_TOPIC, POLYGON_STAMPED, reg.to_message(rc.stamp_to_ros(s.stamp)),
-                        s.stamp)
-            if i < 10:  # the second half of the scans carries no labels
-                w.write_annotations(s.stamp, "laser", Annotations(i, {
-                    "person": np.array([[2.1, ANGLES[90]]]), "wheelchair": np.zeros((0, 2)),
-                    "walker": np.zeros((0, 2))}))
+    _write(path, labelled=True, n=20, mover=False, annotated=lambda i: i < 10)
     rw = recording_windows(path, DetectorConfig())
     # the person is labelled in the 10 annotated scans only, never from the unannotated ones
     # (standing still through the whole log, it reads as static structure there: the module
