@@ -31,7 +31,7 @@ import numpy as np
 from drow_detect.calibration import (calibrated, expected_calibration_error, features,
                                      fit_logistic)
 from drow_detect.config import CalibrationConfig
-from evaluation.frames import EvalFrames, is_mcap
+from evaluation.frames import EvalFrames, is_mcap, pooled
 from evaluation.pr import match_frames, peak_f1, pr_curve
 
 log = logging.getLogger(__name__)
@@ -256,36 +256,6 @@ def apply_calibration(frames: EvalFrames, classes: Sequence[str], cal: Calibrati
                      out=np.zeros_like(frames.det_class_score),
                      where=frames.det_score[:, None] > 0)
     return dataclasses.replace(frames, det_score=q, det_class_score=q[:, None] * frac)
-
-
-def pooled(frames: Sequence[EvalFrames]) -> EvalFrames:
-    """Several `EvalFrames` with the same classes as one."""
-    if not frames:
-        raise ValueError("nothing to pool")
-    classes = frames[0].classes
-    for f in frames:
-        if f.classes != classes:
-            raise ValueError(f"cannot pool frames of classes {f.classes} and {classes}")
-
-    def offsets(starts: list[np.ndarray]) -> np.ndarray:
-        out, base = [np.zeros(1, np.intp)], 0
-        for s in starts:
-            out.append(s[1:] + base)
-            base += int(s[-1])
-        return np.concatenate(out).astype(np.intp)
-
-    region = getattr(frames[0], "region", None)
-    kw = {"region": region} if region is not None else {}
-    return dataclasses.replace(
-        frames[0], labels=tuple(l for f in frames for l in f.labels),
-        gt_xy=np.concatenate([f.gt_xy for f in frames]),
-        gt_cls=np.concatenate([f.gt_cls for f in frames]),
-        gt_start=offsets([f.gt_start for f in frames]),
-        det_xy=np.concatenate([f.det_xy for f in frames]),
-        det_score=np.concatenate([f.det_score for f in frames]),
-        det_cls=np.concatenate([f.det_cls for f in frames]),
-        det_class_score=np.concatenate([f.det_class_score for f in frames]),
-        det_start=offsets([f.det_start for f in frames]), **kw)
 
 
 def at_thresholds(frames: EvalFrames, thresholds: dict[str, float], radius: float

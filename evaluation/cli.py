@@ -25,13 +25,14 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from drow_detect.cli_options import add_temporal_arguments, apply_temporal_arguments
+from drow_detect.data.sources import mcap_folder
 from drow_detect.yaml_config import config_from_mapping
 from evaluation.config import load_evaluation_config
 from evaluation.frames import (AnnotatedFrame, EvalDataError, EvalFrames, annotated_classes,
                                check_region_frame, detection_files, drow_frames, drow_recordings,
                                drow_scans, is_mcap, join_by_stamp, join_drow, mcap_frames,
                                mcap_inputs, mcap_scans, read_detection_lines, read_region,
-                               run_detector)
+                               pooled, run_detector)
 from evaluation.calibrate import (at_thresholds, calibration_markdown, plot_reliability,
                                   reliability)
 from evaluation.plots import write_plots
@@ -178,10 +179,15 @@ def load_frames(args: argparse.Namespace, cfg) -> tuple[EvalFrames, str, dict[st
         source = str(args.model) if args.model is not None else "default model"
         calibration = getattr(getattr(detector, "config", None), "calibration", None)
         thresholds = dict(calibration.thresholds) if calibration is not None else {}
-        return detector_frames(detector, args.data, cfg, wanted, args.scan_topic,
-                               progress=not args.quiet, odom_topic=args.odom_topic,
-                               stationary=args.stationary,
-                               whole_scan=args.whole_scan), source, thresholds
+        logs = mcap_folder(args.data) if args.data.is_dir() else []
+        parts = [detector_frames(detector, d, cfg, wanted, args.scan_topic,
+                                 progress=not args.quiet, odom_topic=args.odom_topic,
+                                 stationary=args.stationary, whole_scan=args.whole_scan)
+                 for d in (logs or [args.data])]
+        return pooled(parts), source, thresholds
+    if args.data.is_dir() and mcap_folder(args.data):
+        raise EvalDataError(f"{args.data}: a folder of MCAP logs is scored with --model (the "
+                            f"detector runs on each log); pass one log with --detections")
     mcap = is_mcap(args.data)
     frames = mcap_frames(args.data) if mcap else drow_frames(drow_recordings(args.data))
     source = ", ".join(str(f) for f in detection_files(args.detections))

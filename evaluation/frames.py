@@ -24,6 +24,7 @@ and `drow-eval tune` alike) and records what it dropped in `EvalFrames.region`; 
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import json
 import math
@@ -261,6 +262,38 @@ class EvalFrames:
             np.concatenate(dcls) if dcls else np.zeros(0, np.intp),
             np.concatenate(dcs).reshape(-1, c_n) if dcs else np.zeros((0, c_n)),
             np.concatenate([[0], np.cumsum(dn, dtype=np.intp)]).astype(np.intp), summary)
+
+
+def pooled(frames: Sequence[EvalFrames]) -> EvalFrames:
+    """Several `EvalFrames` with the same classes as one (several logs of one evaluation; the
+    first one's region summary is kept)."""
+    if not frames:
+        raise ValueError("nothing to pool")
+    classes = frames[0].classes
+    for f in frames:
+        if f.classes != classes:
+            raise ValueError(f"cannot pool frames of classes {f.classes} and {classes}")
+
+    def offsets(starts: list[np.ndarray]) -> np.ndarray:
+        out, base = [np.zeros(1, np.intp)], 0
+        for s in starts:
+            out.append(s[1:] + base)
+            base += int(s[-1])
+        return np.concatenate(out).astype(np.intp)
+
+    region = getattr(frames[0], "region", None)
+    kw = {"region": region} if region is not None else {}
+    return dataclasses.replace(
+        frames[0], labels=tuple(l for f in frames for l in f.labels),
+        gt_xy=np.concatenate([f.gt_xy for f in frames]),
+        gt_cls=np.concatenate([f.gt_cls for f in frames]),
+        gt_start=offsets([f.gt_start for f in frames]),
+        det_xy=np.concatenate([f.det_xy for f in frames]),
+        det_score=np.concatenate([f.det_score for f in frames]),
+        det_cls=np.concatenate([f.det_cls for f in frames]),
+        det_class_score=np.concatenate([f.det_class_score for f in frames]),
+        det_start=offsets([f.det_start for f in frames]), **kw)
+
 
 
 # -- detections JSON Lines ------------------------------------------------------------------
