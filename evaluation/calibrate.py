@@ -66,20 +66,22 @@ def own_belief(frames: EvalFrames) -> np.ndarray:
                                                          frames.det_score, 1.0), 0.0)
 
 
+def peak_point(curve) -> dict | None:
+    """The peak-F1 point of a PR curve (threshold, F1, precision, recall, ground truth), or None
+    without a true positive."""
+    f1, k = peak_f1(curve)
+    if k is None:
+        return None
+    return {"threshold": float(curve.thresholds[k]), "f1": f1,
+            "precision": float(curve.precision[k]), "recall": float(curve.recall[k]),
+            "n_gt": curve.n_gt}
+
+
 def operating_thresholds(frames: EvalFrames, radius: float) -> dict[str, dict]:
     """Per class the peak-F1 point of the consumer's view: threshold, precision, recall, F1."""
-    view = consumer_view(frames)
-    matches = match_frames(view, (radius,), "argmax")
-    out = {}
-    for c in frames.classes:
-        curve = matches[c].curve(radius)
-        f1, k = peak_f1(curve)
-        if k is None:
-            continue
-        out[c] = {"threshold": float(curve.thresholds[k]), "f1": f1,
-                  "precision": float(curve.precision[k]), "recall": float(curve.recall[k]),
-                  "n_gt": curve.n_gt}
-    return out
+    matches = match_frames(consumer_view(frames), (radius,), "argmax")
+    points = {c: peak_point(matches[c].curve(radius)) for c in frames.classes}
+    return {c: p for c, p in points.items() if p is not None}
 
 
 def reliability(frames: EvalFrames, radius: float, bins: int = 10) -> dict:
@@ -232,14 +234,10 @@ def thresholds_with_negatives(frames: EvalFrames, negatives: Negatives, classes:
     for c in cal_frames.classes:
         m = matches[c]
         extra = q_neg[np.array([n == c for n in negatives.cls], dtype=bool)]
-        curve = pr_curve(np.r_[m.scores, extra],
-                         np.r_[m.gains[0], np.zeros(len(extra), np.int8)], m.n_gt)
-        f1, i = peak_f1(curve)
-        if i is None:
-            continue
-        out[c] = {"threshold": float(curve.thresholds[i]), "f1": f1,
-                  "precision": float(curve.precision[i]), "recall": float(curve.recall[i]),
-                  "n_gt": curve.n_gt, "known_false_positives": int(len(extra))}
+        point = peak_point(pr_curve(np.r_[m.scores, extra],
+                                    np.r_[m.gains[0], np.zeros(len(extra), np.int8)], m.n_gt))
+        if point is not None:
+            out[c] = {**point, "known_false_positives": int(len(extra))}
     return out
 
 

@@ -18,6 +18,7 @@ Further forms are subcommands, ``drow-eval NAME ...``, registered in `SUBCOMMAND
 from __future__ import annotations
 
 import argparse
+import importlib
 import logging
 import sys
 import time
@@ -42,47 +43,24 @@ log = logging.getLogger("drow-eval")
 
 
 
-def _tune(argv: list[str]) -> int:
-    from evaluation.tune import main as tune_main  # lazily: needs torch and optuna
+def _lazy(module: str) -> Callable[[list[str]], int]:
+    """The handler of a subcommand whose module (torch, optuna, simulation) is imported only
+    when the subcommand runs, so that scoring a detections file never needs them."""
 
-    return tune_main(argv)
+    def handler(argv: list[str]) -> int:
+        return importlib.import_module(module).main(argv)
 
-
-def _ablations(argv: list[str]) -> int:
-    from evaluation.ablations import main as ablations_main  # lazily: trains networks
-
-    return ablations_main(argv)
+    return handler
 
 
-def _visibility(argv: list[str]) -> int:
-    from evaluation.visibility import main as visibility_main  # lazily: simulates and detects
-
-    return visibility_main(argv)
-
-
-def _calibrate(argv: list[str]) -> int:
-    from evaluation.calibrate import main as calibrate_main  # lazily: runs the detector
-
-    return calibrate_main(argv)
-
-
-def _negatives(argv: list[str]) -> int:
-    from evaluation.negatives import main as negatives_main  # lazily: runs the detector
-
-    return negatives_main(argv)
-
-
-def _realstats(argv: list[str]) -> int:
-    from evaluation.real_stats import main as realstats_main  # lazily: reads many logs
-
-    return realstats_main(argv)
-
-
-SUBCOMMANDS: dict[str, Callable[[list[str]], int]] = {"tune": _tune, "ablations": _ablations,
-                                                      "visibility": _visibility,
-                                                      "calibrate": _calibrate,
-                                                      "negatives": _negatives,
-                                                      "realstats": _realstats}
+SUBCOMMANDS: dict[str, Callable[[list[str]], int]] = {
+    "tune": _lazy("evaluation.tune"),             # tunes the voting (needs torch and optuna)
+    "ablations": _lazy("evaluation.ablations"),   # trains networks
+    "visibility": _lazy("evaluation.visibility"),  # simulates and detects
+    "calibrate": _lazy("evaluation.calibrate"),   # runs the detector
+    "negatives": _lazy("evaluation.negatives"),   # runs the detector
+    "realstats": _lazy("evaluation.real_stats"),  # reads many logs
+}
 """name -> handler(argv) of `drow-eval NAME ...` forms."""
 
 
