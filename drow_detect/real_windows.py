@@ -29,7 +29,7 @@ from drow_detect.config import DetectorConfig
 from drow_detect.cutout import scan_cutouts
 from drow_detect.data.ground_truth import Annotations
 from drow_detect.data.mcap_io import McapLog
-from drow_detect.data.sources import scan_streams
+from drow_detect.data.sources import ODOMETRY_SCHEMA, scan_streams
 from drow_detect.scan import Scan
 from drow_detect.targets import window_targets
 
@@ -83,23 +83,42 @@ class RealWindows:
     counts: dict[str, dict[str, int]]  # per file: windows by kind
 
 
+def _refuse_moving_robot(log: McapLog, path: Path, max_move_m: float = 0.05,
+                         max_turn_rad: float = 0.035) -> None:
+    """Static structure needs a standing robot: a log whose odometry moves is refused by name."""
+    topics = [t for t, info in log.topics().items() if info.schema == ODOMETRY_SCHEMA]
+    for topic in topics:
+        poses = np.array([(p.x, p.y, p.phi) for p in log.odometry(topic)])
+        if len(poses) < 2:
+            continue
+        moved = float(np.hypot(*(poses[:, :2] - poses[0, :2]).T).max())
+        turned = float(np.abs(np.unwrap(poses[:, 2]) - poses[0, 2]).max())
+        if moved > max_move_m or turned > max_turn_rad:
+            raise ValueError(f"{path}: the robot moves ({topic}: {moved:.2f} m, "
+                             f"{np.degrees(turned):.1f} deg from its first pose); real "
+                             f"training windows need a standing robot (static structure is a "
+                             f"beam's median over the recording)")
+
+
 def recording_windows(path: str | Path, config: DetectorConfig, tolerance_m: float = 0.08,
                       clear_m: float = 0.6, min_static_share: float = 0.5,
-                      dtype: str = "float32") -> RealWindows:
+                      dtype: str = "float32", topic: str | None = None) -> RealWindows:
     """Windows of one stationary MCAP recording (labelled with a region, or unlabelled).
 
     Kept: valid beams inside the region (labels as in simulation), valid beams near a labelled
     person (a label's windows that reach out of the region), and static beams with no non-static
     return within `clear_m` (background). Everything else (possibly an unlabelled person) is left
-    out. Temporal models are not supported here (single-scan inputs).
+    out. Temporal models are not supported here (single-scan inputs). `topic`: the LaserScan
+    topic of a log with several; a log whose odometry moves is refused.
     """
     path = Path(path)
     if config.temporal.scans > 1:
         raise ValueError(f"{path}: real stationary recordings give single-scan windows only; "
                          f"the config is temporal ({config.temporal.scans} scans)")
     log = McapLog(path)
+    _refuse_moving_robot(log, path)
     region = log.region()
-    items = [(scan, ann) for stream in scan_streams(path, False)
+    items = [(scan, ann) for stream in scan_streams(path, False, topic)
              for scan, _, ann in stream]
     if not items:
         raise ValueError(f"{path}: no scans")
@@ -153,9 +172,11 @@ def recording_windows(path: str | Path, config: DetectorConfig, tolerance_m: flo
 
 def real_windows(paths: list[str] | tuple[str, ...], config: DetectorConfig,
                  tolerance_m: float = 0.08, clear_m: float = 0.6, min_static_share: float = 0.5,
-                 dtype: str = "float32") -> RealWindows:
-    """`recording_windows` of several recordings, concatenated."""
-    parts = [recording_windows(p, config, tolerance_m, clear_m, min_static_share, dtype)
+                 dtype: str = "float32", topics: dict[str, str] | None = None) -> RealWindows:
+    """`recording_windows` of several recordings, concatenated (`topics`: a file's scan topic)."""
+    topics = topics or {}
+    parts = [recording_windows(p, config, tolerance_m, clear_m, min_static_share, dtype,
+                               topics.get(str(p)))
              for p in paths]
     if not parts:
         raise ValueError("no real recordings given")

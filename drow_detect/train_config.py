@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from drow_detect.yaml_config import FrozenConfig, load_config, repo_config_dir
 
@@ -36,6 +36,9 @@ class RealDataConfig(FrozenConfig):
     val_files: tuple[str, ...] = ()
     """Real recordings whose windows give a second validation loss (a tuning file, never a
     validation-only one); the best checkpoint then minimises the mean of both losses."""
+    topics: dict[str, str] = {}
+    """The LaserScan topic to read, per file of `files` / `val_files` that has several (e.g. the
+    CARMEN corridor's /RAWLASER1); a file with one scan topic needs no entry."""
     share: float = Field(0.25, ge=0, le=1)
     """Share of each batch's object windows, and of its background windows, drawn from the real
     windows (the rest: from `train_data`)."""
@@ -50,6 +53,14 @@ class RealDataConfig(FrozenConfig):
     """A static beam is background only if no moving return lies within this distance."""
     min_static_share: float = Field(0.5, gt=0, le=1)
     """A beam must read its median in this share of the scans to have a trusted background."""
+
+    @model_validator(mode="after")
+    def _topics_name_files(self) -> "RealDataConfig":
+        unknown = sorted(set(self.topics) - set(self.files) - set(self.val_files))
+        if unknown:
+            raise ValueError(f"real.topics names files that are in neither real.files nor "
+                             f"real.val_files: {unknown}")
+        return self
 
 
 class TrainConfig(FrozenConfig):

@@ -165,3 +165,45 @@ def test_an_unannotated_scan_of_a_labelled_file_gives_static_background_only(tmp
     # doc's limitation)
     assert (rw.labels > 0).sum() == 5 * 10
     assert rw.in_region.sum() == 10 * rw.counts[str(path)]["region"] // 10
+
+
+def _write_two_lasers(path, odometry: list[tuple[float, float, float]] | None = None, n: int = 20):
+    """A log with two LaserScan topics (a wall, and the second laser 1 m nearer), and odometry."""
+    with McapLogWriter(path) as w:
+        for i in range(n):
+            s = _scan(i, None, None)
+            w.write_scan("/front", s)
+            near = Scan(s.ranges - 1.0, A0, INC, 0.05, 29.0, stamp=s.stamp, frame_id="laser2",
+                        seq=i)
+            w.write_scan("/back", near)
+            if odometry is not None:
+                w.write_odometry("/odom", s.stamp, *odometry[i % len(odometry)])
+
+
+def test_a_log_with_several_lasers_reads_the_named_topic(tmp_path):
+    path = tmp_path / "two.mcap"
+    _write_two_lasers(path, odometry=[(1.0, 2.0, 0.3)])  # odometry that stands still
+    with pytest.raises(ValueError, match="choose a LaserScan topic"):
+        recording_windows(path, DetectorConfig())
+    front = recording_windows(path, DetectorConfig(), topic="/front")
+    back = recording_windows(path, DetectorConfig(), topic="/back")
+    assert front.n_scans == back.n_scans == 20
+    # the two lasers see the wall at different depths: the windows differ
+    assert not np.allclose(front.windows[:100], back.windows[:100])
+
+
+def test_a_moving_robot_is_refused_by_name(tmp_path):
+    path = tmp_path / "moving.mcap"
+    _write_two_lasers(path, odometry=[(0.1 * i, 0.0, 0.0) for i in range(20)])
+    with pytest.raises(ValueError, match=r"moving.mcap: the robot moves \(/odom: 1.90 m"):
+        recording_windows(path, DetectorConfig(), topic="/front")
+
+
+def test_real_topics_must_name_a_configured_file():
+    from pydantic import ValidationError
+
+    from drow_detect.train_config import RealDataConfig
+    ok = RealDataConfig(files=("a.mcap",), topics={"a.mcap": "/scan"})
+    assert ok.topics == {"a.mcap": "/scan"}
+    with pytest.raises(ValidationError, match="b.mcap"):
+        RealDataConfig(files=("a.mcap",), topics={"b.mcap": "/scan"})
