@@ -65,3 +65,4 @@ inference:
   fast: true                # folded batch-norm, frozen channels-last GEMM network (same results within float tolerance)
   num_threads: 0            # torch intra-op threads set by the Detector; 0 keeps torch's setting
   max_batch_windows: 8192   # windows per network call
+  max_beams: 8192           # scans with more beams are refused (bounded time per scan)

@@ -15,6 +15,7 @@ import torch
 from torch import nn
 
 from drow_detect.config import DetectorConfig
+from drow_detect.outputs import atomic_output
 from drow_detect.yaml_config import ConfigError, config_from_mapping
 
 FORMAT_VERSION = 1
@@ -27,14 +28,14 @@ class CheckpointError(ValueError):
 def save_checkpoint(path: str | Path, model: nn.Module, config: DetectorConfig) -> Path:
     """Write `model`'s weights (moved to CPU) with `config` to `path`; returns the path."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     state = {k: v.detach().cpu().clone() for k, v in model.state_dict().items()}
-    torch.save({
-        "format_version": FORMAT_VERSION,
-        "classes": list(config.classes),
-        "config": config.model_dump(mode="json"),
-        "state_dict": state,
-    }, path)
+    with atomic_output(path, mode="wb") as fp:  # an interrupted save leaves the old file
+        torch.save({
+            "format_version": FORMAT_VERSION,
+            "classes": list(config.classes),
+            "config": config.model_dump(mode="json"),
+            "state_dict": state,
+        }, fp)
     return path
 
 
@@ -50,7 +51,9 @@ def load_checkpoint(path: str | Path, classes: Sequence[str] | None = None
     try:
         data = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # pickle/zip errors come in many types
-        raise CheckpointError(f"{path}: not a loadable DROW checkpoint: {exc}") from exc
+        # torch's own text (advice on weights_only, a stray KeyError) says nothing about the file
+        raise CheckpointError(f"{path}: not a DROW checkpoint (torch.load cannot read it as "
+                              f"a weights-only checkpoint: {type(exc).__name__})") from None
     if not isinstance(data, dict):
         raise CheckpointError(f"{path}: a DROW checkpoint is a dict, got {type(data).__name__}")
     missing = [k for k in ("format_version", "classes", "config", "state_dict") if k not in data]

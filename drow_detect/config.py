@@ -179,6 +179,9 @@ class InferenceConfig(FrozenConfig):
     """torch intra-op threads to set when a Detector is built; 0 leaves torch's setting."""
     max_batch_windows: int = Field(8192, ge=1)
     """Windows per network call (bounds memory when many scans are batched)."""
+    max_beams: int = Field(8192, ge=1)
+    """Scans with more beams are refused (bounded time per scan: a 100,000-beam message from a
+    faulty driver would take seconds); real 2D lasers have at most a few thousand."""
 
 
 class DetectorConfig(FrozenConfig):

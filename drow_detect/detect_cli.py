@@ -25,6 +25,8 @@ from drow_detect.data.mcap_io import McapLog
 from drow_detect.data.sources import scan_streams, stream_inputs
 from drow_detect.detections_io import ScanDetections, dumps_line
 from drow_detect.detector import Detector
+from drow_detect.outputs import (atomic_output, check_output_file, check_output_folder, one_line,
+                                 os_error)
 from drow_detect.scan import Scan
 
 
@@ -41,6 +43,11 @@ def iter_scans(path: Path, topic: str | None, config: DetectorConfig | None = No
         for scan in McapLog(path).scans(topic):
             yield scan, None, None
         return
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such file or folder")
+    if path.is_file() and not path.name.endswith(CSV_SUFFIX):
+        raise ValueError(f"{path}: not an input drow-detect reads (a DROW split folder, a "
+                         f"<stem>{CSV_SUFFIX} recording or an .mcap log)")
     recordings = ([read_recording(path)] if path.name.endswith(CSV_SUFFIX)
                   else read_split(path))
     for rec in recordings:
@@ -66,6 +73,17 @@ def _batches(first: tuple, scans: Iterator, size: int) -> Iterator[list]:
         yield batch
 
 
+def _at_least_one(text: str) -> int:
+    """argparse type: an integer >= 1 (a count of scans)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="drow-detect", description=__doc__)
     p.add_argument("input", type=Path, help="DROW split folder, <stem>.bag.csv, or .mcap log")
@@ -74,11 +92,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--topic", help="LaserScan topic of an MCAP log (needed if it has several)")
     add_temporal_arguments(p)
     p.add_argument("--device", default="cpu", help="cpu (default) or cuda")
-    p.add_argument("--batch", type=int, default=8, help="scans per network call")
+    p.add_argument("--batch", type=_at_least_one, default=8, help="scans per network call")
     p.add_argument("--plot", type=Path, metavar="DIR", help="write PNGs of scans here")
-    p.add_argument("--plot-every", type=int, default=100, metavar="N",
+    p.add_argument("--plot-every", type=_at_least_one, default=100, metavar="N",
                    help="with --plot: draw every N-th scan and every annotated one (default 100)")
-    p.add_argument("--max-scans", type=int, help="stop after this many scans")
+    p.add_argument("--max-scans", type=_at_least_one, help="stop after this many scans")
     p.add_argument("--all", action="store_true",
                    help="write every detection, also those below their class's operating "
                         "threshold (calibration.thresholds); for PR curves and trackers")
@@ -86,6 +104,9 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     n = n_det = 0
     try:
+        check_output_file(args.out, [args.input, args.model])
+        if args.plot:
+            check_output_folder(args.plot, [args.input, args.model, args.out])
         detector = apply_temporal_arguments(Detector.load(args.model, device=args.device), args)
         scans = iter_scans(args.input, args.topic, detector.config, args.odom_topic,
                            args.stationary)
@@ -94,16 +115,16 @@ def main(argv: list[str] | None = None) -> int:
         first = next(scans, None)  # open and check the input before creating the output
         if first is None:
             raise ValueError(f"{args.input}: no scans")
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        with args.out.open("w") as fp, tqdm(unit="scan", desc="drow-detect") as bar:
-            for pending in _batches(first, scans, max(args.batch, 1)):
+        with atomic_output(args.out, [args.input, args.model]) as fp, \
+                tqdm(unit="scan", desc="drow-detect") as bar:
+            for pending in _batches(first, scans, args.batch):
                 inputs = [ch for _, _, ch in pending] if detector.temporal else None
                 results = detector.detect_batch([s for s, _, _ in pending], inputs)
                 for (scan, ann, _), dets in zip(pending, results):
                     dets = dets if args.all else detector.published(dets)
                     fp.write(dumps_line(ScanDetections(scan.seq, scan.stamp, scan.frame_id,
                                                        tuple(dets))) + "\n")
-                    if args.plot and (ann is not None or n % max(args.plot_every, 1) == 0):
+                    if args.plot and (ann is not None or n % args.plot_every == 0):
                         from drow_detect.plot import plot_detections
 
                         name = f"{scan.frame_id.strip('/').replace('/', '_')}_{scan.seq:06d}.png"
@@ -111,9 +132,12 @@ def main(argv: list[str] | None = None) -> int:
                     n += 1
                     n_det += len(dets)
                 bar.update(len(pending))
-    except (FileNotFoundError, ValueError, RuntimeError) as exc:
-        done = f" (after writing {n} scans to {args.out})" if n else ""
-        print(f"drow-detect: error: {exc}{done}", file=sys.stderr)
+    except (ValueError, RuntimeError) as exc:
+        done = (f"; the output is partial: {n} scans written to {args.out}" if n else "")
+        print(f"drow-detect: error: {one_line(exc)}{done}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"drow-detect: error: {os_error(exc, args.out)}", file=sys.stderr)
         return 2
     print(f"drow-detect: {n} scans, {n_det} detections -> {args.out}")
     return 0

@@ -137,6 +137,13 @@ class Detector:
         return self.config.temporal.scans > 1
 
     def _check_inputs(self, scans: Sequence[Scan], inputs: Sequence[np.ndarray] | None) -> None:
+        cap = self.config.inference.max_beams
+        for s in scans:
+            if s.n_beams > cap:
+                raise ValueError(f"scan at stamp {s.stamp:.6f} (frame '{s.frame_id}'): "
+                                 f"{s.n_beams} beams, more than inference.max_beams = {cap} "
+                                 f"(a laser fault or a wrong message; raise the cap in the "
+                                 f"detector config if the laser really has that many)")
         t = self.config.temporal.scans
         if inputs is None:
             if t > 1:

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from drow_detect.train_config import default_train_config_path, load_train_config
 from drow_detect.training import train
+from drow_detect.outputs import check_output_folder
 from drow_detect.yaml_config import ConfigError
 
 
@@ -27,6 +28,8 @@ def main(argv: list[str] | None = None) -> int:
         cfg = load_train_config(args.config)
         if args.epochs is not None:
             cfg = cfg.model_copy(update={"epochs": args.epochs})
+        check_output_folder(args.out, [args.config, *cfg.train_data, *cfg.val_data,
+                                       cfg.init_weights, *cfg.real.files, *cfg.real.val_files])
         history = train(cfg, args.out, resume=args.resume, progress=not args.quiet)
     except (ConfigError, FileNotFoundError, ValueError) as exc:
         print(f"drow-train: error: {exc}", file=sys.stderr)

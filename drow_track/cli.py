@@ -13,8 +13,9 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from .config import ConfigError, TrackerConfig, default_config_path, load_config
-from .io_jsonl import FormatError, read_detections, track_record, write_jsonl
+from .config import TrackerConfig, default_config_path, load_config
+from .io_jsonl import FormatError, iter_detections, track_record, write_jsonl
+from .outputs import OutputError, check_output, replacing_output
 from .tracker import Tracker
 
 """The project's shipped tracker YAML (present in a source checkout)."""
@@ -37,36 +38,66 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _plot_path(path: str | None, inputs: list[str | None]) -> Path | None:
+    """The --plot path, checked before tracking: a format matplotlib writes, not an input."""
+    if path is None:
+        return None
+    out = check_output(path, inputs)
+    from matplotlib.figure import Figure
+
+    formats = Figure().canvas.get_supported_filetypes()
+    if out.suffix.lower().lstrip(".") not in formats:
+        raise OutputError(f"{out}: --plot writes an image; use a name ending in one of "
+                          f"{', '.join('.' + f for f in sorted(formats))} (e.g. .png)")
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point; returns the exit status (2 on bad input or config)."""
+    """Entry point; returns the exit status (2 on bad input, config or output)."""
     args = build_parser().parse_args(argv)
+    n = 0
     try:
         default = default_config_path()
         config_path = args.config or (default if default.is_file() else None)
+        inputs = [args.detections, config_path]
+        out = check_output(args.out, inputs)
+        plot = _plot_path(args.plot, [*inputs, args.out])
+        if plot is not None and plot.absolute() == out.absolute():
+            raise OutputError(f"{plot}: --plot and --out are the same file")
         cfg = load_config(config_path) if config_path else TrackerConfig()
-        scans = read_detections(args.detections, cfg.classes.names, args.drop_unknown_classes,
+        if not Path(args.detections).is_file():
+            raise FileNotFoundError(f"{args.detections}: no such detections file")
+        scans = iter_detections(args.detections, cfg.classes.names, args.drop_unknown_classes,
                                 args.assume_fixed_frame)
         tracker = Tracker(cfg)
-        records = []
-        out = Path(args.out)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        with out.open("w") as f:
-            for scan in tqdm(scans, desc="tracking", unit="scan", disable=len(scans) < 500):
+        records, kept = [], []
+        with replacing_output(out, inputs) as f:
+            for scan in tqdm(scans, desc="tracking", unit="scan", mininterval=1.0,
+                             disable=None):
                 sensor = scan.pose[:2] if scan.pose is not None else None
                 tracks = tracker.step(scan.stamp, scan.detections, args.include_tentative, sensor)
                 rec = track_record(scan.seq, scan.stamp, tracks)
                 write_jsonl(f, rec)
-                records.append(rec)
+                n += 1
+                if plot is not None:
+                    records.append(rec)
+                    kept.append(scan)
         if tracker.out_of_order:
             print(f"drow-track: refused {tracker.out_of_order} out-of-order scans (their lines "
                   f"repeat the previous tracks)", file=sys.stderr)
-        if args.plot:
+        if plot is not None:
             from .plot import plot_tracks
 
-            Path(args.plot).parent.mkdir(parents=True, exist_ok=True)
-            plot_tracks(records, args.plot, scans)
-    except (ConfigError, FormatError, OSError) as exc:
-        print(f"drow-track: error: {exc}", file=sys.stderr)
+            plot_tracks(records, plot, kept)
+    except ValueError as exc:  # ConfigError, FormatError, OutputError and bad values
+        partial = f"; the output is partial: {n} scans written to {args.out}" if n else ""
+        print(f"drow-track: error: {exc}{partial}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        name = exc.filename if exc.filename is not None else args.out
+        reason = exc.strerror or str(exc)
+        print(f"drow-track: error: {name}: {reason}" if exc.strerror else
+              f"drow-track: error: {reason}", file=sys.stderr)
         return 2
     return 0
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
@@ -65,6 +65,8 @@ def _parse_detection(d: Any, i: int, classes: Sequence[str], drop_unknown: bool)
     p = {k: _num(v, f"detections[{i}].probs.{k}") for k, v in probs.items()}
     if cls is None and p:
         cls = max(p, key=p.__getitem__)
+    elif cls is not None and not p:
+        p = {cls: 1.0}  # a class without probabilities: that class (not a uniform tie)
     return Detection(x, y, score, p, cls)
 
 
@@ -117,22 +119,40 @@ def parse_scan_line(text: str, classes: Sequence[str], drop_unknown: bool = Fals
     return ScanRecord(seq, stamp, frame_id, dets, pose)
 
 
+def iter_detections(
+    path: str | Path, classes: Sequence[str], drop_unknown: bool = False,
+    assume_fixed: bool = False,
+) -> Iterator[ScanRecord]:
+    """The scans of a detections JSON Lines file in order, streamed: every good line is yielded
+    before a bad one raises `FormatError` (file:line). Blank lines are skipped; text that is not
+    UTF-8 (a binary file) is a bad line."""
+    path = Path(path)
+    for lineno, line in _text_lines(path):
+        try:
+            yield parse_scan_line(line, classes, drop_unknown, assume_fixed)
+        except ValueError as exc:
+            raise FormatError(f"{path}:{lineno}: {exc}") from None
+
+
+def _text_lines(path: Path) -> Iterator[tuple[int, str]]:
+    """(line number, line) of the non-blank lines; not UTF-8 is a `FormatError` at its line."""
+    with path.open("rb") as f:
+        for lineno, raw in enumerate(f, 1):
+            try:
+                line = raw.decode("utf-8")
+            except UnicodeDecodeError:
+                raise FormatError(f"{path}:{lineno}: not UTF-8 text (a binary or corrupt "
+                                  f"file)") from None
+            if line.strip():
+                yield lineno, line
+
+
 def read_detections(
     path: str | Path, classes: Sequence[str], drop_unknown: bool = False,
     assume_fixed: bool = False,
 ) -> list[ScanRecord]:
-    """All scans of a detections JSON Lines file; blank lines are skipped."""
-    path = Path(path)
-    out = []
-    with path.open() as f:
-        for lineno, line in enumerate(f, 1):
-            if not line.strip():
-                continue
-            try:
-                out.append(parse_scan_line(line, classes, drop_unknown, assume_fixed))
-            except ValueError as exc:
-                raise FormatError(f"{path}:{lineno}: {exc}") from None
-    return out
+    """All scans of a detections JSON Lines file (`iter_detections`)."""
+    return list(iter_detections(path, classes, drop_unknown, assume_fixed))
 
 
 def detection_record(seq: int, stamp: float, dets: Iterable[Detection], frame_id: str = FIXED_FRAME,
@@ -165,15 +185,12 @@ def read_tracks(path: str | Path) -> list[dict]:
     """The records of a tracks JSON Lines file (for plots and tests)."""
     path = Path(path)
     out = []
-    with path.open() as f:
-        for lineno, line in enumerate(f, 1):
-            if not line.strip():
-                continue
-            try:
-                rec = json.loads(line)
-            except json.JSONDecodeError as exc:
-                raise FormatError(f"{path}:{lineno}: not valid JSON: {exc.msg}") from None
-            if not isinstance(rec, dict) or not isinstance(rec.get("tracks"), list):
-                raise FormatError(f"{path}:{lineno}: line must be an object with a 'tracks' list")
-            out.append(rec)
+    for lineno, line in _text_lines(path):
+        try:
+            rec = json.loads(line)
+        except json.JSONDecodeError as exc:
+            raise FormatError(f"{path}:{lineno}: not valid JSON: {exc.msg}") from None
+        if not isinstance(rec, dict) or not isinstance(rec.get("tracks"), list):
+            raise FormatError(f"{path}:{lineno}: line must be an object with a 'tracks' list")
+        out.append(rec)
     return out

@@ -34,5 +34,6 @@ def plot_tracks(records: list[dict], path: str | Path, scans: list[ScanRecord] |
     ax.set_xlabel("x in odom (m)")
     ax.set_ylabel("y in odom (m)")
     ax.set_title(f"{len(paths)} tracks")
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=100)
     plt.close(fig)

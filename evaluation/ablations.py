@@ -20,6 +20,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from drow_detect.outputs import check_output_folder  # noqa: E402
 from drow_detect.checkpoint import save_checkpoint  # noqa: E402
 from drow_detect.config import DetectorConfig, load_detector_config  # noqa: E402
 from drow_detect.detector import Detector  # noqa: E402
@@ -145,6 +146,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("-q", "--quiet", action="store_true")
     args = p.parse_args(list(argv) if argv is not None else None)
     try:
+        check_output_folder(args.out, [args.train, args.val, args.test, args.config,
+                                       args.detector_config, args.train_config])
         eval_cfg = load_evaluation_config(args.config)
         base_det = load_detector_config(args.detector_config)
         base_train = load_train_config(args.train_config).model_copy(update={

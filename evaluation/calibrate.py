@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from drow_detect.outputs import check_output_file
 from drow_detect.calibration import (calibrated, expected_calibration_error, features,
                                      fit_logistic)
 from drow_detect.config import CalibrationConfig
@@ -314,6 +315,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     from evaluation.config import load_evaluation_config
 
     try:
+        for side in (args.out, args.out.with_suffix(".calibration.json"),
+                     args.out.with_suffix(".reliability.png")):
+            check_output_file(side, [args.model, *args.data, args.config])
         cfg = load_evaluation_config(args.config)
         detector = Detector.load(args.model)
         raw = detector.with_calibration(CalibrationConfig())

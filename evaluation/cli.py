@@ -25,6 +25,7 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from drow_detect.outputs import check_output_folder, os_error
 from drow_detect.cli_options import add_temporal_arguments, apply_temporal_arguments
 from drow_detect.data.sources import mcap_folder
 from drow_detect.yaml_config import config_from_mapping
@@ -177,6 +178,7 @@ def load_frames(args: argparse.Namespace, cfg) -> tuple[EvalFrames, str, dict[st
 
 
 def run(args: argparse.Namespace) -> int:
+    check_output_folder(args.out, [args.data, args.model, args.detections, args.config])
     cfg = load_evaluation_config(args.config)
     overrides = cfg.model_dump(mode="json")
     if args.threshold is not None:
@@ -223,8 +225,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                         format="%(name)s: %(message)s")
     try:
         return run(args)
-    except (ValueError, OSError, RuntimeError) as exc:  # format, config and data errors
+    except (ValueError, RuntimeError) as exc:  # format, config, data and output errors
         print(f"drow-eval: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"drow-eval: error: {os_error(exc, args.out)}", file=sys.stderr)
         return 2
 
 

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from drow_detect.outputs import check_output_folder
 from drow_detect.data.mcap_io import McapLog
 from drow_detect.detector import Detection, Detector
 
@@ -126,6 +127,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
                         format="%(name)s: %(message)s")
     try:
+        check_output_folder(args.out, [args.data, args.model])
         detector = Detector.load(args.model)
         topics = args.topics or McapLog(args.data).scan_topics()
         result, panels = {}, []

@@ -32,6 +32,7 @@ from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
+from drow_detect.outputs import OutputError, check_output_folder
 
 CLASS_RADIUS = {"person": 0.35, "walker": 0.55, "wheelchair": 0.65}
 DIST_BINS = np.arange(0.0, 9.0, 1.0)  # 0-1, 1-2, ..., 7-8 m
@@ -276,8 +277,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         sources = [(n, f, "real") for n, f in _sources(args.real)] + \
                   [(n, f, "sim") for n, f in _sources(args.sim)]
-    except FileNotFoundError as exc:
-        print(f"drow-eval {exc}", file=sys.stderr)
+        check_output_folder(args.out, [f for _, files, _ in sources for f in files])
+    except (FileNotFoundError, OutputError) as exc:
+        print(f"drow-eval realstats: error: {exc}", file=sys.stderr)
         return 2
     stats, kinds = {}, {}
     for name, files, kind in sources:

@@ -26,6 +26,7 @@ from typing import Sequence
 import numpy as np
 from tqdm import tqdm
 
+from drow_detect.outputs import check_output_file
 from drow_detect.checkpoint import save_checkpoint
 from drow_detect.config import BACKGROUND, CalibrationConfig, VotingConfig
 from drow_detect.data.ground_truth import Annotations
@@ -202,6 +203,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("-q", "--quiet", action="store_true")
     args = p.parse_args(list(argv) if argv is not None else None)
     try:
+        check_output_file(args.out, [args.model, *args.data, args.config])
+        check_output_file(args.out.with_suffix(".tuning.json"), [args.model, *args.data])
         per_class = load_evaluation_config(args.config).per_class
         detector = apply_temporal_arguments(Detector.load(args.model), args)
         if detector.config.calibration != CalibrationConfig():

@@ -3,8 +3,10 @@
 A split folder holds recordings ``<stem>.bag.csv`` (``seq,t,r_0..r_449``) with ``.bag.wc``,
 ``.bag.wa``, ``.bag.wp`` (``seq,[[r,phi],...]`` on annotated scans only) and ``.bag.odom2``
 (``seq,t,x,y,phi``). The simulator adds ``.bag.gt.jsonl`` (full ground truth with identities).
-Malformed lines raise `DrowFormatError` naming the file and line; a missing ``.wp`` or
-``.odom2`` is allowed (older releases lack them) and reported in `Recording.missing`.
+Malformed lines raise `DrowFormatError` naming the file and line (also a binary file, and a last
+line without its newline: a truncated file); a missing ``.wp`` or ``.odom2`` is allowed (older
+releases lack them) and reported in `Recording.missing`; a missing ``.wc`` or ``.wa`` is an error
+(dropping a class would change the metrics).
 """
 
 from __future__ import annotations
@@ -26,6 +28,8 @@ log = logging.getLogger(__name__)
 CSV_SUFFIX = ".bag.csv"
 ODOM_SUFFIX = ".odom2"
 GT_SUFFIX = ".gt.jsonl"
+OPTIONAL_CLASS_FILES = ("person",)
+"""Classes whose annotation file may be missing: older DROW releases have no ``.wp``."""
 
 
 class DrowFormatError(ValueError):
@@ -80,8 +84,21 @@ def _parse_annotation_line(line: str, path: Path, lineno: int) -> tuple[int, np.
 
 
 def _lines(path: Path) -> Iterator[tuple[int, str]]:
-    with path.open() as f:
-        for lineno, line in enumerate(f, start=1):
+    """(line number, stripped text) of every non-blank line. Text that is not UTF-8 (a binary
+    file) and a last line without its newline (a truncated file: ``2.068`` cut to ``2.`` would
+    still parse) are errors naming the file and line; the lines before them are yielded first."""
+    with path.open("rb") as f:
+        for lineno, raw in enumerate(f, start=1):
+            try:
+                line = raw.decode("utf-8")
+            except UnicodeDecodeError:
+                raise DrowFormatError(f"{_where(path, lineno)}: not UTF-8 text (a binary or "
+                                      f"corrupt file)") from None
+            if not line.endswith("\n"):
+                if line.strip():
+                    raise DrowFormatError(f"{_where(path, lineno)}: the last line ends without "
+                                          f"a newline: the file is truncated")
+                return
             line = line.strip()
             if line:
                 yield lineno, line
@@ -195,8 +212,13 @@ def read_recording(csv_path: str | Path) -> Recording:
         path = base.with_name(base.name + CLASS_FILE_SUFFIX[cls])
         if path.is_file():
             per_class[cls] = read_annotation_file(path)
-        else:
+        elif cls in OPTIONAL_CLASS_FILES:
             missing.append(path.name)
+        else:
+            raise DrowFormatError(f"{path}: missing; a DROW recording needs its "
+                                  f"{CLASS_FILE_SUFFIX[cls]} annotations (only "
+                                  f"{', '.join(CLASS_FILE_SUFFIX[c] for c in OPTIONAL_CLASS_FILES)}"
+                                  f" and {ODOM_SUFFIX} may be missing)")
     seqs = set().union(*per_class.values()) if per_class else set()
     for cls, by_seq in per_class.items():
         lacking = seqs - by_seq.keys()

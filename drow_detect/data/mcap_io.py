@@ -247,13 +247,17 @@ class McapLog:
 
 
 class McapLogWriter:
-    """Write a ROS 2 MCAP log with standard message types (opens in Foxglove, `ros2 bag play`)."""
+    """Write a ROS 2 MCAP log with standard message types (opens in Foxglove, `ros2 bag play`).
+
+    Every chunk carries the CRC-32 of its content (zstd-compressed), which `McapLog` checks, so a
+    flipped byte in a log the project wrote is an error naming the file, never a plausible range.
+    """
 
     def __init__(self, path: str | Path, chunk_size: int = 1024 * 1024) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file = self.path.open("wb")
-        self._writer = Ros2Writer(self._file, chunk_size=chunk_size)
+        self._writer = Ros2Writer(self._file, chunk_size=chunk_size, enable_crcs=True)
         self._schemas: dict[str, Any] = {}
         self._closed = False
 

@@ -19,6 +19,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from drow_detect.outputs import OutputError, prepare_output_folder
 from drow_detect.yaml_config import ConfigError
 from evaluation.sim.config import load_sim_config, with_protocol
 from evaluation.sim.simulator import Recording, SimFrame, recordings
@@ -126,7 +127,11 @@ def main(argv: list[str] | None = None) -> int:
             print(f"drow-sim: {problem}", file=sys.stderr)
             return 2
     split_dir = args.out / args.split
-    split_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        prepare_output_folder(split_dir, [args.config])
+    except OutputError as exc:
+        print(f"drow-sim: error: {exc}", file=sys.stderr)
+        return 2
     write = _write_drow if args.format == "drow" else _write_mcap
     totals: Counter[str] = Counter()
     n_annotated = 0

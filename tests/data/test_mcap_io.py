@@ -116,3 +116,35 @@ def test_topic_choice(tmp_path, realdata):
         next(log.scans("/nope"))
     with pytest.raises(FileNotFoundError, match="no such MCAP file"):
         McapLog(tmp_path / "missing.mcap")
+
+
+def _chunks(path):
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+    with open(path, "rb") as f:
+        return [r for r in StreamReader(f, emit_chunks=True).records if isinstance(r, Chunk)]
+
+
+def test_every_chunk_the_project_writes_carries_a_crc(tmp_path):
+    path = tmp_path / "log.mcap"
+    _write_log(path, n=200)
+    chunks = _chunks(path)
+    assert len(chunks) > 3
+    assert all(c.uncompressed_crc != 0 and c.compression == "zstd" for c in chunks)
+
+
+def test_a_flipped_byte_anywhere_in_a_chunk_is_an_error_naming_the_file(tmp_path):
+    path = tmp_path / "log.mcap"
+    _write_log(path, n=60)
+    data = path.read_bytes()
+    payload = _chunks(path)[1].data
+    start = data.index(payload)
+    rng = np.random.default_rng(0)
+    for offset in sorted(rng.choice(len(payload), size=12, replace=False)):
+        bad = bytearray(data)
+        bad[start + offset] ^= 0x10
+        bad_path = tmp_path / f"flip{offset}.mcap"
+        bad_path.write_bytes(bytes(bad))
+        with pytest.raises(McapReadError, match=f"flip{offset}.mcap: truncated or corrupt"):
+            for _ in McapLog(bad_path).scans("/scan"):
+                pass

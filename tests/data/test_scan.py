@@ -78,3 +78,13 @@ def test_scan_is_immutable_and_replace_copies():
         s.ranges[0] = 3.0
     s2 = s.replace(stamp=3.0)
     assert s2.stamp == 3.0 and s2.same_geometry(s) and s2 != s
+
+
+def test_a_reading_above_range_max_is_no_return():
+    """A flipped byte in a log without CRCs can turn inf into 3.4e38: above range_max it is no
+    return, never an obstacle."""
+    import numpy as np
+    from drow_detect.scan import Scan
+    s = Scan(np.array([3.4e38, 29.0, 29.0001, 5.0]), 0.0, 0.01, 0.05, 29.0)
+    assert s.valid.tolist() == [False, True, False, True]
+    assert len(s.points()) == 2

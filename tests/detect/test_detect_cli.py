@@ -96,8 +96,9 @@ def test_detect_cli_writes_every_readable_scan_of_a_truncated_log(tmp_path, caps
     size = str(len(readable)) if batch == "full" else batch
     assert main([str(cut), "--out", str(out), "--model", str(ckpt), "--batch", size]) == 2
     err = capsys.readouterr().err
-    assert "cut.mcap" in err and f"after writing {len(readable)} scans" in err
+    assert "cut.mcap" in err and f"the output is partial: {len(readable)} scans written" in err
     assert [l.seq for l in read_jsonl(out)] == readable
+    assert [p.name for p in tmp_path.iterdir() if p.name.endswith(".partial")] == []
 
 
 def test_writer_numbers_scans_without_seq(tmp_path):
@@ -143,3 +144,72 @@ def test_temporal_model_on_a_log_without_odometry_needs_stationary(tmp_path):
     assert main([str(log), "--out", str(out), "--model", str(ckpt)]) == 2
     assert main([str(log), "--out", str(out), "--model", str(ckpt), "--stationary"]) == 0
     assert len(list(read_jsonl(out))) == 5
+
+
+def _one_scan_log(path):
+    with McapLogWriter(path) as w:
+        for s in _scans(3):
+            w.write_scan("/scan", s)
+    return path
+
+
+@pytest.mark.parametrize("case", ["input", "input_other_path", "model", "folder", "under_file",
+                                  "plot_under_file"])
+def test_detect_cli_refuses_bad_outputs_and_never_touches_its_input(tmp_path, capsys, case):
+    ckpt = save_checkpoint(tmp_path / "m.pt", random_net(3), DetectorConfig())
+    log = _one_scan_log(tmp_path / "x.mcap")
+    before, model_before = log.read_bytes(), ckpt.read_bytes()
+    out = {"input": str(log), "input_other_path": str(tmp_path / "." / ".." / tmp_path.name /
+                                                     "x.mcap"),
+           "model": str(ckpt), "folder": str(tmp_path), "under_file": str(log / "d.jsonl"),
+           "plot_under_file": str(tmp_path / "d.jsonl")}[case]
+    extra = ["--plot", str(log / "png")] if case == "plot_under_file" else []
+    assert main([str(log), "--out", out, "--model", str(ckpt), *extra]) == 2
+    err = capsys.readouterr().err.strip()
+    expected = {"input": "is an input of this run", "input_other_path": "is an input of this run",
+                "model": "is an input of this run", "folder": "is a folder",
+                "under_file": "is a file, not a folder", "plot_under_file": "is a file, not a folder"}
+    assert err.startswith("drow-detect: error: ") and expected[case] in err
+    assert len(err.splitlines()) == 1
+    assert log.read_bytes() == before and ckpt.read_bytes() == model_before
+    assert not (tmp_path / "d.jsonl").exists()
+
+
+def test_detect_cli_one_line_errors_for_unwritable_and_unreadable(tmp_path, capsys):
+    import os
+    ckpt = save_checkpoint(tmp_path / "m.pt", random_net(3), DetectorConfig())
+    log = _one_scan_log(tmp_path / "x.mcap")
+    cases = [([str(log), "--out", os.devnull, "--model", str(ckpt)], 0, None)]
+    if os.path.exists("/dev/full"):
+        cases.append(([str(log), "--out", "/dev/full", "--model", str(ckpt)], 2,
+                      "/dev/full: No space left on device"))
+    text = tmp_path / "notes.txt"
+    text.write_text("hello\n")
+    garbage = tmp_path / "garbage.pt"
+    garbage.write_bytes(bytes(range(256)) * 8)
+    cases += [([str(text), "--out", str(tmp_path / "d.jsonl"), "--model", str(ckpt)], 2,
+               "notes.txt: not an input drow-detect reads"),
+              ([str(log), "--out", str(tmp_path / "d.jsonl"), "--model", str(garbage)], 2,
+               "garbage.pt: not a DROW checkpoint")]
+    for argv, rc, message in cases:
+        assert main(argv) == rc
+        err = capsys.readouterr().err.strip()
+        if message is not None:  # the progress bar may come first; the error is one line
+            assert message in err.splitlines()[-1] and "Traceback" not in err, err
+            assert err.splitlines()[-1].startswith("drow-detect: error: ")
+            assert "weights_only" not in err
+
+
+def test_detect_cli_rejects_counts_below_one(tmp_path, capsys):
+    with pytest.raises(SystemExit) as e:
+        main([str(tmp_path / "x.mcap"), "--out", "d.jsonl", "--max-scans", "-1"])
+    assert e.value.code == 2
+    assert "--max-scans: must be at least 1, got -1" in capsys.readouterr().err
+
+
+def test_a_scan_with_more_beams_than_the_cap_is_refused():
+    from drow_detect.config import InferenceConfig
+    det = Detector(random_net(3), DetectorConfig(inference=InferenceConfig(max_beams=500)))
+    assert len(det.detect_batch([Scan(np.full(500, 3.0), -1.0, 0.004)])) == 1
+    with pytest.raises(ValueError, match="501 beams, more than inference.max_beams = 500"):
+        det.detect(Scan(np.full(501, 3.0), -1.0, 0.004, frame_id="laser"))

@@ -1,0 +1,154 @@
+"""Outputs that never destroy an input: checked before the run, written beside, renamed into place.
+
+Every command of the project writes its files this way (issue 12's rules):
+
+- an output that is one of the run's inputs (the same file, by any path) is refused before anything
+  is read, as is an output that is an existing folder (where a file is wanted), a file (where a
+  folder is wanted), or a path under a file;
+- a file is written to a hidden temporary file in its own folder and renamed over the target only
+  at the end, so a crash or a full disk leaves the old file as it was. When a *bad input* ends the
+  run early (a `ValueError` or `RuntimeError` from a reader), what was written is still renamed
+  into place and the caller says the output is partial; any other failure removes the
+  temporary file;
+- an existing non-regular target (a device such as ``/dev/null``, a pipe) is written directly: it
+  cannot be replaced by renaming, and must not be.
+
+`drow_track` cannot import this package (DESIGN.md's import rule) and keeps its own copy of the
+file-output half (`drow_track/outputs.py`).
+"""
+
+from __future__ import annotations
+
+import os
+import secrets
+import stat
+from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import IO
+
+PARTIAL_ERRORS: tuple[type[BaseException], ...] = (ValueError, RuntimeError)
+"""Errors of bad input: what was written before them is kept (renamed into place)."""
+
+
+class OutputError(ValueError):
+    """An output path that cannot or must not be written; the message names it."""
+
+
+def _input_files(inputs: Iterable[Path | str | None]) -> list[Path]:
+    """The existing files among `inputs`, folders expanded to every file under them."""
+    files: list[Path] = []
+    for p in inputs:
+        if p is None:
+            continue
+        p = Path(p)
+        if p.is_dir():
+            files.extend(f for f in p.rglob("*") if f.is_file())
+        elif p.exists():
+            files.append(p)
+    return files
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return a.resolve() == b.resolve()
+
+
+def _check_parents(out: Path) -> None:
+    for parent in out.absolute().parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise OutputError(f"{out}: cannot be created, {parent} is a file, not a folder")
+            return
+
+
+def check_output_file(out: Path | str, inputs: Iterable[Path | str | None] = ()) -> Path:
+    """Refuse an output file that is an input, an existing folder, or lies under a file."""
+    out = Path(out)
+    if out.is_dir():
+        raise OutputError(f"{out}: is a folder; give the path of the file to write")
+    _check_parents(out)
+    if out.exists():
+        for f in _input_files(inputs):
+            if _same_file(out, f):
+                raise OutputError(f"{out}: is an input of this run ({f}); refusing to write "
+                                  f"over it, choose another output path")
+    return out
+
+
+def check_output_folder(out: Path | str, inputs: Iterable[Path | str | None] = ()) -> Path:
+    """Refuse an output folder that is an existing file, lies under a file, is an input folder,
+    or holds one of the run's inputs (files written into it could replace them)."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"{out}: is a file; give the path of a folder to write into")
+    _check_parents(out)
+    root = out.resolve()
+    for p in inputs:
+        if p is None:
+            continue
+        q = Path(p).resolve()
+        if q == root or root in q.parents:
+            raise OutputError(f"{out}: holds an input of this run ({p}); refusing to write "
+                              f"into it, choose another output folder")
+    return out
+
+
+def prepare_output_folder(out: Path | str, inputs: Iterable[Path | str | None] = ()) -> Path:
+    """`check_output_folder`, then create it (an `OutputError` naming it if that fails)."""
+    out = check_output_folder(out, inputs)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"{out}: cannot create the output folder: {exc.strerror}") from None
+    return out
+
+
+@contextmanager
+def atomic_output(out: Path | str, inputs: Iterable[Path | str | None] = (),
+                  mode: str = "w") -> Iterator[IO]:
+    """Open `out` for writing through a temporary file in its folder (see the module doc)."""
+    out = check_output_file(out, inputs)
+    if out.exists() and not stat.S_ISREG(out.stat().st_mode):
+        with open(out, mode) as fp:  # a device or a pipe: written in place
+            yield fp
+        return
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = out.with_name(f".{out.name}.{secrets.token_hex(4)}.partial")
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+    except OSError as exc:
+        raise OutputError(f"{out}: cannot be written: {exc.strerror}") from None
+    fp = os.fdopen(fd, mode)
+    try:
+        yield fp
+    except PARTIAL_ERRORS:
+        fp.close()
+        os.replace(tmp, out)
+        raise
+    except BaseException:
+        fp.close()
+        tmp.unlink(missing_ok=True)
+        raise
+    try:
+        fp.close()
+        os.replace(tmp, out)
+    except OSError:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def one_line(exc: BaseException) -> str:
+    """An error's first line: command-line errors are one line."""
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+def os_error(exc: OSError, path: Path | str | None = None) -> str:
+    """An OSError as 'PATH: reason' (the file it names, else `path`: the output being written)."""
+    name = exc.filename if exc.filename is not None else path
+    if exc.strerror and name is not None:
+        return f"{name}: {exc.strerror}"
+    return one_line(exc)

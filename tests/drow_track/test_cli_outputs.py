@@ -1,0 +1,112 @@
+"""drow-track never destroys an input, streams what it could read, and fails in one line."""
+
+import os
+
+import pytest
+
+from drow_track.cli import main
+from drow_track.io_jsonl import detection_record, read_detections, read_tracks, write_jsonl
+from drow_track.scenarios import scenario
+
+CLASSES = ("wheelchair", "walker", "person")
+
+
+def _detections(path, seconds=3.0):
+    sc = scenario("crossing", seed=0, duration=seconds)
+    with open(path, "w") as f:
+        for k, (t, dets) in enumerate(zip(sc.stamps, sc.scans)):
+            write_jsonl(f, detection_record(k, float(t), dets))
+    return len(sc.stamps)
+
+
+def _last_error_line(capsys):
+    err = capsys.readouterr().err.strip()
+    assert "Traceback" not in err
+    return err.splitlines()[-1]
+
+
+def test_a_truncated_detections_file_gives_the_tracks_of_every_good_line(tmp_path, capsys):
+    d = tmp_path / "d.jsonl"
+    n = _detections(d)
+    text = d.read_text()
+    cut = tmp_path / "cut.jsonl"
+    cut.write_text(text[: len(text) - 25])  # the last line loses its end
+    out = tmp_path / "t.jsonl"
+    assert main(["--detections", str(cut), "--out", str(out)]) == 2
+    line = _last_error_line(capsys)
+    assert f"cut.jsonl:{n}: not valid JSON" in line
+    assert f"the output is partial: {n - 1} scans written to {out}" in line
+    tracks = read_tracks(out)
+    assert [r["seq"] for r in tracks] == list(range(n - 1))
+    # the same tracks as a run on the good lines alone
+    good = tmp_path / "good.jsonl"
+    good.write_text("".join(text.splitlines(keepends=True)[: n - 1]))
+    ref = tmp_path / "ref.jsonl"
+    assert main(["--detections", str(good), "--out", str(ref)]) == 0
+    assert out.read_text() == ref.read_text()
+    assert not [p for p in tmp_path.iterdir() if p.name.endswith(".partial")]
+
+
+@pytest.mark.parametrize("case", ["same", "other_path", "folder", "under_file", "plot_is_input",
+                                  "plot_not_an_image", "plot_is_out"])
+def test_bad_outputs_are_refused_before_anything_is_written(tmp_path, capsys, case):
+    d = tmp_path / "d.jsonl"
+    _detections(d, 1.0)
+    before = d.read_bytes()
+    out, plot = str(tmp_path / "t.jsonl"), None
+    if case == "same":
+        out = str(d)
+    elif case == "other_path":
+        out = str(tmp_path / ".." / tmp_path.name / "d.jsonl")
+    elif case == "folder":
+        out = str(tmp_path)
+    elif case == "under_file":
+        out = str(d / "t.jsonl")
+    elif case == "plot_is_input":
+        plot = str(d)
+    elif case == "plot_not_an_image":
+        plot = str(tmp_path / "t2.jsonl")
+    else:
+        plot = out.replace(".jsonl", ".png")
+        out = plot
+    argv = ["--detections", str(d), "--out", out] + (["--plot", plot] if plot else [])
+    assert main(argv) == 2
+    line = _last_error_line(capsys)
+    expected = {"same": "is an input of this run", "other_path": "is an input of this run",
+                "folder": "is a folder", "under_file": "is a file, not a folder",
+                "plot_is_input": "is an input of this run",
+                "plot_not_an_image": "--plot writes an image",
+                "plot_is_out": "--plot and --out are the same file"}[case]
+    assert line.startswith("drow-track: error: ") and expected in line
+    assert d.read_bytes() == before
+    assert not (tmp_path / "t.jsonl").exists() and not (tmp_path / "t2.jsonl").exists()
+
+
+def test_binary_and_unwritable_give_one_line_errors(tmp_path, capsys):
+    binary = tmp_path / "b.jsonl"
+    binary.write_bytes(b'{"seq": 0, "stamp": 0.0, "detections": []}\n\xff\xfe\x00garbage\n')
+    assert main(["--detections", str(binary), "--out", str(tmp_path / "t.jsonl")]) == 2
+    assert "b.jsonl:2: not UTF-8 text" in _last_error_line(capsys)
+    if os.path.exists("/dev/full"):
+        d = tmp_path / "d.jsonl"
+        _detections(d, 1.0)
+        assert main(["--detections", str(d), "--out", "/dev/full"]) == 2
+        assert _last_error_line(capsys) == "drow-track: error: /dev/full: No space left on device"
+    assert main(["--detections", str(tmp_path / "none.jsonl"), "--out",
+                 str(tmp_path / "t.jsonl")]) == 2
+    assert "none.jsonl: no such detections file" in _last_error_line(capsys)
+
+
+def test_a_class_without_probs_is_that_class(tmp_path):
+    p = tmp_path / "d.jsonl"
+    p.write_text('{"seq": 0, "stamp": 0.0, "frame_id": "odom", "detections": '
+                 '[{"x": 1.0, "y": 2.0, "score": 0.9, "class": "person"}]}\n')
+    det = read_detections(p, CLASSES)[0].detections[0]
+    assert det.cls == "person" and det.probs == {"person": 1.0}
+    lines = [f'{{"seq": {k}, "stamp": {0.1 * k}, "frame_id": "odom", "detections": '
+             f'[{{"x": 1.0, "y": 2.0, "score": 0.9, "class": "person"}}]}}' for k in range(8)]
+    p.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "t.jsonl"
+    assert main(["--detections", str(p), "--out", str(out)]) == 0
+    last = read_tracks(out)[-1]["tracks"]
+    assert len(last) == 1 and last[0]["class"] == "person"
