@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from drow_detect.outputs import check_output_folder
 from drow_detect.data.ground_truth import GtObject
 from drow_detect.detector import Detection, Detector
 from evaluation.matching import assign
@@ -199,6 +200,7 @@ def main(argv: Sequence[str] | None = None) -> int:
               file=sys.stderr)
         return 2
     try:
+        check_output_folder(args.out, [args.model, args.sim_config])
         sim = with_protocol(load_sim_config(args.sim_config), args.annotate_all, args.batch_every)
         detector = Detector.load(args.model)
         counts = count_split(detector, sim, args.split, args.seed, args.scans, args.radius,
