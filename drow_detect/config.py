@@ -167,6 +167,11 @@ class CalibrationConfig(FrozenConfig):
         bad = [k for k, abc in v.items() if not all(math.isfinite(x) for x in abc)]
         if bad:
             raise ValueError(f"calibration coefficients of {bad} are not finite")
+        falling = {k: abc[:2] for k, abc in v.items() if abc[0] < 0 or abc[1] < 0}
+        if falling:
+            raise ValueError(f"calibration coefficients a and b must be >= 0 (a higher voting "
+                             f"score or class belief never lowers the published score), got "
+                             f"(a, b) {falling}")
         return v
 
 

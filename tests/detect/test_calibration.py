@@ -100,3 +100,11 @@ def test_detector_publishes_above_operating_thresholds(tmp_path):
     # the calibration travels with the checkpoint
     back = Detector.load(save_checkpoint(tmp_path / "c.pt", det.model, det.config))
     assert back.config.calibration.thresholds == {"person": 0.6, "walker": 0.2}
+
+
+def test_a_calibration_that_falls_with_the_score_is_refused():
+    from pydantic import ValidationError
+    with pytest.raises(ValidationError, match=r"a and b must be >= 0.*'walker': \(-0.5, 1.0\)"):
+        CalibrationConfig(coefficients={"person": (1.0, 0.0, 0.0), "walker": (-0.5, 1.0, 0.0)})
+    with pytest.raises(ValidationError, match="a and b must be >= 0"):
+        CalibrationConfig(coefficients={"person": (1.0, -0.1, 0.0)})
