@@ -54,10 +54,13 @@ def calibrated(score: np.ndarray, p_class: np.ndarray, labels: Sequence[int] | n
     return out
 
 
-def fit_logistic(x: np.ndarray, y: np.ndarray, l2: float = 1e-3) -> tuple[float, float, float]:
+def fit_logistic(x: np.ndarray, y: np.ndarray, l2: float = 1e-3,
+                 weight: np.ndarray | None = None) -> tuple[float, float, float]:
     """(a, b, c) maximising the likelihood of y (0/1) under sigmoid(a x0 + b x1 + c), a, b >= 0.
 
     A small L2 penalty on a and b keeps the fit finite when the data separate perfectly.
+    `weight` (one per sample, > 0) weighs each sample's log-likelihood (e.g. every data source
+    equally, whatever its size); None: all equal.
     """
     x = np.asarray(x, dtype=np.float64).reshape(-1, 2)
     y = np.asarray(y, dtype=np.float64).ravel()
@@ -65,17 +68,21 @@ def fit_logistic(x: np.ndarray, y: np.ndarray, l2: float = 1e-3) -> tuple[float,
         raise ValueError(f"need one 0/1 label per detection, got {y.size} for {x.shape[0]}")
     if not np.isin(y, (0.0, 1.0)).all():
         raise ValueError("labels must be 0 or 1")
+    sw = np.ones_like(y) if weight is None else np.asarray(weight, dtype=np.float64).ravel()
+    if sw.shape != y.shape or not (np.isfinite(sw).all() and (sw > 0).all()):
+        raise ValueError("need one finite, positive weight per sample")
+    sw = sw / sw.mean()
     n = y.size
 
     def loss(w: np.ndarray) -> tuple[float, np.ndarray]:
         z = x @ w[:2] + w[2]
-        nll = -(y * log_expit(z) + (1 - y) * log_expit(-z)).sum() / n
-        r = expit(z) - y
+        nll = -(sw * (y * log_expit(z) + (1 - y) * log_expit(-z))).sum() / n
+        r = sw * (expit(z) - y)
         grad = np.r_[x.T @ r / n, r.sum() / n]
         grad[:2] += 2 * l2 * w[:2]
         return nll + l2 * float(w[:2] @ w[:2]), grad
 
-    rate = np.clip(y.mean(), EPS, 1 - EPS)
+    rate = np.clip(np.average(y, weights=sw), EPS, 1 - EPS)
     w0 = np.array([1.0, 0.0, 0.0])
     w0[2] = float(np.log(rate / (1 - rate)) - x[:, 0].mean())
     res = minimize(loss, w0, jac=True, method="L-BFGS-B",

@@ -194,12 +194,38 @@ def static_negatives(detector, path: Path, near_m: float = 0.35, clear_m: float 
     return Negatives(np.array(score), np.array(belief), tuple(names))
 
 
+def source_weights(parts: Sequence[EvalFrames], negatives: Sequence[Negatives]
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Per detection of the pooled `parts` (and of their pooled `negatives`, one `Negatives`
+    per part), a weight that gives every part the same total weight within each class: a
+    small real tuning file then counts as much as a large simulated split. Mean weight 1."""
+    if len(parts) != len(negatives):
+        raise ValueError(f"{len(parts)} parts, {len(negatives)} negative sets")
+    names = [[p.classes[i] for i in p.det_cls] for p in parts]
+    counts = [dict.fromkeys(p.classes, 0) for p in parts]
+    for k, (n, neg) in enumerate(zip(names, negatives)):
+        for c in [*n, *neg.cls]:
+            counts[k][c] = counts[k].get(c, 0) + 1
+    total = {c: sum(cnt.get(c, 0) for cnt in counts) for c in parts[0].classes}
+    having = {c: sum(1 for cnt in counts if cnt.get(c, 0)) for c in total}
+
+    def w(c: str, k: int) -> float:
+        return total[c] / (having[c] * counts[k][c])
+
+    det_w = np.array([w(c, k) for k, n in enumerate(names) for c in n], dtype=np.float64)
+    neg_w = np.array([w(c, k) for k, neg in enumerate(negatives) for c in neg.cls],
+                     dtype=np.float64)
+    return det_w, neg_w
+
+
 def fit_calibration(frames: EvalFrames, classes: Sequence[str], radius: float,
-                    negatives: Negatives | None = None, min_positives: int = 10
+                    negatives: Negatives | None = None, min_positives: int = 10,
+                    weights: tuple[np.ndarray, np.ndarray] | None = None
                     ) -> dict[str, tuple[float, float, float]]:
     """Per class (a, b, c) fitted on the frames' uncalibrated detections (see module doc) and
     the known false positives `negatives`; a class with fewer than `min_positives` true
-    positives or no false positive is left out."""
+    positives or no false positive is left out. `weights`: per detection and per negative
+    (`source_weights`); None: every detection counts the same."""
     negatives = negatives if negatives is not None else Negatives.empty()
     tp = outcomes(frames, radius)
     x = features(frames.det_score, own_belief(frames))
@@ -212,12 +238,13 @@ def fit_calibration(frames: EvalFrames, classes: Sequence[str], radius: float,
         mn = np.array([n == c for n in negatives.cls], dtype=bool)
         xs = np.concatenate([x[m], x_neg[mn]])
         ys = np.concatenate([tp[m], np.zeros(int(mn.sum()), np.int8)])
+        ws = None if weights is None else np.concatenate([weights[0][m], weights[1][mn]])
         pos = int(ys.sum())
         if pos < min_positives or pos == len(ys):
             log.warning("class %s: %d true positives of %d detections; left uncalibrated",
                         c, pos, len(ys))
             continue
-        out[c] = fit_logistic(xs, ys)
+        out[c] = fit_logistic(xs, ys, weight=ws)
     return out
 
 
@@ -305,6 +332,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--no-static-negatives", action="store_true",
                    help="fit on the labelled region only, without the detections on static "
                         "structure outside it (known false positives)")
+    p.add_argument("--balance-sources", action="store_true",
+                   help="weigh every --data source equally within each class (a small real "
+                        "tuning file then counts as much as a large simulated split)")
     p.add_argument("-q", "--quiet", action="store_true")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
@@ -329,11 +359,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                 raise ValueError(f"{d}: annotates {list(f.classes)}; calibration needs every "
                                  f"class of the model annotated ({list(classes)})")
         frames = pooled(parts)
-        negatives = Negatives.empty()
-        if not args.no_static_negatives:
-            for d in args.data:
-                negatives = negatives + static_negatives(raw, d)
-        coeffs = fit_calibration(frames, classes, args.radius, negatives)
+        per_part = [Negatives.empty() if args.no_static_negatives else static_negatives(raw, d)
+                    for d in args.data]
+        negatives = sum(per_part, Negatives.empty())
+        weights = source_weights(parts, per_part) if args.balance_sources else None
+        coeffs = fit_calibration(frames, classes, args.radius, negatives, weights=weights)
         partial = CalibrationConfig(coefficients=coeffs)
         cal_frames = apply_calibration(frames, classes, partial)
         ops = thresholds_with_negatives(frames, negatives, classes, partial, args.radius)
@@ -344,7 +374,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         save_checkpoint(args.out, out.model, out.config)
         before, after = reliability(frames, args.radius), reliability(cal_frames, args.radius)
         report = {"model": str(args.model), "data": [str(d) for d in args.data],
-                  "radius": args.radius, "coefficients": coeffs, "operating": ops,
+                  "radius": args.radius, "balance_sources": args.balance_sources,
+                  "coefficients": coeffs, "operating": ops,
                   "static_false_positives": {c: negatives.cls.count(c) for c in classes},
                   "reliability_before": before, "reliability_after": after}
         side = args.out.with_suffix(".calibration.json")

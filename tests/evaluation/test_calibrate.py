@@ -86,3 +86,34 @@ def test_calibrate_command_end_to_end(tmp_path):
     assert 0.0 <= m["reliability"]["ece"] <= 1.0
     for c, op in m["operating_point"].items():
         assert op["threshold"] == pytest.approx(cal.thresholds.get(c, 0.0))
+
+
+def test_source_weights_give_every_source_the_same_weight_per_class():
+    from evaluation.calibrate import Negatives, source_weights
+    small, big = _frames(), pooled([_frames()] * 3)  # 3 person + 1 walker; 9 + 3
+    neg_small = Negatives(np.array([0.5, 0.6]), np.array([0.9, 0.9]), ("person", "walker"))
+    w_det, w_neg = source_weights([small, big], [neg_small, Negatives.empty()])
+    assert len(w_det) == 16 and len(w_neg) == 2
+    names = [small.classes[i] for i in pooled([small, big]).det_cls]
+    src = np.r_[np.zeros(4), np.ones(12)]
+    for c in ("person", "walker"):
+        in_c = np.array([n == c for n in names])
+        neg_c = np.array([n == c for n in neg_small.cls])
+        small_total = w_det[in_c & (src == 0)].sum() + w_neg[neg_c].sum()
+        big_total = w_det[in_c & (src == 1)].sum()
+        assert small_total == pytest.approx(big_total)
+        # total weight of a class equals its count: the mean weight stays 1
+        assert small_total + big_total == pytest.approx(in_c.sum() + neg_c.sum())
+
+
+def test_weighted_fit_equals_the_fit_on_repeated_samples():
+    """Weight 2 on a sample is the same likelihood as the sample twice (an independent check)."""
+    from drow_detect.calibration import features, fit_logistic
+    rng = np.random.default_rng(3)
+    x = features(rng.uniform(0.05, 0.95, 400), rng.uniform(0.3, 1.0, 400))
+    y = (rng.random(400) < 0.5 + 0.4 * (x[:, 0] > 0)).astype(float)
+    w = np.where(np.arange(400) < 100, 2.0, 1.0)
+    rep = np.r_[np.arange(400), np.arange(100)]
+    assert fit_logistic(x, y, weight=w) == pytest.approx(fit_logistic(x[rep], y[rep]), abs=2e-3)
+    with pytest.raises(ValueError, match="positive weight"):
+        fit_logistic(x, y, weight=np.zeros(400))
