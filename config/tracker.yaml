@@ -24,6 +24,10 @@ association:
   max_hypotheses: 8             # cap on global hypotheses per cluster
   prune_log_ratio: 7.0          # drop hypotheses whose score is this far below the cluster's best
   n_scan: 3                     # N: decisions older than N scans are fixed to the best hypothesis
+  max_gate_detections: 8        # a hypothesis gates at most its this many nearest detections (bounds the pairs in clutter; the others may still start tracks)
+  max_cluster_tracks: 16        # a cluster with more tracks than this ...
+  max_cluster_detections: 32    # ... or more detections takes one best assignment (GNN) instead of Murty's k best; counted in Tracker.degraded_clusters
+  max_murty_tracks: 256         # per scan, tracks in clusters solved by Murty (smallest clusters first); the clusters beyond it take GNN too
 lifecycle:
   confirm_mode: score           # "score": confirm at score >= confirm_score; "m_of_n": confirm_m hits in the last confirm_n scans
   confirm_score: 6.0            # LLR confirmation threshold
@@ -34,6 +38,8 @@ lifecycle:
   confirmed_score_drop: 60.0    # the same for confirmed tracks
   coast_young_s: 0.6            # delete a confirmed track unseen for this long (s) ...
   coast_mature_s: 2.0           # ... or this long once it has mature_hits hits
+  coast_tentative_s: 0.25       # delete a tentative track unseen for this long (s): ~3 scan periods, the 2 misses that drop its score by tentative_score_drop plus one lost scan. All coast times apply before prediction too, so no gap revives a track
+  scan_period_s: 0.077          # nominal scan period (s; the S300's 13 Hz; set your scanner's): a gap of k periods between scans counts k - 1 misses (misses, age; not the score)
   mature_hits: 15               # hits after which a track counts as mature: it coasts longer and also gates on each IMM model
   max_position_std: 1.5         # delete when sqrt of the largest position-covariance eigenvalue exceeds this (m)
 classes:

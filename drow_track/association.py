@@ -7,6 +7,10 @@ C[i, m + i] = -(v(s_i + Delta L_miss(r_i)) - v(s_i)); a detection left unassigne
 track with score L_0. A child's score is the parent's plus m v(L_0) minus the assignment cost. Children of all parents
 are merged lazily in score order; at most k per parent, `max_hypotheses` per cluster, and none
 more than `prune_log_ratio` below the best.
+
+A cluster too large for Murty within a scan's time (`degraded`, see the size caps in
+`AssociationConfig`) takes one child instead: the best assignment of its best parent (GNN,
+one `linear_sum_assignment`). Its detections still all count: assigned, or each a new track.
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ import itertools
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import linear_sum_assignment
 
 from .config import AssociationConfig
 from .murty import murty
@@ -40,14 +45,17 @@ def _children_of(
     score: np.ndarray,
     L0: float,
     cfg: AssociationConfig,
+    degraded: bool = False,
 ) -> list[tuple[float, np.ndarray, np.ndarray]]:
-    """(score, rows, column per row) of the best children of one cluster."""
+    """(score, rows, column per row, -1 a miss) of the best children of one cluster."""
     m = len(dets)
     v0 = max(L0, 0.0)
     if m == 0:  # nothing to assign: every leaf misses, hypotheses carry over
         return [
             (float(value(score[r] + miss[r]).sum()), r, np.full(len(r), -1)) for _, r in prior
         ]
+    if degraded:
+        return [_best_child(prior[0], dets, gain, miss, score, v0)]
 
     # the cost entries of every leaf of the cluster, computed once for all its parents
     members = np.array(sorted({r for _, rows in prior for r in rows.tolist()}), dtype=np.int64)
@@ -85,6 +93,45 @@ def _children_of(
     return out
 
 
+def _best_child(
+    prior: tuple[float, np.ndarray],
+    dets: np.ndarray,
+    gain: np.ndarray,
+    miss: np.ndarray,
+    score: np.ndarray,
+    v0: float,
+) -> tuple[float, np.ndarray, np.ndarray]:
+    """The single best child of one parent hypothesis (GNN): one rectangular assignment.
+
+    With every row's miss as the baseline, a hit costs C_hit - C_miss; only negative entries
+    can improve on the misses, so the assignment runs over the rows and columns that have one,
+    with 0 (read as a miss) elsewhere: a maximal matching of that matrix is optimal for the
+    problem with miss columns, and much smaller than Murty's n x (m + n).
+    """
+    s, rows = prior
+    m = len(dets)
+    sr = score[rows]
+    vr = value(sr)
+    miss_cost = vr - value(sr + miss[rows])
+    cols = np.full(len(rows), -1, dtype=np.int64)
+    g = gain[np.ix_(rows, dets)]
+    i, j = np.nonzero(g > -np.inf)
+    rel = vr[i] + v0 - value(sr[i] + g[i, j]) - miss_cost[i]
+    better = rel < 0.0
+    i, j, rel = i[better], j[better], rel[better]
+    cost = float(miss_cost.sum())
+    if len(i):
+        ri, i_loc = np.unique(i, return_inverse=True)
+        cj, j_loc = np.unique(j, return_inverse=True)
+        C = np.zeros((len(ri), len(cj)))
+        C[i_loc, j_loc] = rel
+        r, c = linear_sum_assignment(C)
+        used = C[r, c] < 0.0
+        cols[ri[r[used]]] = cj[c[used]]
+        cost += float(C[r[used], c[used]].sum())
+    return (s + m * v0 - cost, rows, cols)
+
+
 def assign(
     priors: dict[int, list[tuple[float, np.ndarray]]],
     det_cluster: np.ndarray,
@@ -94,8 +141,12 @@ def assign(
     score: np.ndarray,
     L0: float,
     cfg: AssociationConfig,
+    degraded: np.ndarray | None = None,
 ) -> Children:
-    """Children hypotheses of the clusters in `priors`; identical (leaf, detection) children are built once."""
+    """Children hypotheses of the clusters in `priors`; identical (leaf, detection) children are built once.
+
+    `degraded` (n_clusters,) marks the clusters solved by one best assignment (GNN).
+    """
     order = np.argsort(det_cluster, kind="stable")
     bounds = np.searchsorted(det_cluster[order], np.arange(n_clusters + 1))
     ch = Children([], [], [], [])
@@ -109,7 +160,8 @@ def assign(
         birth_ids: dict[int, int] = {}
         hyps = []
         m = len(dets)
-        for hscore, rows, cols in _children_of(prior, dets, gain, miss, score, L0, cfg):
+        gnn = degraded is not None and bool(degraded[c])
+        for hscore, rows, cols in _children_of(prior, dets, gain, miss, score, L0, cfg, gnn):
             kids = []
             taken = np.zeros(m, dtype=bool)
             for r, col in zip(rows.tolist(), cols.tolist()):

@@ -75,7 +75,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             for scan in tqdm(scans, desc="tracking", unit="scan", mininterval=1.0,
                              disable=None):
                 sensor = scan.pose[:2] if scan.pose is not None else None
-                tracks = tracker.step(scan.stamp, scan.detections, args.include_tentative, sensor)
+                tracks = tracker.step(scan.stamp, scan.detections, args.include_tentative, sensor,
+                                      source=scan.frame_id)
                 rec = track_record(scan.seq, scan.stamp, tracks)
                 write_jsonl(f, rec)
                 n += 1
@@ -83,8 +84,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                     records.append(rec)
                     kept.append(scan)
         if tracker.out_of_order:
-            print(f"drow-track: refused {tracker.out_of_order} out-of-order scans (their lines "
-                  f"repeat the previous tracks)", file=sys.stderr)
+            print(f"drow-track: refused {tracker.out_of_order} scans that were out of order or "
+                  f"repeated a stamp of their frame (their lines repeat the previous tracks)",
+                  file=sys.stderr)
         if plot is not None:
             from .plot import plot_tracks
 

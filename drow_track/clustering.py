@@ -59,6 +59,7 @@ def prior_hypotheses(
     n_clusters: int,
     value: np.ndarray,
     cap: int,
+    narrow: np.ndarray | None = None,
 ) -> tuple[np.ndarray, dict[int, Cluster]]:
     """Each new cluster's global hypotheses from the previous ones, best first.
 
@@ -66,7 +67,8 @@ def prior_hypotheses(
     where previous clusters merge, the projections are combined (cross product) and the
     `cap` best kept. A hypothesis' score is the sum of its leaves' values (`scoring.value`).
     Returns the solo rows still alone in their new cluster (its only hypothesis, unchanged)
-    and the hypotheses of every other cluster that has leaves.
+    and the hypotheses of every other cluster that has leaves. A cluster marked in `narrow`
+    (n_clusters,) keeps only its best combination (the GNN clusters: one parent suffices).
     """
     solo_cl = leaf_cluster[prev.solo]
     parts_per_cluster = np.bincount(solo_cl, minlength=n_clusters)
@@ -93,6 +95,11 @@ def prior_hypotheses(
             parts[c].append(d)
     out: dict[int, Cluster] = {}
     for c, dicts in parts.items():
+        if narrow is not None and narrow[c]:  # the best of each part: no cross product
+            tops = [max(d.items(), key=lambda kv: kv[1]) for d in dicts]
+            rows = [r for sub, _ in tops for r in sub]
+            out[c] = [(sum(s for _, s in tops), np.array(rows, dtype=np.int64))]
+            continue
         combos: list[tuple[float, tuple]] = [(0.0, ())]
         for d in dicts:
             best = sorted(d.items(), key=lambda kv: -kv[1])[:cap]

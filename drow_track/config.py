@@ -57,6 +57,10 @@ class AssociationConfig(_Frozen):
     max_hypotheses: int = Field(8, ge=1)
     prune_log_ratio: float = Field(7.0, gt=0)
     n_scan: int = Field(3, ge=1)  # N
+    max_gate_detections: int = Field(8, ge=1)  # per hypothesis: the nearest this many gated detections
+    max_cluster_tracks: int = Field(16, ge=1)  # above this (or the next cap): GNN, not Murty
+    max_cluster_detections: int = Field(32, ge=1)
+    max_murty_tracks: int = Field(256, ge=1)  # per step, over all Murty clusters; then GNN
 
     @property
     def gate_prob(self) -> float:
@@ -76,6 +80,8 @@ class LifecycleConfig(_Frozen):
     confirmed_score_drop: float = Field(60.0, gt=0)
     coast_young_s: float = Field(0.6, gt=0)
     coast_mature_s: float = Field(2.0, gt=0)
+    coast_tentative_s: float = Field(0.25, gt=0)
+    scan_period_s: float = Field(0.077, gt=0)  # nominal; a gap of k periods counts k - 1 misses
     mature_hits: int = Field(15, ge=1)
     max_position_std: float = Field(1.5, gt=0)  # m
 

@@ -1,10 +1,19 @@
-"""Gating: which detections may belong to which track hypothesis."""
+"""Gating: which detections may belong to which track hypothesis.
+
+`gate_mask` is the tracker's path: a distance bound first (the Euclidean cap, or nearer, what
+the chi-square gate allows; a k-d tree once the problem is large), the Mahalanobis distance
+only for the pairs within it, so dense clutter costs about the number of nearby pairs rather
+than tracks x detections.
+"""
 
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from .motion import inv2
+
+DENSE_PAIRS = 20_000  # up to this many (row, detection) pairs the dense distance test is faster
 
 
 def mahalanobis2(x: np.ndarray, S: np.ndarray, z: np.ndarray) -> np.ndarray:
@@ -29,6 +38,47 @@ def gate(
     return (d2 <= chi2) & (dist2 <= euclid * euclid), d2
 
 
+def near_pairs(xy: np.ndarray, z: np.ndarray, radius: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(row, detection) index pairs with |z_j - xy_i| <= radius (a scalar or one per row)."""
+    if len(xy) == 0 or len(z) == 0:
+        e = np.zeros(0, dtype=np.int64)
+        return e, e
+    r = np.broadcast_to(np.asarray(radius, dtype=float), (len(xy),))
+    if len(xy) * len(z) <= DENSE_PAIRS:
+        dist2 = ((z[None, :, :] - xy[:, None, :]) ** 2).sum(-1)
+        i, j = np.nonzero(dist2 <= (r * r)[:, None])
+        return i.astype(np.int64), j.astype(np.int64)
+    found = cKDTree(xy).sparse_distance_matrix(cKDTree(z), float(r.max()), output_type="ndarray")
+    near = found["v"] <= r[found["i"]]
+    return found["i"][near].astype(np.int64), found["j"][near].astype(np.int64)
+
+
+def gate_mask(x: np.ndarray, S: np.ndarray, z: np.ndarray, chi2: float, euclid: float) -> np.ndarray:
+    """The gate mask (h, m) of `gate`, computing d2 only for the pairs that can pass.
+
+    d2 <= chi2 implies |y|^2 <= chi2 lambda_max(S), so each row looks only within
+    min(euclid, sqrt(chi2 lambda_max(S))) of its prediction; the result equals `gate`'s.
+    """
+    mask = np.zeros((len(x), len(z)), dtype=bool)
+    if len(x) == 0 or len(z) == 0:
+        return mask
+    a, b, d = S[:, 0, 0], 0.5 * (S[:, 0, 1] + S[:, 1, 0]), S[:, 1, 1]
+    lam = 0.5 * (a + d) + np.sqrt(0.25 * (a - d) ** 2 + b * b)
+    with np.errstate(invalid="ignore"):
+        reach = np.sqrt(chi2 * lam * (1.0 + 1e-9))
+    radius = np.where(reach < euclid, reach, euclid)  # NaN S: the Euclidean cap decides
+    i, j = near_pairs(x[:, :2], z, radius)
+    if len(i) == 0:
+        return mask
+    Sinv, _ = inv2(S)
+    Si = Sinv[i]
+    y = z[j] - x[i, :2]
+    d2 = Si[:, 0, 0] * y[:, 0] ** 2 + (Si[:, 0, 1] + Si[:, 1, 0]) * y[:, 0] * y[:, 1] + Si[:, 1, 1] * y[:, 1] ** 2
+    ok = d2 <= chi2
+    mask[i[ok], j[ok]] = True
+    return mask
+
+
 def gate_any_model(
     x: np.ndarray, S: np.ndarray, z: np.ndarray, chi2: float, euclid: float
 ) -> np.ndarray:
@@ -39,5 +89,5 @@ def gate_any_model(
     model predicts well; the mixture likelihood of the score already weighs both models.
     """
     h, M = x.shape[:2]
-    inside, _ = gate(x.reshape(h * M, 4), S.reshape(h * M, 2, 2), z, chi2, euclid)
+    inside = gate_mask(x.reshape(h * M, 4), S.reshape(h * M, 2, 2), z, chi2, euclid)
     return inside.reshape(h, M, len(z)).any(axis=1)

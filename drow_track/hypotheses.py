@@ -32,8 +32,8 @@ class Leaves:
     evidence: np.ndarray  # (h,) L clipped above at score_cap, read as existence log-odds
     max_score: np.ndarray  # (h,) max L so far
     hits: np.ndarray  # (h,)
-    misses: np.ndarray  # (h,)
-    age: np.ndarray  # (h,) scans since birth, birth scan included
+    misses: np.ndarray  # (h,) scans missed, those a gap lost included (`lifecycle.count_gap`)
+    age: np.ndarray  # (h,) scans since birth, birth scan and scans a gap lost included
     last_hit: np.ndarray  # (h,) stamp of the last hit
     confirmed: np.ndarray  # (h,) bool
     hit_bits: np.ndarray  # (h,) bit k set: hit k scans ago

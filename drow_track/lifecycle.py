@@ -3,6 +3,10 @@
 Confirmation by LLR score (L >= confirm_score) or M of N hits; no minimum speed. Deletion by
 score drop below the track's maximum, by time since the last hit (mature tracks coast longer)
 and by position-covariance growth.
+
+Time, not the number of scans, bounds coasting: `stale` deletes what has been unseen too long
+before the next scan is predicted (a long gap cannot revive a track nor blow up a covariance),
+and `count_gap` books the scans a gap lost as misses, so counters follow elapsed time.
 """
 
 from __future__ import annotations
@@ -39,14 +43,48 @@ def max_position_std(P: np.ndarray) -> np.ndarray:
     return np.sqrt(lam)
 
 
+def coast_limit(leaves: Leaves, cfg: LifecycleConfig) -> np.ndarray:
+    """Longest time (s) each leaf may go unseen: tentative, young confirmed, mature confirmed."""
+    confirmed = np.where(leaves.hits >= cfg.mature_hits, cfg.coast_mature_s, cfg.coast_young_s)
+    return np.where(leaves.confirmed, confirmed, cfg.coast_tentative_s)
+
+
+def stale(leaves: Leaves, stamp: float, cfg: LifecycleConfig) -> np.ndarray:
+    """Leaves unseen for longer than their coast limit at `stamp` (an overflowing gap is inf: stale)."""
+    with np.errstate(over="ignore"):
+        unseen = stamp - leaves.last_hit
+    return unseen > coast_limit(leaves, cfg)
+
+
+def gap_scans(dt: float, cfg: LifecycleConfig) -> int:
+    """Scans lost in a gap dt: round(dt / scan_period_s) - 1, at least 0, at most 1000.
+
+    The bound keeps the count finite for any dt; a gap that long has deleted every track anyway.
+    """
+    if not dt > 1.5 * cfg.scan_period_s:  # also for NaN
+        return 0
+    return int(min(round(min(dt, 1e6) / cfg.scan_period_s) - 1, 1000))
+
+
+def count_gap(leaves: Leaves, n: int) -> None:
+    """Book n lost scans in the counters: misses and age grow by n.
+
+    No scan means no evidence either way, so the LLR score and the M-of-N hit window (both
+    evidence, per scan received) stay; time-based coasting (`stale`) does the deleting.
+    """
+    if n <= 0 or len(leaves) == 0:
+        return
+    leaves.misses = leaves.misses + n
+    leaves.age = leaves.age + n
+
+
 def dead(leaves: Leaves, P: np.ndarray, stamp: float, cfg: LifecycleConfig) -> np.ndarray:
     """Which leaves are deleted now (P: combined covariances (h, 4, 4))."""
     drop = leaves.max_score - leaves.score
     by_score = np.where(
         leaves.confirmed, drop > cfg.confirmed_score_drop, drop > cfg.tentative_score_drop
     )
-    coast = np.where(leaves.hits >= cfg.mature_hits, cfg.coast_mature_s, cfg.coast_young_s)
-    by_time = leaves.confirmed & (stamp - leaves.last_hit > coast)
+    by_time = stale(leaves, stamp, cfg)
     by_cov = max_position_std(P) > cfg.max_position_std
     return by_score | by_time | by_cov
 

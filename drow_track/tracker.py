@@ -2,6 +2,9 @@
 
 `Tracker.step` reads as the algorithm: predict -> gate -> hypothesise -> assign (Murty) ->
 prune -> update lifecycle -> report. With k_best = 1 the same code is global nearest neighbour.
+The work per scan is bounded: each hypothesis gates at most its `max_gate_detections` nearest
+detections, and clusters over the size caps (or past the scan's Murty budget) take one best
+assignment instead of Murty's k best, counted in `Tracker.degraded_clusters` for diagnostics.
 """
 
 from __future__ import annotations
@@ -14,10 +17,10 @@ import numpy as np
 
 from . import lifecycle, scoring
 from .association import assign, assign_solo
-from .classes import likelihood_matrix
+from .classes import detection_probs, likelihood_matrix
 from .clustering import find_clusters, prior_hypotheses
 from .config import TrackerConfig
-from .gating import gate, gate_any_model
+from .gating import gate_any_model, gate_mask
 from .hypotheses import Leaves, births, branch, hypothesise, predict_leaves
 from .motion import MotionModel
 from .occlusion import detection_probability
@@ -25,6 +28,27 @@ from .pruning import Hyps, collect, drop_leaves, n_scan_prune
 from .types import Detection, Track, TrackStatus
 
 log = logging.getLogger(__name__)
+
+
+def _nearest_only(mask: np.ndarray, xy: np.ndarray, z: np.ndarray, cap: int) -> np.ndarray:
+    """Keep, in each row of the gate mask (h, m), only the `cap` gated detections nearest xy[h].
+
+    Bounds the pairs (Kalman updates, cost entries) in dense clutter; a detection that loses
+    every gate this way is not dropped: it starts a track like any other ungated detection.
+    """
+    if mask.shape[1] <= cap:
+        return mask
+    leaf, det = np.nonzero(mask)
+    count = np.bincount(leaf, minlength=len(mask))
+    if len(leaf) == 0 or count.max() <= cap:
+        return mask
+    d = ((z[det] - xy[leaf]) ** 2).sum(-1)
+    order = np.lexsort((d, leaf))  # by row, nearest first
+    rank = np.empty(len(order), dtype=np.int64)
+    rank[order] = np.arange(len(order)) - (np.cumsum(count) - count)[leaf[order]]
+    far = rank >= cap
+    mask[leaf[far], det[far]] = False
+    return mask
 
 
 class Tracker:
@@ -36,8 +60,10 @@ class Tracker:
         c = self.config
         self.leaves = Leaves.empty(self.motion.n_models, len(c.classes.names), c.association.n_scan)
         self.hyps = Hyps.empty()
-        self.stamp: float | None = None
-        self.out_of_order = 0  # scans refused because their stamp went backwards
+        self.stamp: float | None = None  # the tracker's time: the latest stamp processed
+        self.source_stamps: dict[str | None, float] = {}  # the last stamp processed per source
+        self.out_of_order = 0  # scans refused: stamp before `stamp`, or repeated by its source
+        self.degraded_clusters = 0  # cluster solves that took one best assignment (size caps)
         self._next_tid = 1  # internal track (tree) ids, one per hypothesised track, clutter included
         self._next_id = 1  # public ids, given at confirmation
         self._public: dict[int, int] = {}  # internal tid -> public id
@@ -52,24 +78,31 @@ class Tracker:
         detections: Sequence[Detection],
         include_tentative: bool = False,
         sensor: Sequence[float] | None = None,
+        *,
+        source: str | None = None,
     ) -> list[Track]:
         """Advance to `stamp` with one scan's detections; return the current tracks.
 
         `sensor`, the laser's (x, y) in the fixed frame, enables occlusion-aware P_D (tracks
-        behind nearer confirmed tracks are expected to be missed). A stamp earlier than the last one is refused (warning, counted in `out_of_order`) and
-        the previous tracks are returned; an empty scan is a normal step (every track misses).
+        behind nearer confirmed tracks are expected to be missed). `source` names the sensor
+        (e.g. the laser's frame_id; None is one anonymous sensor). Time never goes back: a
+        stamp earlier than the tracker's time (`stamp`, the latest stamp of any source), or
+        equal to the last stamp of the same source (a repeated scan, no new evidence), is
+        refused (warning, counted in `out_of_order`) and the previous tracks are returned. An
+        equal stamp from another source is a second update at dt = 0. An empty scan is a normal
+        step (every track misses). Tracks unseen for longer than their coast time are deleted
+        before the prediction, whatever the gap. Raises ValueError for a non-finite stamp or
+        detection position.
         """
         stamp = float(stamp)
         if not math.isfinite(stamp):
             raise ValueError(f"stamp must be finite, got {stamp}")
-        if self.stamp is not None and stamp < self.stamp:
-            self.out_of_order += 1
-            log.warning("refused out-of-order scan at %.6f (< %.6f); %d refused so far",
-                        stamp, self.stamp, self.out_of_order)
+        if self._refuse(stamp, source):
             return self._select(include_tentative)
         dt = 0.0 if self.stamp is None else stamp - self.stamp
         z, lik, gid = self._measurements(detections)
         cfg = self.config
+        self._age_out(stamp, dt)
 
         pred = predict_leaves(self.leaves, self.motion, dt)
         mask, p_d = self._gate(pred, z, sensor)
@@ -79,17 +112,42 @@ class Tracker:
         leaves, hyps = self._lifecycle(children, hyps, stamp)
 
         self.leaves, self.hyps, self.stamp = leaves, hyps, stamp
+        self.source_stamps[source] = stamp
         self._report()
         return self._select(include_tentative)
 
     # ------------------------------------------------------------------ the steps
+    def _refuse(self, stamp: float, source: str | None) -> bool:
+        """Whether a scan is refused: its stamp goes back, or its source repeats its last stamp."""
+        if self.stamp is None:
+            return False
+        if stamp < self.stamp:
+            why = f"< {self.stamp:.6f}"
+        elif self.source_stamps.get(source) == stamp:
+            why = f"repeats the last stamp of source {source!r}"
+        else:
+            return False
+        self.out_of_order += 1
+        log.warning("refused out-of-order scan at %.6f (%s); %d refused so far",
+                    stamp, why, self.out_of_order)
+        return True
+
+    def _age_out(self, stamp: float, dt: float) -> None:
+        """Before predicting: delete leaves unseen too long at `stamp`, book the gap's lost scans."""
+        lc = self.config.lifecycle
+        gone = lifecycle.stale(self.leaves, stamp, lc)
+        if gone.any():
+            self.leaves, self.hyps = collect(self.leaves, drop_leaves(self.leaves, self.hyps, gone))
+        lifecycle.count_gap(self.leaves, lifecycle.gap_scans(dt, lc))
+
     def _measurements(self, detections: Sequence[Detection]):
         cfg = self.config
         dets = [d for d in detections if d.score >= cfg.association.min_detection_score]
         z = np.array([(d.x, d.y) for d in dets], dtype=float).reshape(-1, 2)
         if not np.isfinite(z).all():
             raise ValueError("detection positions must be finite")
-        lik = likelihood_matrix([d.probs for d in dets], cfg.classes)
+        lik = likelihood_matrix([detection_probs(d, i, cfg.classes.names)
+                                 for i, d in enumerate(dets)], cfg.classes)
         gid = self._next_gid + np.arange(len(dets), dtype=np.int64)
         self._next_gid += len(dets)
         return z, lik, gid
@@ -106,12 +164,13 @@ class Tracker:
         xc, Pc = pred.combined()
         S, _, _ = self.motion.innovation(Pc)
         a = self.config.association
-        mask, _ = gate(xc, S, z, a.gate_chi2, a.gate_euclid)
+        mask = gate_mask(xc, S, z, a.gate_chi2, a.gate_euclid)
         mature = pred.hits >= self.config.lifecycle.mature_hits
         if pred.x.shape[1] > 1 and mature.any() and len(z):
             m = np.nonzero(mature)[0]
             Sm, _, _ = self.motion.innovation(pred.P[m])
             mask[m] |= gate_any_model(pred.x[m], Sm, z, a.gate_chi2, a.gate_euclid)
+        mask = _nearest_only(mask, xc[:, :2], z, a.max_gate_detections)
         sensor_xy = None if sensor is None else np.asarray(sensor, dtype=float)[:2]
         p_d = detection_probability(xc[:, :2], pred.tid, pred.confirmed, sensor_xy,
                                     a.detection_prob, a.occluded_detection_prob,
@@ -122,7 +181,8 @@ class Tracker:
         """Cluster, form each cluster's k best joint assignments (Murty), build the children.
 
         The common clusters take array paths: a lone detection starts a track, and a cluster of
-        one track with at most one detection (`assign_solo`); the rest go through Murty.
+        one track with at most one detection (`assign_solo`); the rest go through Murty, except
+        clusters over a size cap, which take one best assignment (counted in `degraded_clusters`).
         """
         a = self.config.association
         m = len(z)
@@ -130,8 +190,9 @@ class Tracker:
         gain[pairs.leaf, pairs.det] = pairs.gain
         leaf_cl, det_cl, ncl = find_clusters(pred.tid, pred.hist, pairs.leaf, pairs.det, m)
         v = scoring.value(pred.score)
-        solo, priors = prior_hypotheses(self.hyps, leaf_cl, ncl, v, a.max_hypotheses)
         n_det = np.bincount(det_cl, minlength=ncl)
+        degraded = self._oversized(pred.tid, leaf_cl, n_det)
+        solo, priors = prior_hypotheses(self.hyps, leaf_cl, ncl, v, a.max_hypotheses, degraded)
         det_of = np.full(ncl, -1, dtype=np.int64)
         det_of[det_cl] = np.arange(m)
         simple = n_det[leaf_cl[solo]] <= 1
@@ -141,8 +202,10 @@ class Tracker:
         has_leaf[leaf_cl] = True
         lone = np.nonzero(~has_leaf[det_cl])[0]  # detections no track gates: each starts a track
 
+        if priors:
+            self.degraded_clusters += int(degraded[np.fromiter(priors, dtype=np.int64)].sum())
         miss, L0 = scoring.miss_increment(a, p_d), scoring.birth_score(a)
-        ch = assign(priors, det_cl, ncl, gain, miss, pred.score, L0, a)
+        ch = assign(priors, det_cl, ncl, gain, miss, pred.score, L0, a, degraded)
         fast = assign_solo(solo[simple], det_of[leaf_cl[solo[simple]]], gain, miss, pred.score, L0, a)
 
         nk0, nb0 = len(ch.parent), len(ch.birth_det)
@@ -165,6 +228,23 @@ class Tracker:
         first_lone = nk + nb0 + len(fast.birth_det)
         solo_rows = np.concatenate([nk0 + fast.solo, first_lone + np.arange(len(lone))])
         return Leaves.concat([kids, born]), Hyps(solo_rows.astype(np.int64), multi)
+
+    def _oversized(self, tid: np.ndarray, leaf_cl: np.ndarray, n_det: np.ndarray) -> np.ndarray:
+        """Clusters to solve by one best assignment: too big for Murty, or beyond the step's budget.
+
+        A cluster is too big with more tracks (trees) or detections than the caps. Of the rest,
+        those of two or more tracks share `max_murty_tracks` per step, smallest clusters first;
+        the ones that do not fit are degraded too, so a scan's Murty work stays bounded.
+        """
+        a = self.config.association
+        _, first = np.unique(tid, return_index=True)
+        n_trk = np.bincount(leaf_cl[first], minlength=len(n_det))
+        out = (n_trk > a.max_cluster_tracks) | (n_det > a.max_cluster_detections)
+        multi = np.nonzero(~out & (n_trk > 1))[0]
+        if n_trk[multi].sum() > a.max_murty_tracks:
+            by_size = multi[np.argsort(n_trk[multi], kind="stable")]
+            out[by_size[np.cumsum(n_trk[by_size]) > a.max_murty_tracks]] = True
+        return out
 
     def _lifecycle(self, leaves: Leaves, hyps: Hyps, stamp: float) -> tuple[Leaves, Hyps]:
         """Confirm, delete, and drop what no hypothesis uses any more."""

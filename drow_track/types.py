@@ -47,6 +47,8 @@ class Track:
     never use one. A tentative track (only with `include_tentative`) has a negative id of its
     own numbering, -(internal hypothesis id): unique among the tentative tracks of a run, never
     equal to a confirmed id, and replaced by the next public id when the track is confirmed.
+    `hits` and `misses` count scans with and without the track's detection; scans a gap between
+    stamps lost (at the nominal `scan_period_s`) count as misses, and `age` counts them all.
     """
 
     id: int

@@ -59,8 +59,10 @@ def test_out_of_order_stamp_refused_and_counted(caplog):
         again = tr.step(0.25, [Detection(5.0, 5.0)])
     assert tr.out_of_order == 1 and "out-of-order" in caplog.text
     assert [t.id for t in again] == [t.id for t in before] and tr.stamp == 0.3
-    tr.step(0.3, [])  # an equal stamp is fine
+    tr.step(0.3, [], source="rear")  # an equal stamp from another sensor is fine ...
     assert tr.out_of_order == 1
+    tr.step(0.3, [])  # ... a repeat from the same sensor is refused (issue 12)
+    assert tr.out_of_order == 2
 
 
 def test_empty_scans_and_deletion_after_misses():
@@ -160,3 +162,15 @@ def test_mht_at_least_as_good_as_gnn_on_stop_and_go():
     assert sw_m <= sw_g and sw_m <= 1, tot
     assert mota_m >= mota_g - 1e-9 and idf1_m >= idf1_g - 1e-9, tot
     assert mota_m / 10 > 0.93 and idf1_m / 10 > 0.95, tot
+
+
+def test_a_detection_class_without_probs_is_that_class_and_unknown_classes_are_refused():
+    tr = Tracker()
+    for k in range(8):
+        out = tr.step(0.08 * k, [Detection(2.0, 0.0, 0.9, cls="person")])
+    assert len(out) == 1 and out[0].class_name == "person"
+    assert out[0].class_probs["person"] > 0.9
+    with pytest.raises(ValueError, match="detection 1 has class 'dog'"):
+        tr.step(1.0, [Detection(2.0, 0.0, 0.9, cls="person"), Detection(1.0, 0.0, 0.9, cls="dog")])
+    with pytest.raises(ValueError, match="class 'cat'"):
+        tr.step(1.1, [Detection(2.0, 0.0, 0.9, {"cat": 0.5, "person": 0.5})])

@@ -1,0 +1,151 @@
+"""Tracker.step over bad stamps: repeated scans, several sensors, and long gaps (issue 12, items 1-2)."""
+
+import logging
+import math
+
+import numpy as np
+import pytest
+
+from drow_track.config import TrackerConfig, default_config_path, load_config
+from drow_track.tracker import Tracker
+from drow_track.types import Detection, TrackStatus
+
+D = Detection(2.0, 0.0, 0.9, {"walker": 0.9})
+PERIOD = 1.0 / 13.0
+
+
+def confirmed_tracker(scans: int = 20) -> tuple[Tracker, float]:
+    """A tracker holding one mature confirmed track at D; returns it and the last stamp."""
+    tr = Tracker()
+    t = 0.0
+    for k in range(scans):
+        t = k * PERIOD
+        out = tr.step(t, [D])
+    assert len(out) == 1 and out[0].status is TrackStatus.CONFIRMED
+    return tr, t
+
+
+# ------------------------------------------------------------------ item 1: repeated stamps
+def test_repeated_stamp_is_no_new_evidence(caplog):
+    """Four copies of one scan at one stamp do not confirm a track; three are refused."""
+    tr = Tracker()
+    with caplog.at_level(logging.WARNING):
+        outs = [tr.step(1.0, [D], include_tentative=True) for _ in range(4)]
+    assert tr.out_of_order == 3 and "out-of-order" in caplog.text
+    assert all(len(o) == 1 and o[0].status is TrackStatus.TENTATIVE and o[0].hits == 1 for o in outs)
+    assert tr.step(1.0, [D]) == [] and tr.out_of_order == 4
+    # the same four scans at distinct stamps do confirm: the refusal is what keeps it tentative
+    fresh = Tracker()
+    assert [fresh.step(1.0 + k * PERIOD, [D]) for k in range(4)][-1]
+
+
+def test_repeat_counted_like_a_stamp_going_back():
+    """A repeat and a stamp going back: same counter, same answer (the previous tracks)."""
+    tr, t = confirmed_tracker(6)
+    before = tr.step(t + PERIOD, [D])
+    n = tr.out_of_order
+    again = tr.step(t + PERIOD, [Detection(5.0, 5.0)])
+    back = tr.step(t, [Detection(5.0, 5.0)])
+    assert tr.out_of_order == n + 2
+    ids = [x.id for x in before]
+    assert [x.id for x in again] == ids and [x.id for x in back] == ids
+    assert again[0].hits == before[0].hits and tr.stamp == t + PERIOD
+
+
+def test_two_sources_may_share_a_stamp():
+    """An equal stamp from another source is a second update at dt = 0; each source repeats are refused."""
+    tr = Tracker()
+    for k in range(3):
+        t = k * PERIOD
+        a = tr.step(t, [D], source="laser_front")
+        b = tr.step(t, [Detection(2.02, 0.01)], source="laser_rear", include_tentative=True)
+    assert tr.out_of_order == 0
+    assert b[0].hits == 6 and b[0].misses == 0 and b[0].status is TrackStatus.CONFIRMED
+    assert tr.source_stamps == {"laser_front": t, "laser_rear": t}
+    tr.step(t, [D], source="laser_front")
+    tr.step(t, [D], source="laser_rear")
+    assert tr.out_of_order == 2
+    tr.step(t, [D])  # the anonymous source has not sent this stamp yet
+    assert tr.out_of_order == 2 and tr.source_stamps[None] == t
+    assert a and a[0].id == b[0].id
+
+
+def test_other_source_older_than_tracker_time_is_refused():
+    """Time never goes back for prediction: a scan older than the latest of any source is refused."""
+    tr = Tracker()
+    tr.step(1.0, [D], source="a")
+    tr.step(1.1, [D], source="b")
+    tr.step(1.05, [D], source="a")  # newer than a's last, older than the tracker's time
+    assert tr.out_of_order == 1 and tr.stamp == 1.1 and tr.source_stamps["a"] == 1.0
+    tr.step(1.1, [D], source="a")  # equal to the tracker's time, new for "a": accepted
+    assert tr.out_of_order == 1 and tr.source_stamps["a"] == 1.1
+
+
+def test_positional_call_signature_unchanged():
+    tr = Tracker()
+    out = tr.step(0.0, [D], True, (0.0, 0.0))
+    assert len(out) == 1 and out[0].status is TrackStatus.TENTATIVE
+
+
+# ------------------------------------------------------------------ item 2: long gaps
+def test_gap_longer_than_coasting_deletes_before_association():
+    """After 10 s unseen the old track is gone; the detection starts a new, tentative one."""
+    tr, t = confirmed_tracker()
+    old = tr.step(t + PERIOD, [D])[0]
+    out = tr.step(t + PERIOD + 10.0, [D], include_tentative=True)
+    assert len(out) == 1 and out[0].id != old.id
+    assert out[0].status is TrackStatus.TENTATIVE and out[0].hits == 1
+    assert tr.step(t + PERIOD + 10.0 + PERIOD, [D]) == []  # not confirmed again in one more scan
+
+
+@pytest.mark.parametrize("gap", [1e3, 1e300, 1.7e308])
+def test_huge_gap_stays_finite(gap):
+    tr, t = confirmed_tracker()
+    out = tr.step(t + gap, [D, Detection(3.0, 1.0)], include_tentative=True)
+    assert len(out) == 2 and all(x.hits == 1 for x in out)
+    for x in out + tr.step(math.nextafter(t + gap, math.inf), [D], include_tentative=True):
+        assert np.isfinite(x.state).all() and np.isfinite(x.covariance).all()
+        assert 0.0 <= x.confidence <= 1.0
+    assert np.isfinite(tr.leaves.P).all() and np.isfinite(tr.leaves.score).all()
+
+
+def test_gap_within_coasting_counts_the_lost_scans():
+    """A mature track survives a 1 s gap; its misses (and age) include the ~12 scans the gap lost."""
+    tr, t = confirmed_tracker()
+    before = tr.step(t + PERIOD, [D])[0]
+    cfg = TrackerConfig().lifecycle
+    assert before.hits >= cfg.mature_hits and cfg.coast_mature_s > 1.0
+    gap = 1.0
+    after = tr.step(t + PERIOD + gap, [])[0]
+    lost = round(gap / cfg.scan_period_s) - 1
+    assert after.id == before.id and after.status is TrackStatus.COASTING
+    assert after.misses == before.misses + lost + 1 and after.age == before.age + lost + 1
+    assert after.age >= after.hits + after.misses - 1
+    hit = tr.step(t + 2 * PERIOD + gap, [D])[0]
+    assert hit.id == before.id and hit.status is TrackStatus.CONFIRMED
+
+
+def test_young_and_tentative_tracks_follow_elapsed_time():
+    cfg = TrackerConfig().lifecycle
+    tr = Tracker()
+    tr.step(0.0, [D])
+    out = tr.step(cfg.coast_tentative_s + 0.01, [D], include_tentative=True)
+    assert len(out) == 1 and out[0].hits == 1  # the tentative track did not bridge the gap
+    tr = Tracker()
+    for k in range(6):
+        young = tr.step(k * PERIOD, [D])
+    assert young and young[0].hits < cfg.mature_hits
+    t = 5 * PERIOD + cfg.coast_young_s + 0.01
+    assert all(x.id != young[0].id for x in tr.step(t, [D], include_tentative=True))
+
+
+def test_lifecycle_time_fields_in_yaml_and_consistent():
+    """The new fields ship in config/tracker.yaml; the tentative coast time is about 3 nominal scans."""
+    text = default_config_path().read_text()
+    for key in ("coast_tentative_s", "scan_period_s", "max_gate_detections",
+                "max_cluster_tracks", "max_cluster_detections", "max_murty_tracks"):
+        assert f"\n  {key}:" in text
+    lc = load_config(default_config_path()).lifecycle
+    assert lc == TrackerConfig().lifecycle
+    assert 2 * lc.scan_period_s < lc.coast_tentative_s < 4 * lc.scan_period_s
+    assert lc.coast_tentative_s < lc.coast_young_s < lc.coast_mature_s
