@@ -52,11 +52,23 @@ def write_jsonl(fp: IO[str], items: Iterable[ScanDetections]) -> int:
 def read_jsonl(path: str | Path) -> Iterator[ScanDetections]:
     """Read a detections JSON Lines file (blank lines skipped); errors name the line."""
     path = Path(path)
-    with path.open() as fp:
-        for lineno, line in enumerate(fp, 1):
+    with path.open("rb") as fp:
+        for lineno, raw in enumerate(fp, 1):
+            try:
+                line = raw.decode("utf-8")
+            except UnicodeDecodeError:
+                raise ValueError(f"{path}:{lineno}: bad detections line: not UTF-8 text (a "
+                                 f"binary or corrupt file)") from None
             if not line.strip():
                 continue
             try:
-                yield ScanDetections.from_json(json.loads(line))
-            except (ValueError, KeyError, TypeError) as exc:
+                obj = json.loads(line)
+                if not isinstance(obj, dict):
+                    raise TypeError("a line must be a JSON object")
+                item = ScanDetections.from_json(obj)
+            except (ValueError, KeyError, TypeError, AttributeError, OverflowError) as exc:
                 raise ValueError(f"{path}:{lineno}: bad detections line: {exc}") from None
+            except RecursionError:
+                raise ValueError(f"{path}:{lineno}: bad detections line: nested too "
+                                 f"deeply") from None
+            yield item

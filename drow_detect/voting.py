@@ -60,6 +60,10 @@ class GridDetections:
         return cls(np.zeros((0, 2)), np.zeros(0), np.zeros((0, n_classes)))
 
 
+MAX_VOTE_RANGE_M = 1.0e6
+"""Votes farther than this (m) from the laser are dropped: no laser reaches it, and the vote
+grid's integer cells would overflow."""
+
 def blur_kernel(cfg: VotingConfig) -> np.ndarray:
     """The 1-D kernel scipy's `gaussian_filter` uses: radius ``int(truncate * sigma + 0.5)``."""
     radius = int(cfg.blur_truncate * cfg.blur_sigma + 0.5)
@@ -156,7 +160,9 @@ def vote(xy: np.ndarray, probs: np.ndarray, classes: Sequence[str],
     probs = np.asarray(probs, dtype=np.float64)
     xy = np.asarray(xy, dtype=np.float64)
     p_obj = 1.0 - probs[:, 0]
-    finite = np.isfinite(xy).all(axis=-1)
+    # a vote beyond MAX_VOTE_RANGE_M cannot be placed on the integer grid (int64 cells wrap
+    # around near 1e18 m); a reading that far is a fault, never an object
+    finite = np.isfinite(xy).all(axis=-1) & (np.abs(xy) <= MAX_VOTE_RANGE_M).all(axis=-1)
     voting = (p_obj > cfg.threshold) & (finite if xy.ndim == 2 else finite.all(axis=1))
     if not voting.any():
         return GridDetections.empty(n_classes)

@@ -36,9 +36,16 @@ class ScanRecord:
 
 
 def _num(v: Any, where: str) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise ValueError(f"{where} must be a finite number, got {v!r}")
-    return float(v)
+    try:
+        x = float(v)
+    except OverflowError:  # an integer beyond the float range
+        raise ValueError(f"{where} must be a finite number, got an integer of "
+                         f"{len(str(abs(v)))} digits") from None
+    if not math.isfinite(x):
+        raise ValueError(f"{where} must be a finite number, got {v!r}")
+    return x
 
 
 def _parse_detection(d: Any, i: int, classes: Sequence[str], drop_unknown: bool) -> Detection | None:
@@ -89,6 +96,8 @@ def parse_scan_line(text: str, classes: Sequence[str], drop_unknown: bool = Fals
         obj = json.loads(text)
     except json.JSONDecodeError as exc:
         raise ValueError(f"not valid JSON: {exc.msg} (column {exc.colno})") from None
+    except RecursionError:
+        raise ValueError("not valid JSON: nested too deeply") from None
     if not isinstance(obj, dict):
         raise ValueError("line must be a JSON object")
     for key in ("seq", "stamp", "detections"):
@@ -173,7 +182,8 @@ def track_record(seq: int, stamp: float, tracks: Iterable[Track]) -> dict:
         {"id": t.id, "x": float(t.state[0]), "y": float(t.state[1]), "vx": float(t.state[2]),
          "vy": float(t.state[3]), "cov": t.covariance.tolist(), "class": t.class_name,
          "class_probs": dict(t.class_probs), "confidence": t.confidence, "status": t.status.value,
-         "age": t.age, "hits": t.hits, "misses": t.misses} for t in tracks]}
+         "age": t.age, "hits": t.hits, "misses": t.misses, "last_seen": t.last_seen}
+        for t in tracks]}
 
 
 def write_jsonl(f: TextIO, record: dict) -> None:
@@ -190,6 +200,8 @@ def read_tracks(path: str | Path) -> list[dict]:
             rec = json.loads(line)
         except json.JSONDecodeError as exc:
             raise FormatError(f"{path}:{lineno}: not valid JSON: {exc.msg}") from None
+        except RecursionError:
+            raise FormatError(f"{path}:{lineno}: not valid JSON: nested too deeply") from None
         if not isinstance(rec, dict) or not isinstance(rec.get("tracks"), list):
             raise FormatError(f"{path}:{lineno}: line must be an object with a 'tracks' list")
         out.append(rec)

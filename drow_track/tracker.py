@@ -281,6 +281,7 @@ class Tracker:
         cls = sel.cls.tolist()
         conf = scoring.confidence(sel.evidence).tolist()
         age, hits, misses = sel.age.tolist(), sel.hits.tolist(), sel.misses.tolist()
+        last_seen = sel.last_hit.tolist()
         confirmed = sel.confirmed.tolist()
         public = self._public
         tracks = []
@@ -289,6 +290,7 @@ class Tracker:
                 id=public[t] if confirmed[i] else -t, status=st[i], state=x[i],
                 covariance=P[i], class_probs=dict(zip(names, cls[i])),
                 confidence=conf[i], age=age[i], hits=hits[i], misses=misses[i],
+                last_seen=last_seen[i],
             ))
         return tracks
 

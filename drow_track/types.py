@@ -60,6 +60,8 @@ class Track:
     age: int
     hits: int
     misses: int
+    last_seen: float = math.nan
+    """Stamp (s) of the track's last detection (NaN where unknown)."""
 
     @property
     def position(self) -> np.ndarray:

@@ -74,8 +74,11 @@ def _parse_annotation_line(line: str, path: Path, lineno: int) -> tuple[int, np.
     try:
         centres = json.loads(rest)
         arr = np.array(centres, dtype=np.float64).reshape(-1, 2) if centres else np.zeros((0, 2))
-    except (ValueError, TypeError) as exc:
+    except (ValueError, TypeError, OverflowError) as exc:
         raise DrowFormatError(f"{_where(path, lineno)}: bad annotation list: {exc}") from None
+    except RecursionError:
+        raise DrowFormatError(f"{_where(path, lineno)}: bad annotation list: nested too "
+                              f"deeply") from None
     if not isinstance(centres, list) or (centres and arr.shape[0] != len(centres)):
         raise DrowFormatError(f"{_where(path, lineno)}: annotations must be a list of [r, phi]")
     if not np.all(np.isfinite(arr)) or np.any(arr[:, 0] < 0):
@@ -193,9 +196,13 @@ class Recording:
             raise FileNotFoundError(f"{self.gt_path}: no full ground truth beside this recording")
         for lineno, line in _lines(self.gt_path):
             try:
-                yield GtFrame.from_json(json.loads(line))
-            except (ValueError, KeyError, TypeError) as exc:
+                frame = GtFrame.from_json(json.loads(line))
+            except (ValueError, KeyError, TypeError, OverflowError) as exc:
                 raise DrowFormatError(f"{_where(self.gt_path, lineno)}: {exc}") from None
+            except RecursionError:
+                raise DrowFormatError(f"{_where(self.gt_path, lineno)}: nested too "
+                                      f"deeply") from None
+            yield frame
 
 
 def read_recording(csv_path: str | Path) -> Recording:

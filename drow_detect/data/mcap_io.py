@@ -1,7 +1,8 @@
 """Read and write ROS 2 MCAP logs (LaserScan, Odometry, TF, ground truth) without a ROS install.
 
-Reading streams messages chunk by chunk in file order, so large logs never sit in memory. A
-truncated or corrupt file yields every message that could be read and then raises
+Reading streams messages chunk by chunk in file order, so large logs never sit in memory: by the
+summary's chunk index when the summary passes its CRC, else (a truncated file) record by record.
+A truncated or corrupt file yields every message that could be read and then raises
 `McapReadError` naming the file and how far it got; a file whose summary promises more messages
 than could be read also raises.
 """
@@ -11,14 +12,19 @@ from __future__ import annotations
 import logging
 import math
 import struct
+import zlib
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Iterator
 
 import numpy as np
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
+from mcap.opcode import Opcode
 from mcap.reader import NonSeekingReader, SeekingReader
+from mcap.records import Channel, Chunk, Message, Schema
+from mcap.stream_reader import breakup_chunk
 from mcap_ros2.decoder import DecoderFactory
 from mcap_ros2.writer import Writer as Ros2Writer
 
@@ -62,6 +68,20 @@ class Pose2D:
     wz: float = 0.0
 
 
+def _summary_crc_ok(f: Any) -> bool:
+    """Whether the footer's summary CRC (0: none written) matches the summary section: the
+    reader checks the chunks' CRCs, not the summary's, whose topics and counts a flipped byte
+    could change."""
+    size = f.seek(0, 2)
+    f.seek(size - 8 - 29)  # the footer record (29 bytes) before the closing magic (8)
+    footer = f.read(29)
+    summary_start, _, summary_crc = struct.unpack("<QQI", footer[9:])
+    if summary_crc == 0 or summary_start == 0:
+        return True
+    f.seek(summary_start)
+    return zlib.crc32(f.read(size - 12 - summary_start)) == summary_crc
+
+
 class McapLog:
     """A ROS 2 MCAP log on disk, read lazily."""
 
@@ -70,9 +90,14 @@ class McapLog:
         if not self.path.is_file():
             raise FileNotFoundError(f"{self.path}: no such MCAP file")
         self._summary = None
+        self._summary_corrupt = False
         try:
             with self.path.open("rb") as f:
-                self._summary = SeekingReader(f).get_summary()
+                summary = SeekingReader(f).get_summary()
+                if summary is not None and not _summary_crc_ok(f):
+                    self._summary_corrupt = True
+                    raise McapError("the summary section fails its CRC (corrupt)")
+                self._summary = summary
         except (McapError, struct.error, ValueError, OSError) as exc:
             log.warning("%s: no readable summary (%s); reading by streaming", self.path, exc)
         if self._summary is None:
@@ -85,7 +110,8 @@ class McapLog:
         s = self._summary
         if s is not None and s.statistics is not None:
             counts = s.statistics.channel_message_counts
-            return {c.topic: TopicInfo(s.schemas[c.schema_id].name, counts.get(cid, 0))
+            return {c.topic: TopicInfo(s.schemas[c.schema_id].name if c.schema_id in s.schemas
+                                       else "", counts.get(cid, 0))
                     for cid, c in sorted(s.channels.items())}
         schemas: dict[str, str] = {}
         try:
@@ -108,12 +134,16 @@ class McapLog:
         n = 0
         per_topic: Counter[str] = Counter()
         with self.path.open("rb") as f:
-            reader = NonSeekingReader(f, validate_crcs=True,
-                                      decoder_factories=[DecoderFactory()] if decode else ())
-            it = (reader.iter_decoded_messages(topics=wanted, log_time_order=False) if decode
-                  else ((s, c, m, None) for s, c, m in
-                        reader.iter_messages(topics=wanted, log_time_order=False)))
             try:
+                if self._summary is not None and self._summary.chunk_indexes:
+                    it = self._indexed_messages(f, wanted, decode)
+                else:
+                    factories = [DecoderFactory()] if decode else ()
+                    reader = NonSeekingReader(f, validate_crcs=True, decoder_factories=factories)
+                    it = (reader.iter_decoded_messages(topics=wanted, log_time_order=False)
+                          if decode else ((s, c, m, None) for s, c, m in
+                                          reader.iter_messages(topics=wanted,
+                                                               log_time_order=False)))
                 for schema, channel, message, decoded in it:
                     n += 1
                     per_topic[channel.topic] += 1
@@ -122,14 +152,52 @@ class McapLog:
                 raise McapReadError(
                     f"{self.path}: truncated or corrupt after {n} messages "
                     f"(at byte {f.tell()} of {self.path.stat().st_size}): "
-                    f"{type(exc).__name__}: {exc or 'unexpected end of file'}") from exc
+                    f"{type(exc).__name__}: {str(exc) or 'unexpected end of file'}") from exc
         self._check_complete(wanted, per_topic)
+
+    def _indexed_messages(self, f: Any, wanted: set[str] | None, decode: bool
+                          ) -> Iterator[tuple[Schema | None, Channel, Message, Any]]:
+        """(schema, channel, message, decoded or None) of every chunk the summary (whose CRC
+        matched) indexes, one chunk at a time in file order, each chunk CRC-checked. Reading by
+        the index, not by streaming, means a chunk whose record header is corrupt (an opcode a
+        streaming reader skips as unknown, a length that swallows the next chunk) is an error,
+        never a chunk silently dropped with the later scans renumbered."""
+        s = self._summary
+        assert s is not None
+        factory = DecoderFactory()
+        decoders: dict[int, Any] = {}
+        for index in sorted(s.chunk_indexes, key=lambda c: c.chunk_start_offset):
+            f.seek(index.chunk_start_offset)
+            stream = ReadDataStream(f)
+            if stream.read1() != Opcode.CHUNK:
+                raise McapError(f"no chunk record at byte {index.chunk_start_offset}")
+            stream.read8()
+            for record in breakup_chunk(Chunk.read(stream), validate_crc=True):
+                if not isinstance(record, Message):
+                    continue
+                channel = s.channels[record.channel_id]
+                if wanted is not None and channel.topic not in wanted:
+                    continue
+                schema = s.schemas.get(channel.schema_id)
+                decoded = None
+                if decode:
+                    if channel.id not in decoders:
+                        decoders[channel.id] = factory.decoder_for(channel.message_encoding,
+                                                                   schema)
+                    decoder = decoders[channel.id]
+                    if decoder is None:
+                        raise McapError(f"topic {channel.topic}: no decoder for encoding "
+                                        f"'{channel.message_encoding}'")
+                    decoded = decoder(record.data)
+                yield schema, channel, record, decoded
 
     def _check_complete(self, wanted: set[str] | None, got: Counter[str]) -> None:
         s = self._summary
         if s is None or s.statistics is None:
-            raise McapReadError(f"{self.path}: no summary section (the file is truncated); "
-                                f"read {sum(got.values())} messages before its end")
+            what = ("summary section fails its CRC (the file is corrupt)" if self._summary_corrupt
+                    else "no summary section (the file is truncated)")
+            raise McapReadError(f"{self.path}: {what}; read {sum(got.values())} messages "
+                                f"before its end")
         for cid, ch in s.channels.items():
             if wanted is not None and ch.topic not in wanted:
                 continue
@@ -147,6 +215,13 @@ class McapLog:
 
     def _resolve_scan_topic(self, topic: str | None) -> str:
         scan_topics = self.scan_topics()
+        if self._summary is None and (topic not in scan_topics if topic is not None
+                                      else not scan_topics):
+            # No summary: the topics are those of the part before the damage, not the file's.
+            wanted = f"LaserScan topic '{topic}'" if topic is not None else "LaserScan topic"
+            raise McapReadError(f"{self.path}: no {wanted} in the part that could be read (no "
+                                f"readable summary section: the file is truncated or corrupt); "
+                                f"LaserScan topics there: {scan_topics or 'none'}")
         if topic is None:
             if len(scan_topics) != 1:
                 raise ValueError(f"{self.path}: choose a LaserScan topic; the file has "

@@ -174,3 +174,12 @@ def test_a_detection_class_without_probs_is_that_class_and_unknown_classes_are_r
         tr.step(1.0, [Detection(2.0, 0.0, 0.9, cls="person"), Detection(1.0, 0.0, 0.9, cls="dog")])
     with pytest.raises(ValueError, match="class 'cat'"):
         tr.step(1.1, [Detection(2.0, 0.0, 0.9, {"cat": 0.5, "person": 0.5})])
+
+
+def test_a_track_knows_when_it_was_last_seen():
+    tr = Tracker()
+    for k in range(8):
+        out = tr.step(0.1 * k, [Detection(2.0, 0.0, 0.9, {"person": 0.9})])
+    assert out[0].last_seen == pytest.approx(0.7)
+    out = tr.step(0.8, [])
+    assert out[0].last_seen == pytest.approx(0.7) and out[0].misses == 1
