@@ -16,7 +16,7 @@ import zlib
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Iterator
+from typing import IO, Any, Iterable, Iterator
 
 import numpy as np
 from mcap.data_stream import ReadDataStream
@@ -66,6 +66,26 @@ class Pose2D:
     vx: float = 0.0
     vy: float = 0.0
     wz: float = 0.0
+
+
+def odometry_pose(m: Any) -> Pose2D:
+    """A decoded `nav_msgs/Odometry` as a planar pose with twist."""
+    tw = m.twist.twist
+    return Pose2D(rc.stamp_from_ros(m.header.stamp), m.header.frame_id, m.child_frame_id,
+                  m.pose.pose.position.x, m.pose.pose.position.y,
+                  rc.yaw_from_quaternion(m.pose.pose.orientation),
+                  tw.linear.x, tw.linear.y, tw.angular.z)
+
+
+def transform_poses(m: Any) -> list[Pose2D]:
+    """A decoded `tf2_msgs/TFMessage` as planar poses (parent -> child)."""
+    out = []
+    for t in m.transforms:
+        tr = t.transform
+        out.append(Pose2D(rc.stamp_from_ros(t.header.stamp), t.header.frame_id,
+                          t.child_frame_id, tr.translation.x, tr.translation.y,
+                          rc.yaw_from_quaternion(tr.rotation)))
+    return out
 
 
 def _summary_crc_ok(f: Any) -> bool:
@@ -244,21 +264,13 @@ class McapLog:
     def odometry(self, topic: str) -> Iterator[Pose2D]:
         """`nav_msgs/Odometry` messages as planar poses with twist."""
         for _, _, m in self.messages([topic]):
-            tw = m.twist.twist
-            yield Pose2D(rc.stamp_from_ros(m.header.stamp), m.header.frame_id, m.child_frame_id,
-                         m.pose.pose.position.x, m.pose.pose.position.y,
-                         rc.yaw_from_quaternion(m.pose.pose.orientation),
-                         tw.linear.x, tw.linear.y, tw.angular.z)
+            yield odometry_pose(m)
 
     def transforms(self, topics: Iterable[str] = ("/tf", "/tf_static")) -> Iterator[Pose2D]:
         """Every transform of the TF topics present, as planar poses."""
         present = [t for t in topics if t in self.topics()]
         for _, _, m in self.messages(present):
-            for t in m.transforms:
-                tr = t.transform
-                yield Pose2D(rc.stamp_from_ros(t.header.stamp), t.header.frame_id,
-                             t.child_frame_id, tr.translation.x, tr.translation.y,
-                             rc.yaw_from_quaternion(tr.rotation))
+            yield from transform_poses(m)
 
     def ground_truth(self) -> Iterator[tuple[float, str, GtFrame]]:
         """(stamp, laser frame, GtFrame) from `/ground_truth/objects`."""
@@ -328,10 +340,18 @@ class McapLogWriter:
     flipped byte in a log the project wrote is an error naming the file, never a plausible range.
     """
 
-    def __init__(self, path: str | Path, chunk_size: int = 1024 * 1024) -> None:
-        self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = self.path.open("wb")
+    def __init__(self, path: str | Path | IO[bytes], chunk_size: int = 1024 * 1024) -> None:
+        """`path`: a file to create, or an open binary file (e.g. `outputs.atomic_output`'s),
+        which `close` leaves open for its owner."""
+        self._owned = isinstance(path, (str, Path))
+        if self._owned:
+            self.path = Path(path)
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._file = self.path.open("wb")
+        else:
+            name = getattr(path, "name", None)
+            self.path = Path(name if isinstance(name, str) else "<stream>")
+            self._file = path
         self._writer = Ros2Writer(self._file, chunk_size=chunk_size, enable_crcs=True)
         self._schemas: dict[str, Any] = {}
         self._closed = False
@@ -345,18 +365,21 @@ class McapLogWriter:
     def close(self) -> None:
         if not self._closed:
             self._writer.finish()
-            self._file.close()
+            if self._owned:
+                self._file.close()
             self._closed = True
 
-    def write(self, topic: str, type_name: str, message: dict, stamp: float) -> None:
-        """Write one message (a dict of its fields) with log time = `stamp`."""
+    def write(self, topic: str, type_name: str, message: dict, stamp: float,
+              log_time_ns: int | None = None) -> None:
+        """Write one message (a dict of its fields) with log time = `stamp` (or exactly
+        `log_time_ns`, to copy a message with its original log time)."""
         if not math.isfinite(stamp):
             raise ValueError(f"{topic}: stamp must be finite, got {stamp}")
         schema = self._schemas.get(type_name)
         if schema is None:
             schema = self._writer.register_msgdef(type_name, message_definition(type_name))
             self._schemas[type_name] = schema
-        t = rc.stamp_to_ns(stamp)
+        t = rc.stamp_to_ns(stamp) if log_time_ns is None else int(log_time_ns)
         self._writer.write_message(topic, schema, message, log_time=t, publish_time=t)
 
     def write_scan(self, topic: str, scan: Scan) -> None:

@@ -125,3 +125,14 @@ def encode_scan(scan: Any) -> dict:
             "range_min": scan.range_min,
             "range_max": scan.range_max,
             "ranges": [float(r) for r in scan.ranges], "intensities": []}
+
+
+def message_dict(msg: Any) -> Any:
+    """A decoded ROS message (mcap_ros2's slotted objects) as the plain dicts and lists the
+    writer encodes: copying a message keeps every field."""
+    slots = getattr(type(msg), "__slots__", None)
+    if slots is not None and not isinstance(msg, (str, bytes)):
+        return {name: message_dict(getattr(msg, name)) for name in slots}
+    if isinstance(msg, (list, tuple)):
+        return [message_dict(v) for v in msg]
+    return msg

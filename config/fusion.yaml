@@ -1,0 +1,18 @@
+# The perception pipeline (fusion.Pipeline, drow-run): lasers -> detector -> one tracker in odom.
+# Defaults of fusion/config.py equal this file.
+
+lasers: []            # empty: every LaserScan topic of the log, each mount from its /tf_static
+                      # or give them: - {topic: /front_scan, mount: [0.3, 0.0, 0.0]}  (x, y m; yaw rad, in the base frame)
+base_frame: null      # robot base in /tf; null: base_link or base_footprint, whichever the log has
+odometry:
+  source: auto        # auto | odometry (nav_msgs/Odometry) | tf (odom -> base) | stationary (odom = base)
+  topic: null         # the Odometry topic; null: the log's only one
+  odom_frame: odom    # the fixed frame of the tracks
+  tolerance_s: 0.1    # a scan this close outside the odometry received so far takes its end pose
+  max_gap_s: 0.5      # odometry silent longer than this around a scan: the scan is dropped and counted
+  max_jump_m: 1.0     # odometry moving more between two messages is a jump: tracks and histories reset
+  max_turn_deg: 45.0  # ... or turning more
+model: null           # detector checkpoint; null: the shipped default
+tracker_config: null  # tracker YAML; null: config/tracker.yaml
+object_radius_m: {wheelchair: 0.6, walker: 0.4, person: 0.3}  # size published per track (its class's)
+reorder_window_s: 0.1 # hold scans this long so interleaved lasers reach the tracker in stamp order

@@ -1,0 +1,96 @@
+"""Typed configuration of the perception pipeline (defaults equal the shipped ``config/fusion.yaml``).
+
+One config names the lasers (their LaserScan topics and, where a log has no ``/tf_static``, their
+mounts on the robot), where odometry comes from, the detector model and the tracker config.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Literal
+
+from pydantic import Field, field_validator, model_validator
+
+from drow_detect.yaml_config import FrozenConfig, load_config, repo_config_dir
+
+
+class LaserConfig(FrozenConfig):
+    """One laser: its LaserScan topic and, optionally, its mount on the robot base."""
+
+    topic: str
+    """The LaserScan topic; also the laser's name in counters and warnings."""
+    mount: tuple[float, float, float] | None = None
+    """(x, y, yaw in rad) of the laser in the base frame; None: from the log's /tf_static or /tf
+    (base frame -> the scans' frame_id). Given, it overrides the log's."""
+
+    @field_validator("mount")
+    @classmethod
+    def _finite(cls, v: tuple[float, float, float] | None) -> tuple[float, float, float] | None:
+        if v is not None and not all(math.isfinite(x) for x in v):
+            raise ValueError(f"mount must be finite (x, y, yaw), got {list(v)}")
+        return v
+
+
+class OdometryConfig(FrozenConfig):
+    """Where the robot's motion comes from."""
+
+    source: Literal["auto", "odometry", "tf", "stationary"] = "auto"
+    """odometry: a nav_msgs/Odometry topic; tf: /tf odom -> base; stationary: the robot never
+    moves (odom = base; the real labelled files, the empty room); auto: the log's only Odometry
+    topic, else /tf's odom -> base, else stationary (with a warning)."""
+    topic: str | None = None
+    """The Odometry topic (source odometry or auto); None: the log's only one."""
+    odom_frame: str = "odom"
+    """The fixed frame tracks are reported in (the parent of base in /tf)."""
+    tolerance_s: float = Field(0.1, gt=0)
+    """A scan may lie this far outside the odometry received so far (its pose: the nearest end)."""
+    max_gap_s: float = Field(0.5, gt=0)
+    """Odometry silent for longer than this (around a scan's stamp) is a gap: the scan waits
+    or, if none comes, is dropped and counted (never tracked in a guessed frame)."""
+    max_jump_m: float = Field(1.0, gt=0)
+    """Odometry moving more than this between consecutive messages is a jump: tracks and
+    detector histories are reset (a named warning)."""
+    max_turn_deg: float = Field(45.0, gt=0)
+    """Odometry turning more than this between consecutive messages is a jump."""
+
+
+class FusionConfig(FrozenConfig):
+    """The whole pipeline: lasers, odometry, detector and tracker."""
+
+    lasers: tuple[LaserConfig, ...] = ()
+    """The lasers to use; empty: every LaserScan topic of the log, mounts from its /tf_static."""
+    base_frame: str | None = None
+    """The robot base frame in /tf (None: base_link or base_footprint, whichever the log has)."""
+    odometry: OdometryConfig = OdometryConfig()
+    model: str | None = None
+    """Detector checkpoint; None: the shipped default model."""
+    tracker_config: str | None = None
+    """Tracker YAML; None: config/tracker.yaml (or the built-in defaults, which equal it)."""
+    object_radius_m: dict[str, float] = {"wheelchair": 0.6, "walker": 0.4, "person": 0.3}
+    """Per class, the radius drawn for a track and published as its `size` (a planner's
+    footprint of the object)."""
+    reorder_window_s: float = Field(0.1, ge=0)
+    """Scans are held this long (in stamp time) so that interleaved lasers reach the tracker in
+    stamp order; a scan older than what was already tracked is dropped and counted. The wait
+    counts in the latency."""
+
+    @model_validator(mode="after")
+    def _unique_topics(self) -> "FusionConfig":
+        topics = [laser.topic for laser in self.lasers]
+        if len(set(topics)) != len(topics):
+            raise ValueError(f"lasers repeat a topic: {topics}")
+        return self
+
+
+def default_fusion_config_path() -> Path:
+    return repo_config_dir() / "fusion.yaml"
+
+
+def load_fusion_config(path: str | Path | None = None) -> FusionConfig:
+    """Read a pipeline config (default: the shipped ``config/fusion.yaml`` when present)."""
+    if path is None:
+        path = default_fusion_config_path()
+        if not path.is_file():  # an installed package without the repository's config/
+            return FusionConfig()
+    return load_config(FusionConfig, path)

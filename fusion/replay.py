@@ -1,0 +1,213 @@
+"""A recorded log through the pipeline: its lasers, odometry and mounts found, its messages fed
+in file order, and what the pipeline publishes written beside the input topics.
+
+Mounts come from the log's ``/tf_static`` (and static-looking ``/tf``) chain base -> laser frame
+where the config gives none; odometry from the config's source (`OdometryConfig.source`).
+The output holds no wall-clock value: the same input gives the same bytes.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+from drow_detect.data import ros_convert as rc
+from drow_detect.data.mcap_io import (LASER_SCAN, ODOMETRY, TF_MESSAGE, McapLog, McapLogWriter,
+                                      McapReadError, odometry_pose, transform_poses)
+from drow_detect.scan import Scan
+from drow_detect.temporal import Pose, compose
+from drow_track.io_jsonl import track_record, write_jsonl
+from fusion import messages as msgs
+from fusion.config import FusionConfig
+from fusion.pipeline import Pipeline, StepResult
+
+log = logging.getLogger(__name__)
+
+BASE_FRAMES = ("base_link", "base_footprint")
+TRACKS_TOPIC = "/drow/tracks"
+TRACK_POSES_TOPIC = "/drow/tracks/poses"
+TRACK_MARKERS_TOPIC = "/drow/tracks/markers"
+DETECTIONS_PREFIX = "/drow/detections"
+DIAGNOSTICS_TOPIC = "/diagnostics"
+DIAGNOSTICS_PERIOD_S = 1.0
+
+
+@dataclass
+class LogPlan:
+    """What a log gives the pipeline: lasers (topic -> frame), mounts, odometry source."""
+
+    lasers: dict[str, str]
+    mounts: dict[str, Pose]
+    odometry: str  # "odometry" | "tf" | "stationary"
+    odometry_topic: str | None
+    base_frame: str | None
+    notes: list[str] = field(default_factory=list)
+
+
+def _first_frames(mcap: McapLog, topics: list[str]) -> dict[str, str]:
+    frames = {}
+    for topic in topics:
+        for _, _, m in mcap.messages([topic]):
+            frames[topic] = m.header.frame_id
+            break
+    return frames
+
+
+def _static_tree(mcap: McapLog) -> dict[str, tuple[str, Pose]]:
+    """child -> (parent, pose) of the log's transforms that never change (/tf_static, and /tf
+    edges with a single value), excluding the odometry edge."""
+    present = [t for t in ("/tf_static", "/tf") if t in mcap.topics()]
+    seen: dict[str, set[tuple[str, Pose]]] = {}
+    try:
+        for p in mcap.transforms(present):
+            seen.setdefault(p.child, set()).add((p.parent, (round(p.x, 9), round(p.y, 9),
+                                                            round(p.phi, 9))))
+    except McapReadError as exc:  # a truncated log: the transforms read before its end
+        log.warning("%s", exc)
+    return {child: next(iter(v)) for child, v in seen.items() if len(v) == 1}
+
+
+def _chain(tree: dict[str, tuple[str, Pose]], base: str, frame: str) -> Pose | None:
+    """The pose of `frame` in `base` through the static tree (None: not connected)."""
+    pose: Pose = (0.0, 0.0, 0.0)
+    node, hops = frame, 0
+    while node != base:
+        if node not in tree or hops > 32:
+            return None
+        parent, p = tree[node]
+        pose = compose(p, pose)
+        node, hops = parent, hops + 1
+    return pose
+
+
+def plan_log(mcap: McapLog, config: FusionConfig) -> LogPlan:
+    """The lasers, mounts and odometry source of `mcap` under `config` (errors name the log)."""
+    topics = mcap.topics()
+    scan_topics = [t for t, i in topics.items() if i.schema == LASER_SCAN]
+    wanted = [laser.topic for laser in config.lasers] or scan_topics
+    missing = [t for t in wanted if t not in scan_topics]
+    if missing:
+        raise ValueError(f"{mcap.path}: no LaserScan topic {missing}; it has {scan_topics}")
+    if not wanted:
+        raise ValueError(f"{mcap.path}: no LaserScan topic")
+    frames = _first_frames(mcap, wanted)
+    tree = _static_tree(mcap)
+    framed = set(tree) | {parent for parent, _ in tree.values()}
+    base = config.base_frame or next((b for b in BASE_FRAMES if b in framed), None)
+    notes = []
+    mounts: dict[str, Pose] = {}
+    given = {laser.topic: laser.mount for laser in config.lasers if laser.mount is not None}
+    for topic, frame in frames.items():
+        if topic in given:
+            mounts[topic] = given[topic]
+            continue
+        pose = _chain(tree, base, frame) if base else None
+        if pose is not None:
+            mounts[topic] = pose
+        else:
+            notes.append(f"{topic}: no mount (frame '{frame}' is not under a base frame in the "
+                         f"log's /tf_static, and the config gives none): its scans are dropped")
+    o = config.odometry
+    odom_topics = [t for t, i in topics.items() if i.schema == ODOMETRY]
+    source, odom_topic = o.source, o.topic
+    if source in ("auto", "odometry"):
+        if odom_topic is None and len(odom_topics) == 1:
+            odom_topic = odom_topics[0]
+        if odom_topic is not None and odom_topic not in odom_topics:
+            raise ValueError(f"{mcap.path}: no Odometry topic '{odom_topic}'; it has "
+                             f"{odom_topics}")
+        if odom_topic is not None:
+            source = "odometry"
+        elif source == "odometry":
+            raise ValueError(f"{mcap.path}: choose the Odometry topic (odometry.topic); it has "
+                             f"{odom_topics or 'none'}")
+    if source == "auto":
+        try:
+            has_tf = "/tf" in topics and any(p.parent == o.odom_frame for p in
+                                             mcap.transforms(["/tf"]))
+        except McapReadError:  # truncated before any odom -> base transform
+            has_tf = False
+        source = "tf" if has_tf else "stationary"
+        if source == "stationary":
+            notes.append("no odometry in the log: the robot is taken to stand still "
+                         "(odom = base)")
+    return LogPlan(frames, mounts, source, odom_topic, base, notes)
+
+
+@dataclass
+class ReplayStats:
+    messages: int = 0
+    copied: int = 0
+    results: int = 0
+
+
+class Replay:
+    """Feeds one log through a pipeline and writes the output log (and tracks JSON Lines)."""
+
+    def __init__(self, mcap: McapLog, config: FusionConfig, pipeline: Pipeline,
+                 plan: LogPlan) -> None:
+        self.mcap, self.config, self.pipe, self.plan = mcap, config, pipeline, plan
+        self.classes = list(pipeline.tracker.config.classes.names)
+        self.stats = ReplayStats()
+        self._next_diag: float | None = None
+
+    def run(self, writer: McapLogWriter, jsonl=None, progress=None) -> None:
+        """Every message of the log: copied, and fed to the pipeline; outputs written."""
+        topics = self.mcap.topics()
+        plan = self.plan
+        for topic, log_time, m in self.mcap.messages():
+            self.stats.messages += 1
+            schema = topics[topic].schema
+            writer.write(topic, schema, rc.message_dict(m), log_time / 1e9, log_time_ns=log_time)
+            self.stats.copied += 1
+            results: list[StepResult] = []
+            if topic in plan.lasers:
+                try:
+                    scan = Scan.from_ros(m)
+                except ValueError as exc:
+                    self.pipe._drop("bad_scan", f"{topic} message at {log_time / 1e9:.6f}: "
+                                                f"{exc}; dropped")
+                    continue
+                results = self.pipe.scan(topic, scan)
+                if progress is not None:
+                    progress.update(1)
+            elif plan.odometry == "odometry" and topic == plan.odometry_topic:
+                p = odometry_pose(m)
+                results = self.pipe.odometry(p.stamp, (p.x, p.y, p.phi))
+            elif plan.odometry == "tf" and schema == TF_MESSAGE and topic == "/tf":
+                for p in transform_poses(m):
+                    if p.parent == self.config.odometry.odom_frame and p.child == plan.base_frame:
+                        results += self.pipe.odometry(p.stamp, (p.x, p.y, p.phi))
+            self._publish(writer, jsonl, results)
+        self.finish(writer, jsonl)
+
+    def finish(self, writer: McapLogWriter, jsonl=None) -> None:
+        """Process the held scans (the log's end, or the last readable message)."""
+        self._publish(writer, jsonl, self.pipe.flush())
+
+    def _publish(self, writer: McapLogWriter, jsonl, results: list[StepResult]) -> None:
+        odom = self.config.odometry.odom_frame
+        sizes = self.config.object_radius_m
+        for r in results:
+            stamp, ns = r.scan.stamp, rc.stamp_to_ns(r.scan.stamp)
+            self.stats.results += 1
+            writer.write(DETECTIONS_PREFIX + r.topic, msgs.POINT_CLOUD2,
+                         msgs.detections_cloud(stamp, r.scan.frame_id, r.detections,
+                                               self.classes), stamp, ns)
+            writer.write(TRACKS_TOPIC, msgs.POINT_CLOUD2,
+                         msgs.tracks_cloud(stamp, odom, r.tracks, self.classes, sizes), stamp, ns)
+            writer.write(TRACK_POSES_TOPIC, msgs.POSE_ARRAY,
+                         msgs.tracks_pose_array(stamp, odom, r.tracks), stamp, ns)
+            writer.write(TRACK_MARKERS_TOPIC, msgs.MARKER_ARRAY,
+                         msgs.tracks_markers(stamp, odom, r.tracks, self.classes, sizes),
+                         stamp, ns)
+            if jsonl is not None:
+                write_jsonl(jsonl, track_record(r.scan.seq or 0, stamp, r.tracks))
+            if self._next_diag is None or stamp >= self._next_diag:
+                self._next_diag = stamp + DIAGNOSTICS_PERIOD_S
+                values = {k: int(v) for k, v in sorted(self.pipe.counters.items())}
+                values["degraded_clusters"] = int(self.pipe.tracker.degraded_clusters)
+                values["tracks"] = len(r.tracks)
+                writer.write(DIAGNOSTICS_TOPIC, msgs.DIAGNOSTIC_ARRAY,
+                             msgs.diagnostics(stamp, "drow_track: pipeline", "drow-run", values),
+                             stamp, ns)

@@ -1,0 +1,108 @@
+"""`drow-run`: replay a log through the perception pipeline, write the tracks beside its topics.
+
+    drow-run LOG.mcap --out OUT.mcap [--config config/fusion.yaml] [--jsonl TRACKS.jsonl]
+                      [--model CKPT] [--stationary] [-q]
+
+OUT.mcap holds every input message (unchanged, with its log time) plus, per processed scan,
+its detections (`/drow/detections<laser topic>`, PointCloud2 in the laser frame) and the tracks
+after it (`/drow/tracks` PointCloud2, `/drow/tracks/poses` PoseArray, `/drow/tracks/markers`
+MarkerArray, all in odom), and `/diagnostics` once per second of log time (counters of dropped
+scans and resets). Deterministic: the output holds no wall-clock value. A truncated input gives
+the output of everything readable (exit 2, the message says it is partial).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+from collections.abc import Sequence
+from contextlib import ExitStack
+from pathlib import Path
+
+from tqdm import tqdm
+
+from drow_detect.data.mcap_io import McapLog, McapLogWriter
+from drow_detect.outputs import atomic_output, check_output_file, one_line, os_error
+from fusion.config import FusionConfig, load_fusion_config
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="drow-run", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("log", type=Path, help="input MCAP log (LaserScan topics, odometry, /tf)")
+    p.add_argument("--out", type=Path, required=True, help="output MCAP log")
+    p.add_argument("--config", type=Path, help="pipeline YAML (default: config/fusion.yaml)")
+    p.add_argument("--jsonl", type=Path, help="also write the tracks as JSON Lines (drow-track's)")
+    p.add_argument("--model", type=Path, help="detector checkpoint (overrides the config's)")
+    p.add_argument("--stationary", action="store_true",
+                   help="the robot stands still (odom = base): logs without odometry")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    return p
+
+
+def _config(args: argparse.Namespace) -> FusionConfig:
+    cfg = load_fusion_config(args.config)
+    update = {}
+    if args.model is not None:
+        update["model"] = str(args.model)
+    if args.stationary:
+        update["odometry"] = cfg.odometry.model_copy(update={"source": "stationary"})
+    return cfg.model_copy(update=update) if update else cfg
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    inputs = [args.log, args.config, args.model]
+    replay = None
+    t0 = time.perf_counter()
+    try:
+        check_output_file(args.out, inputs)
+        if args.jsonl is not None:
+            check_output_file(args.jsonl, [*inputs, args.out])
+        cfg = _config(args)
+        from fusion.pipeline import Pipeline  # lazily: loads torch
+        from fusion.replay import Replay, plan_log
+
+        mcap = McapLog(args.log)
+        plan = plan_log(mcap, cfg)
+        for note in plan.notes:
+            print(f"drow-run: {note}", file=sys.stderr)
+        pipe = Pipeline(cfg, mounts=plan.mounts, stationary=plan.odometry == "stationary")
+        replay = Replay(mcap, cfg, pipe, plan)
+        total = sum(mcap.topics()[t].count or 0 for t in plan.lasers)
+        with ExitStack() as stack:
+            fp = stack.enter_context(atomic_output(args.out, inputs, mode="wb"))
+            jfp = (stack.enter_context(atomic_output(args.jsonl, [*inputs, args.out]))
+                   if args.jsonl is not None else None)
+            bar = stack.enter_context(tqdm(total=total or None, unit="scan", desc="drow-run",
+                                           disable=args.quiet or None))
+            writer = McapLogWriter(fp)
+            try:
+                replay.run(writer, jfp, bar)
+            except (ValueError, RuntimeError):
+                replay.finish(writer, jfp)  # what was read before the bad part
+                raise
+            finally:
+                writer.close()
+    except (ValueError, RuntimeError) as exc:
+        done = (f"; the output is partial: {replay.stats.results} scans processed, written to "
+                f"{args.out}" if replay is not None and replay.stats.messages else "")
+        print(f"drow-run: error: {one_line(exc)}{done}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"drow-run: error: {os_error(exc, args.out)}", file=sys.stderr)
+        return 2
+    wall = time.perf_counter() - t0
+    c = pipe.counters
+    dropped = {k: v for k, v in sorted(c.items()) if k not in ("scans", "tracked")}
+    print(f"drow-run: {c['scans']} scans, {c['tracked']} tracked in {wall:.1f} s "
+          f"({c['tracked'] / max(wall, 1e-9):.0f} scans/s); odometry: {plan.odometry}; "
+          f"dropped/reset: {dropped or 'none'} -> {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

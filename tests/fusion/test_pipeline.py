@@ -1,0 +1,148 @@
+"""fusion.Pipeline: detector and tracker as one, in odom, over two lasers and odometry."""
+
+import logging
+import math
+
+import numpy as np
+import pytest
+
+from drow_detect.detector import Detector
+from fusion.config import FusionConfig, LaserConfig, OdometryConfig
+from fusion.pipeline import Pipeline
+from tests.fusion.scene import BACK, FRONT, laser_scan, person, person_behind, robot_pose
+
+PEOPLE = (person, person_behind)
+PERIOD = 1 / 12.5
+
+
+@pytest.fixture(scope="module")
+def detector():
+    return Detector.load(None)  # the shipped model: these are real detections
+
+
+def _config(front=FRONT, back=BACK, **kw):
+    return FusionConfig(lasers=(LaserConfig(topic="/front", mount=front),
+                                LaserConfig(topic="/back", mount=back)), **kw)
+
+
+def _run(pipe, seconds=4.0, odom_every=0.02, lasers=(("/front", FRONT, "front"),
+                                                      ("/back", BACK, "back")),
+         odom=robot_pose, offset_back=0.037):
+    """Feed odometry at 50 Hz and both lasers at 12.5 Hz (the back one offset in time) in stamp
+    order, as a log would hold them; returns every StepResult."""
+    events = [(k * odom_every, "odom", None) for k in range(int(seconds / odom_every) + 1)]
+    for j, (topic, mount, frame) in enumerate(lasers):
+        events += [(k * PERIOD + j * offset_back, topic, (mount, frame, k))
+                   for k in range(int(seconds / PERIOD))]
+    out = []
+    for t, what, info in sorted(events, key=lambda e: e[0]):
+        if what == "odom":
+            out += pipe.odometry(t, odom(t))
+        else:
+            mount, frame, k = info
+            out += pipe.scan(what, laser_scan(t, mount, frame, k, PEOPLE))
+    return out + pipe.flush()
+
+
+def _errors(results):
+    """Per person, the distance of the nearest confirmed track to the truth after 2 s."""
+    late = [r for r in results if r.scan.stamp > 2.0]
+    assert late
+    errs = {0: [], 1: []}
+    for r in late:
+        for i, p in enumerate(PEOPLE):
+            truth = np.array(p(r.scan.stamp))
+            d = [np.hypot(*(t.position - truth)) for t in r.tracks]
+            errs[i].append(min(d) if d else np.inf)
+    return {i: float(np.median(e)) for i, e in errs.items()}
+
+
+def test_two_lasers_on_a_moving_robot_give_tracks_in_odom_at_the_truth(detector):
+    pipe = Pipeline(_config(), detector=detector)
+    results = _run(pipe)
+    assert pipe.counters["tracked"] == pipe.counters["scans"] == len(results)
+    assert [r.scan.stamp for r in results] == sorted(r.scan.stamp for r in results)
+    assert {r.topic for r in results} == {"/front", "/back"}
+    errs = _errors(results)
+    assert errs[0] < 0.25 and errs[1] < 0.25, errs
+    # each person is seen by one laser only, and both end up confirmed in one track set
+    last = results[-1].tracks
+    assert len({t.id for t in last}) == len(last) >= 2
+    moving = [t for t in last if np.hypot(*t.velocity) > 0.3]
+    assert moving, "the walking people's tracks have their velocity"
+
+
+def test_a_swapped_mount_puts_the_people_elsewhere(detector):
+    """The test above would fail with the lasers' mounts swapped: this is that run."""
+    pipe = Pipeline(_config(front=BACK, back=FRONT), detector=detector)
+    errs = _errors(_run(pipe))
+    assert errs[0] > 1.0 and errs[1] > 1.0, errs
+
+
+def test_a_scan_in_another_frame_than_its_lasers_is_dropped(detector, caplog):
+    pipe = Pipeline(_config(), detector=detector)
+    pipe.odometry(0.0, robot_pose(0.0))
+    pipe.odometry(0.5, robot_pose(0.5))
+    pipe.scan("/front", laser_scan(0.1, FRONT, "front", 0))
+    with caplog.at_level(logging.WARNING):
+        pipe.scan("/front", laser_scan(0.2, BACK, "back", 1))  # the back laser's frame
+        pipe.flush()
+    assert pipe.counters["frame_changed"] == 1 and "frame 'back'" in caplog.text
+    assert pipe.counters["tracked"] == 1
+
+
+def test_missing_mount_missing_odometry_late_and_repeated_scans_are_counted(detector):
+    pipe = Pipeline(FusionConfig(lasers=(LaserConfig(topic="/front", mount=FRONT),),
+                                 reorder_window_s=0.0), detector=detector)
+    for k in range(6):
+        pipe.odometry(0.1 * k, robot_pose(0.1 * k))
+    pipe.scan("/front", laser_scan(0.2, FRONT, "front", 0))
+    pipe.scan("/front", laser_scan(0.2, FRONT, "front", 1))     # the same stamp again
+    pipe.scan("/front", laser_scan(0.1, FRONT, "front", 2))     # older than what was tracked
+    pipe.scan("/side", laser_scan(0.3, FRONT, "side", 0))       # a laser with no mount
+    pipe.scan("/front", laser_scan(3.0, FRONT, "front", 3))     # odometry stopped at 0.5 s
+    pipe.flush()
+    c = pipe.counters
+    assert (c["tracked"], c["repeated"], c["late"], c["no_mount"], c["no_odometry"]) == \
+        (1, 1, 1, 1, 1)
+
+
+def test_an_odometry_jump_resets_the_tracks(detector, caplog):
+    pipe = Pipeline(_config(), detector=detector)
+    _run(pipe, seconds=2.0)
+    assert pipe.tracks
+    with caplog.at_level(logging.WARNING):
+        pipe.odometry(2.1, (50.0, 0.0, 0.0))
+    assert pipe.counters["odometry_jumps"] == 1 and "moves" in caplog.text
+    assert pipe.tracks == [] and pipe.counters["resets"] == 1
+
+
+def test_interleaved_lasers_reach_the_tracker_in_stamp_order(detector):
+    """Scans given out of order within the reorder window are processed in stamp order."""
+    pipe = Pipeline(_config(reorder_window_s=0.2, odometry=OdometryConfig(source="stationary")),
+                    detector=detector)
+    stamps = [0.00, 0.08, 0.04, 0.16, 0.12, 0.24, 0.20, 0.32, 0.28]
+    out = []
+    for k, t in enumerate(stamps):
+        topic, mount, frame = (("/front", FRONT, "front") if k % 2 == 0 else
+                               ("/back", BACK, "back"))
+        out += pipe.scan(topic, laser_scan(t, mount, frame, k))
+    out += pipe.flush()
+    assert [r.scan.stamp for r in out] == sorted(stamps)
+    assert pipe.counters["late"] == 0
+
+
+def test_stationary_mode_needs_no_odometry(detector):
+    pipe = Pipeline(FusionConfig(lasers=(LaserConfig(topic="/front", mount=(0.0, 0.0, 0.0)),),
+                                 odometry=OdometryConfig(source="stationary")),
+                    detector=detector)
+    out = []
+    for k in range(30):
+        t = k * PERIOD
+        scan = laser_scan(t, (0.0, 0.0, 0.0), "front", k, (person,), base=lambda t: (0, 0, 0))
+        out += pipe.scan("/front", scan)
+    out += pipe.flush()
+    assert len(out) == 30 and pipe.counters["no_odometry"] == 0
+    truth = np.array(person(out[-1].scan.stamp))
+    # the robot stands at the odom origin: the laser frame is odom
+    assert min(np.hypot(*(t.position - truth)) for t in out[-1].tracks) < 0.25

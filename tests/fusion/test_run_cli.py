@@ -1,0 +1,112 @@
+"""drow-run on a simulated log: tracks in odom at the objects, deterministic, never lossy."""
+
+import numpy as np
+import pytest
+
+from drow_detect.data.mcap_io import McapLog
+from drow_detect.temporal import compose
+from evaluation.sim.cli import main as sim_main
+from fusion.messages import detections_dtype, tracks_from_cloud
+
+CLASSES = ("wheelchair", "walker", "person")
+from fusion.run_cli import main as run_main
+
+
+@pytest.fixture(scope="module")
+def sim_log(tmp_path_factory):
+    root = tmp_path_factory.mktemp("sim")
+    assert sim_main(["--out", str(root), "--split", "test", "--scans", "80", "--seed", "3",
+                     "--format", "mcap"]) == 0
+    (log,) = sorted((root / "test").glob("*.mcap"))
+    return log
+
+
+@pytest.fixture(scope="module")
+def run_output(sim_log, tmp_path_factory):
+    out = tmp_path_factory.mktemp("run") / "out.mcap"
+    assert run_main([str(sim_log), "--out", str(out), "--jsonl", str(out.with_suffix(".jsonl")),
+                     "-q"]) == 0
+    return out
+
+
+def _stamp(msg) -> float:
+    return round(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9, 6)
+
+
+def test_tracks_are_published_in_odom_at_the_simulated_objects(run_output):
+    """Every simulated object the detector found (a detection within 0.3 m in the laser frame)
+    has a track at its true place in odom, the truth moved there by the log's own odometry and
+    mount (an independent path from the pipeline's): a frame error would move it by metres."""
+    log = McapLog(run_output)
+    topics = log.topics()
+    for t in ("/scan", "/odom", "/tf", "/tf_static", "/ground_truth/objects",
+              "/drow/tracks", "/drow/tracks/poses", "/drow/tracks/markers",
+              "/drow/detections/scan", "/diagnostics"):
+        assert t in topics, t
+    assert topics["/drow/tracks"].count == topics["/scan"].count == 80
+    odom = {round(p.stamp, 6): (p.x, p.y, p.phi) for p in log.odometry("/odom")}
+    (mount,) = [(p.x, p.y, p.phi) for p in log.transforms(["/tf_static"])]
+    truth = {round(stamp, 6): np.array([[o.x, o.y] for o in f.objects]).reshape(-1, 2)
+             for stamp, _, f in log.ground_truth()}
+    found = {}
+    for _, _, msg in log.messages(["/drow/detections/scan"]):
+        pts = np.frombuffer(bytes(msg.data), dtype=detections_dtype(CLASSES))
+        dets = np.stack([pts["x"], pts["y"]], 1)[pts["score"] >= 0.5]
+        objs = truth[_stamp(msg)]
+        found[_stamp(msg)] = [o for o in objs
+                              if len(dets) and np.hypot(*(dets - o).T).min() < 0.3]
+    first = min(found)
+    errors = []
+    for _, _, msg in log.messages(["/drow/tracks"]):
+        assert msg.header.frame_id == "odom"
+        stamp = _stamp(msg)
+        tracks = np.array([[t["x"], t["y"]] for t in tracks_from_cloud(msg)]).reshape(-1, 2)
+        if stamp - first < 1.0:
+            continue  # tracks confirm after a few scans
+        laser = compose(odom[stamp], mount)
+        for o in found[stamp]:
+            where = np.array(compose(laser, (o[0], o[1], 0.0))[:2])
+            errors.append(np.hypot(*(tracks - where).T).min() if len(tracks) else np.inf)
+    assert len(errors) > 40
+    errors = np.array(errors)
+    assert np.median(errors) < 0.15 and np.mean(errors < 0.4) > 0.85, np.sort(errors)
+
+
+def test_the_output_is_deterministic_and_the_input_copied_unchanged(sim_log, run_output,
+                                                                     tmp_path):
+    again = tmp_path / "again.mcap"
+    assert run_main([str(sim_log), "--out", str(again), "-q"]) == 0
+    assert again.read_bytes() == run_output.read_bytes()
+    from drow_detect.data import ros_convert as rc
+    src = [(t, lt, rc.message_dict(m)) for t, lt, m in McapLog(sim_log).messages()]
+    out = [(t, lt, rc.message_dict(m)) for t, lt, m in McapLog(again).messages()
+           if not t.startswith("/drow/") and t != "/diagnostics"]
+    assert out == src
+
+
+def test_a_truncated_log_gives_the_output_of_what_was_readable(sim_log, tmp_path, capsys):
+    from drow_detect.data import ros_convert as rc
+    from drow_detect.data.mcap_io import McapLogWriter
+    small = tmp_path / "small_chunks.mcap"  # the same log in small chunks: a cut keeps some
+    src = McapLog(sim_log)
+    schemas = {t: i.schema for t, i in src.topics().items()}
+    with McapLogWriter(small, chunk_size=16_000) as w:
+        for t, lt, m in src.messages():
+            w.write(t, schemas[t], rc.message_dict(m), lt / 1e9, log_time_ns=lt)
+    data = small.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) * 2 // 3])
+    out = tmp_path / "out.mcap"
+    assert run_main([str(cut), "--out", str(out), "-q"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "cut.mcap" in err and "the output is partial" in err
+    got = McapLog(out).topics()
+    assert 0 < got["/drow/tracks"].count < 80
+    assert not [p for p in tmp_path.iterdir() if p.name.endswith(".partial")]
+
+
+def test_drow_run_refuses_to_write_over_its_input(sim_log, capsys):
+    before = sim_log.read_bytes()
+    assert run_main([str(sim_log), "--out", str(sim_log), "-q"]) == 2
+    assert "is an input of this run" in capsys.readouterr().err
+    assert sim_log.read_bytes() == before
