@@ -392,8 +392,13 @@ def detection_files(path: str | Path) -> list[Path]:
 def read_detection_lines(path: str | Path) -> Iterator[DetLine]:
     """Every line of a detections file (or folder of them); errors name the file and line."""
     for file in detection_files(path):
-        with file.open() as fp:
-            for lineno, line in enumerate(fp, 1):
+        with file.open("rb") as fp:
+            for lineno, raw in enumerate(fp, 1):
+                try:
+                    line = raw.decode("utf-8")
+                except UnicodeDecodeError:
+                    raise EvalDataError(f"{file}:{lineno}: bad detections line: not UTF-8 text "
+                                        f"(a binary or corrupt file)") from None
                 if not line.strip():
                     continue
                 try:

@@ -152,3 +152,10 @@ def test_lines_written_by_drow_detect_parse_to_the_same_detections(tmp_path):
                  (got[0].dets.probs, want.probs)):
         np.testing.assert_array_equal(a, b)
     assert got[0].dets.cls == want.cls and len(got[1].dets.score) == 0
+
+
+def test_a_binary_detections_file_names_its_line(tmp_path):
+    p = tmp_path / "d.jsonl"
+    p.write_bytes((json.dumps(GOOD) + "\n").encode() + b"\xff\xfe\x00\x01\n")
+    with pytest.raises(EvalDataError, match=re.escape(f"{p}:2: bad detections line: not UTF-8")):
+        list(read_detection_lines(p))
