@@ -64,6 +64,19 @@ def _check_parents(out: Path) -> None:
             return
 
 
+def check_distinct(outputs: Iterable[Path | str | None]) -> None:
+    """Refuse two outputs of one run that are the same file (by any path, existing or not)."""
+    seen: dict[Path, Path] = {}
+    for p in outputs:
+        if p is None:
+            continue
+        key = Path(p).resolve()
+        if key in seen:
+            raise OutputError(f"{p}: is also the output {seen[key]} of this run; give each "
+                              f"output its own path")
+        seen[key] = Path(p)
+
+
 def check_output_file(out: Path | str, inputs: Iterable[Path | str | None] = ()) -> Path:
     """Refuse an output file that is an input, an existing folder, or lies under a file."""
     out = Path(out)
@@ -122,22 +135,23 @@ def atomic_output(out: Path | str, inputs: Iterable[Path | str | None] = (),
     except OSError as exc:
         raise OutputError(f"{out}: cannot be written: {exc.strerror}") from None
     fp = os.fdopen(fd, mode)
+    keep = False
     try:
-        yield fp
-    except PARTIAL_ERRORS:
-        fp.close()
-        os.replace(tmp, out)
-        raise
-    except BaseException:
-        fp.close()
-        tmp.unlink(missing_ok=True)
-        raise
-    try:
-        fp.close()
-        os.replace(tmp, out)
-    except OSError:
-        tmp.unlink(missing_ok=True)
-        raise
+        try:
+            yield fp
+            keep = True
+        except PARTIAL_ERRORS as exc:
+            # a bad input after some output: keep it; an output or config problem, or a bad
+            # input before anything was written, must not replace an old file with nothing
+            keep = not isinstance(exc, OutputError) and fp.tell() > 0
+            raise
+        finally:
+            fp.close()
+            if keep:
+                os.replace(tmp, out)
+    finally:
+        if not keep or tmp.exists():
+            tmp.unlink(missing_ok=True)
 
 
 def one_line(exc: BaseException) -> str:

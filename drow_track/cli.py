@@ -18,8 +18,6 @@ from .io_jsonl import FormatError, iter_detections, track_record, write_jsonl
 from .outputs import OutputError, check_output, replacing_output
 from .tracker import Tracker
 
-"""The project's shipped tracker YAML (present in a source checkout)."""
-
 
 def build_parser() -> argparse.ArgumentParser:
     """The command-line options."""
@@ -62,7 +60,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         inputs = [args.detections, config_path]
         out = check_output(args.out, inputs)
         plot = _plot_path(args.plot, [*inputs, args.out])
-        if plot is not None and plot.absolute() == out.absolute():
+        if plot is not None and plot.resolve() == out.resolve():
             raise OutputError(f"{plot}: --plot and --out are the same file")
         cfg = load_config(config_path) if config_path else TrackerConfig()
         if not Path(args.detections).is_file():

@@ -60,13 +60,13 @@ def replacing_output(out: Path | str, inputs: Iterable[Path | str | None] = (),
         try:
             yield fp
             keep = True
-        except partial_on:
-            keep = True
+        except partial_on as exc:  # keep what a bad input left, never an empty file
+            keep = not isinstance(exc, OutputError) and fp.tell() > 0
             raise
         finally:
             fp.close()
             if keep:
                 os.replace(tmp, out)
     finally:
-        if not keep:
+        if not keep or tmp.exists():
             tmp.unlink(missing_ok=True)

@@ -66,7 +66,8 @@ class FusionConfig(FrozenConfig):
     model: str | None = None
     """Detector checkpoint; None: the shipped default model."""
     tracker_config: str | None = None
-    """Tracker YAML; None: config/tracker.yaml (or the built-in defaults, which equal it)."""
+    """Tracker YAML; None: the repository's config/tracker.yaml where present (else the
+    built-in defaults, which equal it), as drow-track does."""
     object_radius_m: dict[str, float] = {"wheelchair": 0.6, "walker": 0.4, "person": 0.3}
     """Per class, the radius drawn for a track and published as its `size` (a planner's
     footprint of the object)."""
@@ -74,6 +75,14 @@ class FusionConfig(FrozenConfig):
     """Scans are held this long (in stamp time) so that interleaved lasers reach the tracker in
     stamp order; a scan older than what was already tracked is dropped and counted. The wait
     counts in the latency."""
+
+    @field_validator("object_radius_m")
+    @classmethod
+    def _positive_radii(cls, v: dict[str, float]) -> dict[str, float]:
+        bad = {k: r for k, r in v.items() if not (math.isfinite(r) and r > 0)}
+        if bad:
+            raise ValueError(f"object_radius_m must be positive and finite, got {bad}")
+        return v
 
     @model_validator(mode="after")
     def _unique_topics(self) -> "FusionConfig":

@@ -39,15 +39,16 @@ class OdometryBuffer:
         self._t.clear()
         self._p.clear()
 
-    def add(self, stamp: float, pose: Pose) -> str | None:
-        """Append a pose. Returns why it was not appended ('out of order') or why the buffer
-        restarted from it (a jump: 'moves 2.3 m ...'); None when it simply extends the buffer."""
+    def add(self, stamp: float, pose: Pose) -> tuple[bool, str | None]:
+        """Append a pose. Returns (jumped, why): (False, None) when it simply extends the
+        buffer; (False, why) when it was not appended (out of order, repeated); (True, why) when
+        the buffer restarted from it (a jump: 'moves 2.3 m ...'). ValueError for NaN/inf."""
         x, y, phi = check_pose(pose, "odometry pose")
         if not math.isfinite(stamp):
-            return f"stamp {stamp} is not finite"
+            return False, f"stamp {stamp} is not finite"
         if self._t and stamp <= self._t[-1]:
-            return (f"out of order (stamp {stamp:.6f} after {self._t[-1]:.6f})"
-                    if stamp < self._t[-1] else f"repeats stamp {stamp:.6f}")
+            return False, (f"out of order (stamp {stamp:.6f} after {self._t[-1]:.6f})"
+                           if stamp < self._t[-1] else f"repeats stamp {stamp:.6f}")
         reason = None
         if self._t:
             lx, ly, lphi = self._p[-1]
@@ -65,7 +66,7 @@ class OdometryBuffer:
         while len(self._t) > 2 and self._t[-1] - self._t[1] > self.keep_s:
             self._t.popleft()
             self._p.popleft()
-        return reason
+        return reason is not None, reason
 
     def pose_at(self, stamp: float) -> tuple[Pose | None, str]:
         """(pose, '') at `stamp`, or (None, why not)."""
@@ -77,8 +78,8 @@ class OdometryBuffer:
         if stamp > t[-1] + tol:
             return None, (f"no odometry at stamp {stamp:.6f} (latest {t[-1]:.6f}: late or "
                           f"stopped)")
-        k = int(np.searchsorted(t, stamp))
-        if 0 < k < len(t) and t[k] - t[k - 1] > self.cfg.max_gap_s:
+        k = int(np.searchsorted(t, stamp, side="right"))
+        if 0 < k < len(t) and t[k] - t[k - 1] > self.cfg.max_gap_s and t[k - 1] != stamp:
             return None, f"odometry has a gap from {t[k - 1]:.6f} to {t[k]:.6f}"
         p = np.asarray(self._p)
         x = float(np.interp(stamp, t, p[:, 0]))

@@ -33,6 +33,7 @@ from drow_detect.detector import Detector
 from drow_detect.scan import Scan
 from drow_detect.temporal import Pose, ScanHistory, check_pose, compose
 from drow_track.config import TrackerConfig
+from drow_track.config import default_config_path as default_tracker_config
 from drow_track.config import load_config as load_tracker_config
 from drow_track.tracker import Tracker
 from drow_track.types import Detection, Track
@@ -70,9 +71,13 @@ class Pipeline:
         self.config = config or FusionConfig()
         self.detector = detector if detector is not None else Detector.load(self.config.model)
         if tracker is None:
-            tcfg = (load_tracker_config(self.config.tracker_config)
-                    if self.config.tracker_config else TrackerConfig())
-            tracker = Tracker(tcfg)
+            path = self.config.tracker_config or (
+                default_tracker_config() if default_tracker_config().is_file() else None)
+            tracker = Tracker(load_tracker_config(path) if path else TrackerConfig())
+        missing = [c for c in tracker.config.classes.names
+                   if c not in self.config.object_radius_m]
+        if missing:
+            raise ValueError(f"object_radius_m lacks the tracker's class(es) {missing}")
         self.tracker = tracker
         self.mounts: dict[str, Pose] = {t: check_pose(m, f"mount of {t}")
                                         for t, m in (mounts or {}).items()}
@@ -81,7 +86,9 @@ class Pipeline:
                 self.mounts[laser.topic] = laser.mount
         self.stationary = (self.config.odometry.source == "stationary" if stationary is None
                            else stationary)
-        self.odom = OdometryBuffer(self.config.odometry)
+        o = self.config.odometry  # keep what a held scan may still need
+        self.odom = OdometryBuffer(o, keep_s=max(5.0, self.config.reorder_window_s + o.max_gap_s
+                                                 + o.tolerance_s + 1.0))
         self.counters: Counter[str] = Counter()
         self._histories: dict[str, ScanHistory] = {}
         self._frames: dict[str, str] = {}
@@ -94,15 +101,17 @@ class Pipeline:
 
     def odometry(self, stamp: float, pose: Pose) -> list[StepResult]:
         """The robot base's pose in odom at `stamp`; returns the scans it lets through."""
-        why = self.odom.add(float(stamp), pose)
-        if why is not None:
-            if why.startswith(("moves", "turns")):
-                self._drop("odometry_jumps", f"odometry {why}: tracks and detector histories "
-                                             f"reset")
-                self.reset()
-            else:
-                self._drop("odometry_refused", f"odometry message refused: {why}")
-                return []
+        try:
+            jumped, why = self.odom.add(float(stamp), pose)
+        except ValueError as exc:  # NaN/inf in the pose: one bad message
+            self._drop("odometry_refused", f"odometry at stamp {stamp}: {exc}; refused")
+            return []
+        if jumped:
+            self._drop("odometry_jumps", f"odometry {why}: tracks and detector histories reset")
+            self.reset()
+        elif why is not None:
+            self._drop("odometry_refused", f"odometry message refused: {why}")
+            return []
         return self._release(final=False)
 
     def scan(self, topic: str, scan: Scan) -> list[StepResult]:

@@ -111,6 +111,9 @@ def plan_log(mcap: McapLog, config: FusionConfig) -> LogPlan:
     odom_topics = [t for t, i in topics.items() if i.schema == ODOMETRY]
     source, odom_topic = o.source, o.topic
     if source in ("auto", "odometry"):
+        if odom_topic is None and len(odom_topics) > 1:
+            raise ValueError(f"{mcap.path}: several Odometry topics {odom_topics}; choose one "
+                             f"(odometry.topic in the config)")
         if odom_topic is None and len(odom_topics) == 1:
             odom_topic = odom_topics[0]
         if odom_topic is not None and odom_topic not in odom_topics:
@@ -122,16 +125,35 @@ def plan_log(mcap: McapLog, config: FusionConfig) -> LogPlan:
             raise ValueError(f"{mcap.path}: choose the Odometry topic (odometry.topic); it has "
                              f"{odom_topics or 'none'}")
     if source == "auto":
-        try:
-            has_tf = "/tf" in topics and any(p.parent == o.odom_frame for p in
-                                             mcap.transforms(["/tf"]))
-        except McapReadError:  # truncated before any odom -> base transform
-            has_tf = False
+        children = _odom_children(mcap, o.odom_frame) if "/tf" in topics else []
+        has_tf = bool(children)
+        if has_tf and base is None:
+            base = children[0]
         source = "tf" if has_tf else "stationary"
         if source == "stationary":
             notes.append("no odometry in the log: the robot is taken to stand still "
                          "(odom = base)")
+    if source == "tf" and base is None:
+        children = _odom_children(mcap, o.odom_frame)
+        if not children:
+            raise ValueError(f"{mcap.path}: odometry from /tf, but /tf has no "
+                             f"'{o.odom_frame}' -> base transform")
+        base = children[0]
     return LogPlan(frames, mounts, source, odom_topic, base, notes)
+
+
+def _odom_children(mcap: McapLog, odom_frame: str) -> list[str]:
+    """The frames /tf gives as children of the odometry frame (the robot base), first seen
+    first; what a truncated log held before its end."""
+    out: list[str] = []
+    try:
+        for p in mcap.transforms(["/tf"]):
+            if p.parent == odom_frame and p.child not in out:
+                out.append(p.child)
+                break
+    except McapReadError:
+        pass
+    return out
 
 
 @dataclass
@@ -150,6 +172,7 @@ class Replay:
         self.classes = list(pipeline.tracker.config.classes.names)
         self.stats = ReplayStats()
         self._next_diag: float | None = None
+        self._seq: dict[str, int] = {}  # per laser topic, the index of its next scan
 
     def run(self, writer: McapLogWriter, jsonl=None, progress=None) -> None:
         """Every message of the log: copied, and fed to the pipeline; outputs written."""
@@ -162,8 +185,10 @@ class Replay:
             self.stats.copied += 1
             results: list[StepResult] = []
             if topic in plan.lasers:
+                seq = self._seq.get(topic, 0)
+                self._seq[topic] = seq + 1
                 try:
-                    scan = Scan.from_ros(m)
+                    scan = Scan.from_ros(m, seq=seq)
                 except ValueError as exc:
                     self.pipe._drop("bad_scan", f"{topic} message at {log_time / 1e9:.6f}: "
                                                 f"{exc}; dropped")
@@ -202,7 +227,8 @@ class Replay:
                          msgs.tracks_markers(stamp, odom, r.tracks, self.classes, sizes),
                          stamp, ns)
             if jsonl is not None:
-                write_jsonl(jsonl, track_record(r.scan.seq or 0, stamp, r.tracks))
+                rec = track_record(r.scan.seq or 0, stamp, r.tracks)
+                write_jsonl(jsonl, {**rec, "laser": r.topic})
             if self._next_diag is None or stamp >= self._next_diag:
                 self._next_diag = stamp + DIAGNOSTICS_PERIOD_S
                 values = {k: int(v) for k, v in sorted(self.pipe.counters.items())}

@@ -24,8 +24,10 @@ from pathlib import Path
 from tqdm import tqdm
 
 from drow_detect.data.mcap_io import McapLog, McapLogWriter
-from drow_detect.outputs import atomic_output, check_output_file, one_line, os_error
-from fusion.config import FusionConfig, load_fusion_config
+from drow_detect.outputs import (atomic_output, check_distinct, check_output_file, one_line,
+                                 os_error)
+from drow_track.config import default_config_path as default_tracker_config
+from fusion.config import FusionConfig, default_fusion_config_path, load_fusion_config
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -55,14 +57,17 @@ def _config(args: argparse.Namespace) -> FusionConfig:
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    inputs = [args.log, args.config, args.model]
     replay = None
     t0 = time.perf_counter()
     try:
+        cfg = _config(args)
+        # every file the run reads, also those the config names
+        inputs = [args.log, args.config or default_fusion_config_path(), args.model, cfg.model,
+                  cfg.tracker_config or default_tracker_config()]
+        check_distinct([args.out, args.jsonl])
         check_output_file(args.out, inputs)
         if args.jsonl is not None:
-            check_output_file(args.jsonl, [*inputs, args.out])
-        cfg = _config(args)
+            check_output_file(args.jsonl, inputs)
         from fusion.pipeline import Pipeline  # lazily: loads torch
         from fusion.replay import Replay, plan_log
 
@@ -97,6 +102,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     wall = time.perf_counter() - t0
     c = pipe.counters
+    if c["scans"] and not c["tracked"]:
+        print(f"drow-run: error: none of the {c['scans']} scans could be tracked (dropped: "
+              f"{dict(sorted((k, v) for k, v in c.items() if k != 'scans'))}); the output "
+              f"holds the input only: {args.out}", file=sys.stderr)
+        return 2
     dropped = {k: v for k, v in sorted(c.items()) if k not in ("scans", "tracked")}
     print(f"drow-run: {c['scans']} scans, {c['tracked']} tracked in {wall:.1f} s "
           f"({c['tracked'] / max(wall, 1e-9):.0f} scans/s); odometry: {plan.odometry}; "

@@ -122,3 +122,24 @@ def test_every_other_command_refuses_an_output_that_is_an_input(tmp_path, capsys
         rc, line = _rc_and_error(main, argv, capsys)
         assert rc == 2 and expected in line, (argv, line)
     assert {p: p.read_bytes() for p in before} == before
+
+
+def test_a_bad_input_before_any_output_keeps_the_old_file(tmp_path):
+    out = tmp_path / "out.txt"
+    out.write_text("old\n")
+    with pytest.raises(ValueError):
+        with atomic_output(out):
+            raise ValueError("the input is unreadable from its first byte")
+    with pytest.raises(OutputError):
+        with atomic_output(out) as fp:
+            fp.write("new\n")
+            raise OutputError("another output cannot be written")
+    assert out.read_text() == "old\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.txt"]
+
+
+def test_two_outputs_of_one_run_must_differ_even_before_they_exist(tmp_path):
+    from drow_detect.outputs import check_distinct
+    check_distinct([tmp_path / "a.mcap", tmp_path / "a.jsonl", None])
+    with pytest.raises(OutputError, match="is also the output"):
+        check_distinct([tmp_path / "a.mcap", tmp_path / "sub" / ".." / "a.mcap"])

@@ -146,3 +146,16 @@ def test_stationary_mode_needs_no_odometry(detector):
     truth = np.array(person(out[-1].scan.stamp))
     # the robot stands at the odom origin: the laser frame is odom
     assert min(np.hypot(*(t.position - truth)) for t in out[-1].tracks) < 0.25
+
+
+def test_a_nan_odometry_message_is_counted_not_fatal(detector):
+    pipe = Pipeline(_config(), detector=detector)
+    assert pipe.odometry(0.0, (float("nan"), 0.0, 0.0)) == []
+    assert pipe.counters["odometry_refused"] == 1
+    _run(pipe, seconds=1.0)
+    assert pipe.counters["tracked"] > 0
+
+
+def test_a_radius_for_every_tracked_class_is_needed(detector):
+    with pytest.raises(ValueError, match=r"object_radius_m lacks .*'walker'"):
+        Pipeline(_config(object_radius_m={"person": 0.3, "wheelchair": 0.6}), detector=detector)

@@ -110,3 +110,24 @@ def test_drow_run_refuses_to_write_over_its_input(sim_log, capsys):
     assert run_main([str(sim_log), "--out", str(sim_log), "-q"]) == 2
     assert "is an input of this run" in capsys.readouterr().err
     assert sim_log.read_bytes() == before
+
+
+def test_jsonl_and_out_must_differ_and_several_odometry_topics_need_a_choice(sim_log, tmp_path,
+                                                                           capsys):
+    out = tmp_path / "o.mcap"
+    assert run_main([str(sim_log), "--out", str(out), "--jsonl", str(out), "-q"]) == 2
+    assert "is also the output" in capsys.readouterr().err
+    assert not out.exists()
+    from drow_detect.data import ros_convert as rc
+    from drow_detect.data.mcap_io import McapLogWriter
+    two = tmp_path / "two_odom.mcap"
+    src = McapLog(sim_log)
+    schemas = {t: i.schema for t, i in src.topics().items()}
+    with McapLogWriter(two) as w:
+        for t, lt, m in src.messages():
+            w.write(t, schemas[t], rc.message_dict(m), lt / 1e9, log_time_ns=lt)
+            if t == "/odom":
+                w.write("/odom_filtered", schemas[t], rc.message_dict(m), lt / 1e9,
+                        log_time_ns=lt)
+    assert run_main([str(two), "--out", str(tmp_path / "o2.mcap"), "-q"]) == 2
+    assert "several Odometry topics" in capsys.readouterr().err
