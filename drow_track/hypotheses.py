@@ -121,10 +121,18 @@ def branch(
     miss: np.ndarray,
     stamp: float,
     cfg: TrackerConfig,
+    blind: np.ndarray | None = None,
 ) -> Leaves:
-    """Children of predicted leaves `parent`: a hit on detection det[i], or a miss where det[i] < 0."""
+    """Children of predicted leaves `parent`: a hit on detection det[i], or a miss where det[i] < 0.
+
+    `blind` (per predicted leaf): the scan could not see it (outside its laser's field of view);
+    such a leaf without a detection is not missed: its miss count, hit window and coasting
+    flag stay as they were (its age still grows)."""
     out = pred.take(parent)
     hit = det >= 0
+    unseen = ~hit & (blind[parent] if blind is not None else False)
+    was_missed = out.missed_now.copy()
+    kept_bits = out.hit_bits.copy()
     p = pairs.index[parent[hit], det[hit]]
     out.x[hit], out.P[hit], out.mu[hit] = pairs.x[p], pairs.P[p], pairs.mu[p]
     gain = miss[parent].astype(float)
@@ -133,11 +141,11 @@ def branch(
     out.evidence = np.minimum(out.evidence + gain, cfg.lifecycle.score_cap)
     out.max_score = np.maximum(out.max_score, out.score)
     out.hits = out.hits + hit
-    out.misses = out.misses + ~hit
+    out.misses = out.misses + (~hit & ~unseen)
     out.age = out.age + 1
     out.last_hit = np.where(hit, stamp, out.last_hit)
-    out.hit_bits = ((out.hit_bits << 1) | hit) & HIT_BITS_MASK
-    out.missed_now = ~hit
+    out.hit_bits = np.where(unseen, kept_bits, ((out.hit_bits << 1) | hit) & HIT_BITS_MASK)
+    out.missed_now = np.where(unseen, was_missed, ~hit)
     if hit.any():
         out.cls[hit] = classes.update_posterior(out.cls[hit], det_lik[det[hit]], cfg.classes)
     used = np.full(len(parent), MISS, dtype=np.int64)

@@ -25,7 +25,7 @@ from .hypotheses import Leaves, births, branch, hypothesise, predict_leaves
 from .motion import MotionModel
 from .occlusion import detection_probability
 from .pruning import Hyps, collect, drop_leaves, n_scan_prune
-from .types import Detection, Track, TrackStatus
+from .types import Detection, FieldOfView, Track, TrackStatus
 
 log = logging.getLogger(__name__)
 
@@ -80,11 +80,14 @@ class Tracker:
         sensor: Sequence[float] | None = None,
         *,
         source: str | None = None,
+        field_of_view: FieldOfView | None = None,
     ) -> list[Track]:
         """Advance to `stamp` with one scan's detections; return the current tracks.
 
         `sensor`, the laser's (x, y) in the fixed frame, enables occlusion-aware P_D (tracks
-        behind nearer confirmed tracks are expected to be missed). `source` names the sensor
+        behind nearer confirmed tracks are expected to be missed). `field_of_view`: where this
+        scan could see anything; a track outside it has P_D = 0 and is not counted as missed
+        (another laser's scan says nothing about it). `source` names the sensor
         (e.g. the laser's frame_id; None is one anonymous sensor). Time never goes back: a
         stamp earlier than the tracker's time (`stamp`, the latest stamp of any source), or
         equal to the last stamp of the same source (a repeated scan, no new evidence), is
@@ -106,8 +109,12 @@ class Tracker:
 
         pred = predict_leaves(self.leaves, self.motion, dt)
         mask, p_d = self._gate(pred, z, sensor)
+        blind = np.zeros(len(p_d), dtype=bool)
+        if field_of_view is not None and len(p_d):
+            blind = ~field_of_view.contains(pred.combined()[0][:, :2])
+            p_d = np.where(blind, 0.0, p_d)
         pairs = hypothesise(pred, z, mask, p_d, self.motion, cfg)
-        children, hyps = self._assign(pred, pairs, p_d, z, lik, gid, stamp)
+        children, hyps = self._assign(pred, pairs, p_d, z, lik, gid, stamp, blind)
         hyps = n_scan_prune(children, hyps)
         leaves, hyps = self._lifecycle(children, hyps, stamp)
 
@@ -177,7 +184,7 @@ class Tracker:
                                     a.occluder_half_width)
         return mask, p_d
 
-    def _assign(self, pred, pairs, p_d, z, lik, gid, stamp) -> tuple[Leaves, Hyps]:
+    def _assign(self, pred, pairs, p_d, z, lik, gid, stamp, blind) -> tuple[Leaves, Hyps]:
         """Cluster, form each cluster's k best joint assignments (Murty), build the children.
 
         The common clusters take array paths: a lone detection starts a track, and a cluster of
@@ -211,7 +218,7 @@ class Tracker:
         nk0, nb0 = len(ch.parent), len(ch.birth_det)
         parent = np.concatenate([np.array(ch.parent, dtype=np.int64), fast.parent])
         det = np.concatenate([np.array(ch.det, dtype=np.int64), fast.det])
-        kids = branch(pred, parent, det, pairs, lik, gid, miss, stamp, self.config)
+        kids = branch(pred, parent, det, pairs, lik, gid, miss, stamp, self.config, blind)
         bd = np.concatenate([np.array(ch.birth_det, dtype=np.int64), fast.birth_det, lone])
         tids = self._next_tid + np.arange(len(bd))
         self._next_tid += len(bd)

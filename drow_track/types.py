@@ -77,3 +77,36 @@ class Track:
     def class_name(self) -> str:
         """The most probable class."""
         return max(self.class_probs, key=self.class_probs.__getitem__)
+
+
+@dataclass(frozen=True)
+class FieldOfView:
+    """Where one laser scan could see an object, in the fixed frame: the laser at (x, y)
+    looking along `heading`, beams from `angle_min` to `angle_max` (rad, relative to the
+    heading; either order, as a negative increment gives them), returns out to `range_max`.
+    A track outside it is not "missed" by that scan (P_D = 0: no evidence either way).
+    `margin_m` widens it, so a track at the edge can still take its detection."""
+
+    x: float
+    y: float
+    heading: float
+    angle_min: float
+    angle_max: float
+    range_max: float = math.inf
+    range_min: float = 0.0
+    margin_m: float = 0.3
+
+    def contains(self, xy: np.ndarray) -> np.ndarray:
+        """(n,) bool: which positions (n, 2) lie inside the (widened) field of view."""
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        dx, dy = xy[:, 0] - self.x, xy[:, 1] - self.y
+        r = np.hypot(dx, dy)
+        inside = (r >= self.range_min - self.margin_m) & (r <= self.range_max + self.margin_m)
+        lo, hi = sorted((self.angle_min, self.angle_max))
+        if hi - lo >= 2 * math.pi - 1e-9:
+            return inside
+        a = np.arctan2(dy, dx) - self.heading
+        mid = 0.5 * (lo + hi)
+        off = np.abs((a - mid + math.pi) % (2 * math.pi) - math.pi)  # from the fan's centre
+        slack = np.arcsin(np.minimum(1.0, self.margin_m / np.maximum(r, 1e-9)))
+        return inside & ((off <= 0.5 * (hi - lo) + slack) | (r <= self.margin_m))

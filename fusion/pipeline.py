@@ -6,7 +6,8 @@ processed since (usually the one just given; none while the reorder window holds
 when a held scan is released). Each scan goes through the detector (with its own laser's
 temporal history), its detections move laser -> base (the laser's mount) -> odom (the base
 pose interpolated at the scan's stamp), and one tracker takes every laser's detections in stamp
-order, with the laser's position for occlusion-aware P_D and its topic as the tracker's source.
+order, with the laser's position for occlusion-aware P_D, its field of view (a track another
+laser sees is not missed by this one) and its topic as the tracker's source.
 
 Nothing is guessed: a scan whose laser has no mount, whose frame changed, with no odometry at
 its stamp (late, stopped, a gap), older than what was already tracked, repeating its laser's
@@ -36,7 +37,7 @@ from drow_track.config import TrackerConfig
 from drow_track.config import default_config_path as default_tracker_config
 from drow_track.config import load_config as load_tracker_config
 from drow_track.tracker import Tracker
-from drow_track.types import Detection, Track
+from drow_track.types import Detection, FieldOfView, Track
 from fusion.config import FusionConfig
 from fusion.odometry_buffer import OdometryBuffer
 
@@ -201,7 +202,11 @@ class Pipeline:
         c, s = math.cos(pose[2]), math.sin(pose[2])
         odom = [Detection(pose[0] + c * d.x - s * d.y, pose[1] + s * d.x + c * d.y, d.score,
                           dict(d.probs), d.cls) for d in dets]
-        tracks = self.tracker.step(scan.stamp, odom, False, (pose[0], pose[1]), source=topic)
+        a = scan.angles
+        fov = FieldOfView(pose[0], pose[1], pose[2], float(a[0]), float(a[-1]),
+                          scan.range_max, scan.range_min)
+        tracks = self.tracker.step(scan.stamp, odom, False, (pose[0], pose[1]), source=topic,
+                                   field_of_view=fov)
         self.counters["tracked"] += 1
         self._tracks = tracks
         return StepResult(topic, scan, pose, dets, odom, tracks)
