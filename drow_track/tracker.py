@@ -111,8 +111,10 @@ class Tracker:
         mask, p_d = self._gate(pred, z, sensor)
         blind = np.zeros(len(p_d), dtype=bool)
         if field_of_view is not None and len(p_d):
+            # outside the laser's view: no detection of this scan can be the track's
             blind = ~field_of_view.contains(pred.combined()[0][:, :2])
             p_d = np.where(blind, 0.0, p_d)
+            mask[blind] = False
         pairs = hypothesise(pred, z, mask, p_d, self.motion, cfg)
         children, hyps = self._assign(pred, pairs, p_d, z, lik, gid, stamp, blind)
         hyps = n_scan_prune(children, hyps)

@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 from drow_track.config import TrackerConfig, config_from_mapping
 from drow_track.tracker import Tracker
-from drow_track.types import Detection, TrackStatus
+from drow_track.types import Detection, FieldOfView, TrackStatus
 from tests.property.twice import fast_and_slow
 
 NAMES = TrackerConfig().classes.names
@@ -52,6 +52,11 @@ step = st.tuples(
     st.sampled_from(SOURCES),
     st.booleans(),
     st.one_of(st.none(), st.tuples(st.floats(-5.0, 5.0), st.floats(-5.0, 5.0))),
+    st.one_of(st.none(), st.builds(FieldOfView, x=st.floats(-5.0, 5.0), y=st.floats(-5.0, 5.0),
+                                   heading=st.floats(-math.pi, math.pi),
+                                   angle_min=st.floats(-math.pi, 0.0),
+                                   angle_max=st.floats(0.0, math.pi),
+                                   range_max=st.floats(0.5, 30.0))),
 )
 
 
@@ -77,15 +82,15 @@ def run_sequence(config_name: str, steps) -> None:
     tr = Tracker(config)
     now, last = None, {}  # the model of what must be refused
     t_prev = 0.0
-    for move, dets, source, tentative, sensor in steps:
+    for move, dets, source, tentative, sensor, fov in steps:
         stamp = move if abs(move) >= 1e6 or not math.isfinite(move) else t_prev + move
         refused_before = tr.out_of_order
         if not math.isfinite(stamp):
             with pytest.raises(ValueError, match="stamp"):
-                tr.step(stamp, dets, tentative, sensor, source=source)
+                tr.step(stamp, dets, tentative, sensor, source=source, field_of_view=fov)
             assert tr.out_of_order == refused_before and tr.stamp == now
             continue
-        out = tr.step(stamp, dets, tentative, sensor, source=source)
+        out = tr.step(stamp, dets, tentative, sensor, source=source, field_of_view=fov)
         refuse = now is not None and (stamp < now or last.get(source) == stamp)
         assert tr.out_of_order == refused_before + refuse
         if not refuse:
