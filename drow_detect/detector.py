@@ -9,6 +9,7 @@ scans (`drow_detect.temporal`).
 from __future__ import annotations
 
 import copy
+import math
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -50,8 +51,16 @@ class Detection:
 
     @classmethod
     def from_json(cls, d: dict) -> "Detection":
-        return cls(float(d["x"]), float(d["y"]), float(d["score"]), str(d["class"]),
-                   {str(k): float(v) for k, v in d.get("probs", {}).items()})
+        """From a detections line's entry; a NaN/inf position or a score or belief outside
+        [0, 1] is a ValueError naming the field."""
+        x, y, score = float(d["x"]), float(d["y"]), float(d["score"])
+        probs = {str(k): float(v) for k, v in d.get("probs", {}).items()}
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise ValueError(f"x, y must be finite, got ({x}, {y})")
+        for name, v in {"score": score, **{f"probs.{k}": p for k, p in probs.items()}}.items():
+            if not 0.0 <= v <= 1.0:
+                raise ValueError(f"{name} must be in [0, 1], got {v}")
+        return cls(x, y, score, str(d["class"]), probs)
 
 
 def _device(device: str | torch.device) -> torch.device:

@@ -213,3 +213,21 @@ def test_a_scan_with_more_beams_than_the_cap_is_refused():
     assert len(det.detect_batch([Scan(np.full(500, 3.0), -1.0, 0.004)])) == 1
     with pytest.raises(ValueError, match="501 beams, more than inference.max_beams = 500"):
         det.detect(Scan(np.full(501, 3.0), -1.0, 0.004, frame_id="laser"))
+
+
+@pytest.mark.parametrize("field, value, words", [("score", float("nan"), "score must be in"),
+                                                 ("score", 1.5, "score must be in"),
+                                                 ("x", float("inf"), "x, y must be finite")])
+def test_detections_reader_refuses_impossible_values(tmp_path, field, value, words):
+    good = {"seq": 0, "stamp": 1.0, "frame_id": "laser",
+            "detections": [{"x": 1.0, "y": 2.0, "score": 0.5, "class": "person",
+                            "probs": {"person": 0.9}}]}
+    bad = json.loads(json.dumps(good))
+    bad["detections"][0][field] = value
+    p = tmp_path / "d.jsonl"
+    p.write_text(json.dumps(good) + "\n" + json.dumps(bad) + "\n")
+    got = []
+    with pytest.raises(ValueError, match=f"d.jsonl:2: bad detections line: {words}"):
+        for line in read_jsonl(p):
+            got.append(line.seq)
+    assert got == [0]
