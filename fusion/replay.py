@@ -173,6 +173,7 @@ class Replay:
         self.stats = ReplayStats()
         self._next_diag: float | None = None
         self._seq: dict[str, int] = {}  # per laser topic, the index of its next scan
+        self.picture = None  # a fusion.plot.RunPicture to feed, if any
 
     def run(self, writer: McapLogWriter, jsonl=None, progress=None) -> None:
         """Every message of the log: copied, and fed to the pipeline; outputs written."""
@@ -216,6 +217,8 @@ class Replay:
         for r in results:
             stamp, ns = r.scan.stamp, rc.stamp_to_ns(r.scan.stamp)
             self.stats.results += 1
+            if self.picture is not None:
+                self.picture.add(r)
             writer.write(DETECTIONS_PREFIX + r.topic, msgs.POINT_CLOUD2,
                          msgs.detections_cloud(stamp, r.scan.frame_id, r.detections,
                                                self.classes), stamp, ns)

@@ -1,7 +1,7 @@
 """`drow-run`: replay a log through the perception pipeline, write the tracks beside its topics.
 
     drow-run LOG.mcap --out OUT.mcap [--config config/fusion.yaml] [--jsonl TRACKS.jsonl]
-                      [--model CKPT] [--stationary] [-q]
+                      [--plot TRACKS.png] [--model CKPT] [--stationary] [-q]
 
 OUT.mcap holds every input message (unchanged, with its log time) plus, per processed scan,
 its detections (`/drow/detections<laser topic>`, PointCloud2 in the laser frame) and the tracks
@@ -38,6 +38,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", type=Path, help="pipeline YAML (default: config/fusion.yaml)")
     p.add_argument("--jsonl", type=Path, help="also write the tracks as JSON Lines (drow-track's)")
     p.add_argument("--model", type=Path, help="detector checkpoint (overrides the config's)")
+    p.add_argument("--plot", type=Path, metavar="PNG",
+                   help="draw the tracks over the map of laser returns, with velocity arrows")
     p.add_argument("--stationary", action="store_true",
                    help="the robot stands still (odom = base): logs without odometry")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
@@ -64,10 +66,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         # every file the run reads, also those the config names
         inputs = [args.log, args.config or default_fusion_config_path(), args.model, cfg.model,
                   cfg.tracker_config or default_tracker_config()]
-        check_distinct([args.out, args.jsonl])
+        check_distinct([args.out, args.jsonl, args.plot])
         check_output_file(args.out, inputs)
-        if args.jsonl is not None:
-            check_output_file(args.jsonl, inputs)
+        for extra in (args.jsonl, args.plot):
+            if extra is not None:
+                check_output_file(extra, inputs)
+        if args.plot is not None and args.plot.suffix.lower() not in (".png", ".pdf", ".svg"):
+            raise ValueError(f"{args.plot}: --plot writes an image (.png, .pdf or .svg)")
         from fusion.pipeline import Pipeline  # lazily: loads torch
         from fusion.replay import Replay, plan_log
 
@@ -77,6 +82,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"drow-run: {note}", file=sys.stderr)
         pipe = Pipeline(cfg, mounts=plan.mounts, stationary=plan.odometry == "stationary")
         replay = Replay(mcap, cfg, pipe, plan)
+        if args.plot is not None:
+            from fusion.plot import RunPicture
+
+            replay.picture = RunPicture()
         total = sum(mcap.topics()[t].count or 0 for t in plan.lasers)
         with ExitStack() as stack:
             fp = stack.enter_context(atomic_output(args.out, inputs, mode="wb"))
@@ -100,6 +109,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as exc:
         print(f"drow-run: error: {os_error(exc, args.out)}", file=sys.stderr)
         return 2
+    if replay.picture is not None:
+        try:
+            replay.picture.draw(args.plot, f"{args.log.name}: {len(replay.picture.paths)} "
+                                           f"tracks; arrows: 1 s of motion")
+        except (OSError, ValueError) as exc:
+            print(f"drow-run: error: {args.plot}: the plot could not be written: "
+                  f"{one_line(exc)} (the log was written: {args.out})", file=sys.stderr)
+            return 2
     wall = time.perf_counter() - t0
     c = pipe.counters
     if c["scans"] and not c["tracked"]:

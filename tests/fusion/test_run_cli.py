@@ -131,3 +131,22 @@ def test_jsonl_and_out_must_differ_and_several_odometry_topics_need_a_choice(sim
                         log_time_ns=lt)
     assert run_main([str(two), "--out", str(tmp_path / "o2.mcap"), "-q"]) == 2
     assert "several Odometry topics" in capsys.readouterr().err
+
+
+def test_plot_draws_the_tracks_over_the_map(sim_log, tmp_path, capsys):
+    from fusion.plot import RunPicture
+    png = tmp_path / "tracks.png"
+    assert run_main([str(sim_log), "--out", str(tmp_path / "o.mcap"), "--plot", str(png),
+                     "-q"]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+    assert run_main([str(sim_log), "--out", str(tmp_path / "o2.mcap"), "--plot",
+                     str(tmp_path / "tracks.txt"), "-q"]) == 2
+    assert "--plot writes an image" in capsys.readouterr().err
+    assert not (tmp_path / "o2.mcap").exists()
+    # the map: returns moved into odom with each scan's laser pose (checked by hand)
+    from drow_detect.scan import Scan
+    from fusion.pipeline import StepResult
+    pic = RunPicture(map_every=1)
+    scan = Scan(np.array([1.0, 1.0]), 0.0, np.pi / 2)  # returns at (1, 0) and (0, 1)
+    pic.add(StepResult("/s", scan, (2.0, 3.0, np.pi / 2), [], [], []))
+    assert np.allclose(pic.map_xy[0], [[2.0, 4.0], [1.0, 3.0]])

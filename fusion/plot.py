@@ -1,0 +1,66 @@
+"""What a drow-run saw, as one PNG: the scans' returns in odom (the map), every confirmed track's
+path coloured by its class, and an arrow for its last velocity (one second of motion)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from fusion.messages import DEFAULT_COLOURS, UNKNOWN_COLOUR  # noqa: E402
+from fusion.pipeline import StepResult  # noqa: E402
+
+
+@dataclass
+class RunPicture:
+    """Collects what the figure needs while a run goes; `draw` writes it."""
+
+    map_every: int = 10
+    """Every this many scans of a laser, its returns join the map."""
+    max_map_points: int = 200_000
+    map_xy: list[np.ndarray] = field(default_factory=list)
+    paths: dict[int, list[tuple[float, float]]] = field(default_factory=dict)
+    last: dict[int, tuple[float, float, float, float, str]] = field(default_factory=dict)
+    _n: dict[str, int] = field(default_factory=dict)
+
+    def add(self, r: StepResult) -> None:
+        k = self._n.get(r.topic, 0)
+        self._n[r.topic] = k + 1
+        if k % self.map_every == 0 and sum(len(m) for m in self.map_xy) < self.max_map_points:
+            pts = r.scan.points()
+            c, s = np.cos(r.laser_pose[2]), np.sin(r.laser_pose[2])
+            self.map_xy.append(np.stack([r.laser_pose[0] + c * pts[:, 0] - s * pts[:, 1],
+                                         r.laser_pose[1] + s * pts[:, 0] + c * pts[:, 1]], 1))
+        for t in r.tracks:
+            self.paths.setdefault(t.id, []).append((float(t.state[0]), float(t.state[1])))
+            self.last[t.id] = (*(float(v) for v in t.state), t.class_name)
+
+    def draw(self, path: str | Path, title: str = "") -> None:
+        fig, ax = plt.subplots(figsize=(8, 8))
+        if self.map_xy:
+            m = np.concatenate(self.map_xy)
+            ax.scatter(m[:, 0], m[:, 1], s=0.5, c="0.6", lw=0, label="laser returns (map)")
+        seen: set[str] = set()
+        for tid, pts in sorted(self.paths.items()):
+            x, y, vx, vy, cls = self.last[tid]
+            colour = DEFAULT_COLOURS.get(cls, UNKNOWN_COLOUR)
+            xy = np.array(pts)
+            ax.plot(xy[:, 0], xy[:, 1], lw=1.2, color=colour,
+                    label=cls if cls not in seen else None)
+            seen.add(cls)
+            ax.annotate("", xy=(x + vx, y + vy), xytext=(x, y),
+                        arrowprops={"arrowstyle": "->", "color": colour, "lw": 1.2})
+            ax.text(x, y, f" {tid}", fontsize=7, color=colour)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel("x in odom (m)")
+        ax.set_ylabel("y in odom (m)")
+        ax.set_title(title or f"{len(self.paths)} confirmed tracks; arrows: 1 s of motion")
+        ax.legend(loc="upper right", fontsize=8, markerscale=8)
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
