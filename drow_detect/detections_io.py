@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO
 
+from drow_detect.data.text_lines import text_lines
 from drow_detect.detector import Detection
 
 
@@ -52,23 +53,17 @@ def write_jsonl(fp: IO[str], items: Iterable[ScanDetections]) -> int:
 def read_jsonl(path: str | Path) -> Iterator[ScanDetections]:
     """Read a detections JSON Lines file (blank lines skipped); errors name the line."""
     path = Path(path)
-    with path.open("rb") as fp:
-        for lineno, raw in enumerate(fp, 1):
-            try:
-                line = raw.decode("utf-8")
-            except UnicodeDecodeError:
-                raise ValueError(f"{path}:{lineno}: bad detections line: not UTF-8 text (a "
-                                 f"binary or corrupt file)") from None
-            if not line.strip():
-                continue
-            try:
-                obj = json.loads(line)
-                if not isinstance(obj, dict):
-                    raise TypeError("a line must be a JSON object")
-                item = ScanDetections.from_json(obj)
-            except (ValueError, KeyError, TypeError, AttributeError, OverflowError) as exc:
-                raise ValueError(f"{path}:{lineno}: bad detections line: {exc}") from None
-            except RecursionError:
-                raise ValueError(f"{path}:{lineno}: bad detections line: nested too "
-                                 f"deeply") from None
-            yield item
+    for lineno, line in text_lines(path, ValueError, "bad detections line: "):
+        if not line.strip():
+            continue
+        try:
+            obj = json.loads(line)
+            if not isinstance(obj, dict):
+                raise TypeError("a line must be a JSON object")
+            item = ScanDetections.from_json(obj)
+        except (ValueError, KeyError, TypeError, AttributeError, OverflowError) as exc:
+            raise ValueError(f"{path}:{lineno}: bad detections line: {exc}") from None
+        except RecursionError:
+            raise ValueError(f"{path}:{lineno}: bad detections line: nested too "
+                             f"deeply") from None
+        yield item

@@ -150,8 +150,7 @@ def atomic_output(out: Path | str, inputs: Iterable[Path | str | None] = (),
             if keep:
                 os.replace(tmp, out)
     finally:
-        if not keep or tmp.exists():
-            tmp.unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)  # gone already when it was renamed into place
 
 
 def one_line(exc: BaseException) -> str:

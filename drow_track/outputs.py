@@ -68,5 +68,4 @@ def replacing_output(out: Path | str, inputs: Iterable[Path | str | None] = (),
             if keep:
                 os.replace(tmp, out)
     finally:
-        if not keep or tmp.exists():
-            tmp.unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)  # gone already when it was renamed into place

@@ -108,13 +108,7 @@ class Tracker:
         self._age_out(stamp, dt)
 
         pred = predict_leaves(self.leaves, self.motion, dt)
-        mask, p_d = self._gate(pred, z, sensor)
-        blind = np.zeros(len(p_d), dtype=bool)
-        if field_of_view is not None and len(p_d):
-            # outside the laser's view: no detection of this scan can be the track's
-            blind = ~field_of_view.contains(pred.combined()[0][:, :2])
-            p_d = np.where(blind, 0.0, p_d)
-            mask[blind] = False
+        mask, p_d, blind = self._gate(pred, z, sensor, field_of_view)
         pairs = hypothesise(pred, z, mask, p_d, self.motion, cfg)
         children, hyps = self._assign(pred, pairs, p_d, z, lik, gid, stamp, blind)
         hyps = n_scan_prune(children, hyps)
@@ -161,8 +155,10 @@ class Tracker:
         self._next_gid += len(dets)
         return z, lik, gid
 
-    def _gate(self, pred: Leaves, z: np.ndarray, sensor) -> tuple[np.ndarray, np.ndarray]:
-        """Chi-square gate with the Euclidean cap; P_D per leaf.
+    def _gate(self, pred: Leaves, z: np.ndarray, sensor, field_of_view: FieldOfView | None
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Chi-square gate with the Euclidean cap; P_D per leaf; which leaves the scan's
+        laser cannot see (outside `field_of_view`: P_D 0, and they gate no detection).
 
         Young tracks gate on the moment-matched prediction. A mature track (`mature_hits`)
         also accepts what any one of its motion models predicts: when a person who stood still
@@ -184,7 +180,12 @@ class Tracker:
         p_d = detection_probability(xc[:, :2], pred.tid, pred.confirmed, sensor_xy,
                                     a.detection_prob, a.occluded_detection_prob,
                                     a.occluder_half_width)
-        return mask, p_d
+        blind = np.zeros(len(p_d), dtype=bool)
+        if field_of_view is not None and len(p_d):
+            blind = ~field_of_view.contains(xc[:, :2])
+            p_d[blind] = 0.0
+            mask[blind] = False
+        return mask, p_d, blind
 
     def _assign(self, pred, pairs, p_d, z, lik, gid, stamp, blind) -> tuple[Leaves, Hyps]:
         """Cluster, form each cluster's k best joint assignments (Murty), build the children.

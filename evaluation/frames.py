@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from drow_detect.data.text_lines import text_lines
 from drow_detect.config import DetectorConfig
 from drow_detect.data.drow_dataset import DrowFormatError, Recording, read_split
 from drow_detect.data.ground_truth import CLASSES, Annotations
@@ -392,20 +393,14 @@ def detection_files(path: str | Path) -> list[Path]:
 def read_detection_lines(path: str | Path) -> Iterator[DetLine]:
     """Every line of a detections file (or folder of them); errors name the file and line."""
     for file in detection_files(path):
-        with file.open("rb") as fp:
-            for lineno, raw in enumerate(fp, 1):
-                try:
-                    line = raw.decode("utf-8")
-                except UnicodeDecodeError:
-                    raise EvalDataError(f"{file}:{lineno}: bad detections line: not UTF-8 text "
-                                        f"(a binary or corrupt file)") from None
-                if not line.strip():
-                    continue
-                try:
-                    seq, stamp, frame_id, dets = parse_detections_line(line)
-                except ValueError as exc:
-                    raise EvalDataError(f"{file}:{lineno}: bad detections line: {exc}") from None
-                yield DetLine(seq, stamp, frame_id, dets, f"{file}:{lineno}")
+        for lineno, line in text_lines(file, EvalDataError, "bad detections line: "):
+            if not line.strip():
+                continue
+            try:
+                seq, stamp, frame_id, dets = parse_detections_line(line)
+            except ValueError as exc:
+                raise EvalDataError(f"{file}:{lineno}: bad detections line: {exc}") from None
+            yield DetLine(seq, stamp, frame_id, dets, f"{file}:{lineno}")
 
 
 # -- annotated frames -----------------------------------------------------------------------

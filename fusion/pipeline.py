@@ -105,13 +105,13 @@ class Pipeline:
         try:
             jumped, why = self.odom.add(float(stamp), pose)
         except ValueError as exc:  # NaN/inf in the pose: one bad message
-            self._drop("odometry_refused", f"odometry at stamp {stamp}: {exc}; refused")
+            self.drop("odometry_refused", f"odometry at stamp {stamp}: {exc}; refused")
             return []
         if jumped:
-            self._drop("odometry_jumps", f"odometry {why}: tracks and detector histories reset")
+            self.drop("odometry_jumps", f"odometry {why}: tracks and detector histories reset")
             self.reset()
         elif why is not None:
-            self._drop("odometry_refused", f"odometry message refused: {why}")
+            self.drop("odometry_refused", f"odometry message refused: {why}")
             return []
         return self._release(final=False)
 
@@ -157,7 +157,8 @@ class Pipeline:
                 out.append(result)
         return out
 
-    def _drop(self, kind: str, message: str) -> None:
+    def drop(self, kind: str, message: str) -> None:
+        """Count one refused input under `kind` and log why (warnings for the first few)."""
         self.counters[kind] += 1
         level = logging.WARNING if self.counters[kind] <= LOGGED_PER_KIND else logging.DEBUG
         log.log(level, "%s (%s #%d)", message, kind, self.counters[kind])
@@ -166,30 +167,30 @@ class Pipeline:
         where = f"{topic} scan at stamp {scan.stamp:.6f}"
         frame = self._frames.setdefault(topic, scan.frame_id)
         if scan.frame_id != frame:
-            self._drop("frame_changed", f"{where}: frame '{scan.frame_id}', this laser's scans "
+            self.drop("frame_changed", f"{where}: frame '{scan.frame_id}', this laser's scans "
                                         f"were in '{frame}'; dropped")
             return None
         mount = self.mounts.get(topic)
         if mount is None:
-            self._drop("no_mount", f"{where}: no mount for this laser (frame '{frame}'); give "
+            self.drop("no_mount", f"{where}: no mount for this laser (frame '{frame}'); give "
                                    f"it in the config or the log's /tf_static; dropped")
             return None
         if self.stationary:
             return mount
         base, why = self.odom.pose_at(scan.stamp)
         if base is None:
-            self._drop("no_odometry", f"{where}: {why}; dropped")
+            self.drop("no_odometry", f"{where}: {why}; dropped")
             return None
         return compose(base, mount)
 
     def _process(self, topic: str, scan: Scan) -> StepResult | None:
         where = f"{topic} scan at stamp {scan.stamp:.6f}"
         if self.tracker.stamp is not None and scan.stamp < self.tracker.stamp:
-            self._drop("late", f"{where}: older than the tracker's time "
+            self.drop("late", f"{where}: older than the tracker's time "
                                f"{self.tracker.stamp:.6f} (past the reorder window); dropped")
             return None
         if self.tracker.source_stamps.get(topic) == scan.stamp:
-            self._drop("repeated", f"{where}: repeats this laser's last stamp; dropped")
+            self.drop("repeated", f"{where}: repeats this laser's last stamp; dropped")
             return None
         pose = self._laser_pose(topic, scan)
         if pose is None:
@@ -197,13 +198,12 @@ class Pipeline:
         try:
             dets = self._detect(topic, scan, pose)
         except ValueError as exc:
-            self._drop("bad_scan", f"{where}: {exc}; dropped")
+            self.drop("bad_scan", f"{where}: {exc}; dropped")
             return None
         c, s = math.cos(pose[2]), math.sin(pose[2])
         odom = [Detection(pose[0] + c * d.x - s * d.y, pose[1] + s * d.x + c * d.y, d.score,
                           dict(d.probs), d.cls) for d in dets]
-        a = scan.angles
-        fov = FieldOfView(pose[0], pose[1], pose[2], float(a[0]), float(a[-1]),
+        fov = FieldOfView(pose[0], pose[1], pose[2], scan.angle_min, scan.angle_max,
                           scan.range_max, scan.range_min)
         tracks = self.tracker.step(scan.stamp, odom, False, (pose[0], pose[1]), source=topic,
                                    field_of_view=fov)

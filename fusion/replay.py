@@ -191,7 +191,7 @@ class Replay:
                 try:
                     scan = Scan.from_ros(m, seq=seq)
                 except ValueError as exc:
-                    self.pipe._drop("bad_scan", f"{topic} message at {log_time / 1e9:.6f}: "
+                    self.pipe.drop("bad_scan", f"{topic} message at {log_time / 1e9:.6f}: "
                                                 f"{exc}; dropped")
                     continue
                 results = self.pipe.scan(topic, scan)

@@ -20,6 +20,7 @@ from typing import IO, Iterator
 
 import numpy as np
 
+from drow_detect.data.text_lines import text_lines
 from drow_detect.data.ground_truth import CLASS_FILE_SUFFIX, CLASSES, Annotations, GtFrame
 from drow_detect.scan import DROW_N_BEAMS, DROW_NO_RETURN, Scan
 
@@ -90,21 +91,15 @@ def _lines(path: Path) -> Iterator[tuple[int, str]]:
     """(line number, stripped text) of every non-blank line. Text that is not UTF-8 (a binary
     file) and a last line without its newline (a truncated file: ``2.068`` cut to ``2.`` would
     still parse) are errors naming the file and line; the lines before them are yielded first."""
-    with path.open("rb") as f:
-        for lineno, raw in enumerate(f, start=1):
-            try:
-                line = raw.decode("utf-8")
-            except UnicodeDecodeError:
-                raise DrowFormatError(f"{_where(path, lineno)}: not UTF-8 text (a binary or "
-                                      f"corrupt file)") from None
-            if not line.endswith("\n"):
-                if line.strip():
-                    raise DrowFormatError(f"{_where(path, lineno)}: the last line ends without "
-                                          f"a newline: the file is truncated")
-                return
-            line = line.strip()
-            if line:
-                yield lineno, line
+    for lineno, line in text_lines(path, DrowFormatError):
+        if not line.endswith("\n"):
+            if line.strip():
+                raise DrowFormatError(f"{_where(path, lineno)}: the last line ends without "
+                                      f"a newline: the file is truncated")
+            return
+        line = line.strip()
+        if line:
+            yield lineno, line
 
 
 def read_annotation_file(path: Path) -> dict[int, np.ndarray]:
