@@ -150,3 +150,17 @@ variety:                      # per-recording variety (all off here: every recor
   clutter:                    # hard negatives
     door_frame_p: 0.0         # a doorway has jambs (leg-like faces at the wall ends)
     poles_per_100m2: 0.0      # drip stands, coat stands, standard lamps
+
+lasers: []                    # more lasers on the robot (MCAP only: --format drow refuses them); each is ray-cast in
+                              # the same world from its own mount at its own rate and written on its own LaserScan
+                              # topic, its mount on /tf_static. Ground truth stays the main laser's (one
+                              # /ground_truth/objects per /scan scan, frame laser). An entry (config/sim_two_lasers.yaml):
+                              # - topic: /scan_back        # its LaserScan topic (not /scan, /odom, /tf, /tf_static, /ground_truth/*)
+                              #   frame_id: back_laser      # header.frame_id of its scans (not laser, base_link, odom)
+                              #   mount_x: -0.35            # position in base_link (m, forward); required
+                              #   mount_y: -0.24            # position in base_link (m, left); required
+                              #   mount_yaw_deg: -135.0     # yaw in base_link (deg, CCW); required
+                              #   offset_s: 0.0394          # its first scan this long after the main laser's first (s, >= 0)
+                              #   n_beams / angle_min_deg / angle_increment_deg / range_max / rate_hz: optional, as in
+                              #   `sensor` (unset: the recording's `sensor` value); noise, materials, height, no-return
+                              #   codes are always the recording's `sensor`'s

@@ -4,8 +4,9 @@
              [--annotate-all | --batch-every K] [--config YAML]
 
 Writes DIR/<split>/sim-<split>-<S>-<k>.bag.{csv,wc,wa,wp,odom2,gt.jsonl} (or .mcap), one
-recording (one area) per `recording.scans_per_recording` scans. `--plot` also draws one scan
-per recording with its ground truth to DIR/<split>/<stem>.png.
+recording (one area) per `recording.scans_per_recording` scans (N counts the main laser's scans;
+the extra lasers of `lasers:` in the config, MCAP only, scan in between). `--plot` also draws one
+main-laser scan per recording with its ground truth to DIR/<split>/<stem>.png.
 """
 
 from __future__ import annotations
@@ -21,7 +22,8 @@ from tqdm import tqdm
 
 from drow_detect.outputs import OutputError, prepare_output_folder
 from drow_detect.yaml_config import ConfigError
-from evaluation.sim.config import load_sim_config, with_protocol
+from evaluation.sim.config import (MAIN_LASER_FRAME, MAIN_LASER_TOPIC, SensorConfig,
+                                   load_sim_config, with_protocol)
 from evaluation.sim.simulator import Recording, SimFrame, recordings
 from evaluation.sim.world import SPLITS
 
@@ -56,25 +58,40 @@ def _write_drow(rec: Recording, frames: Iterable[SimFrame], split_dir: Path, bar
 
 
 def _write_mcap(rec: Recording, frames: Iterable[SimFrame], split_dir: Path, bar) -> list:
+    """One MCAP log: per scan of any laser the odometry (/odom, /tf) and the scan, per main
+    scan its ground truth; every laser's mount once on /tf_static (main laser first)."""
     from drow_detect.data.mcap_io import McapLogWriter
 
-    s = rec.sensor
+    mounts: list[tuple[str, SensorConfig]] = [(MAIN_LASER_FRAME, rec.sensor)]
+    mounts += [(las.cfg.frame_id, las.sensor) for las in rec.lasers]
     kept = []
     with McapLogWriter(split_dir / f"{rec.stem}.mcap") as w:
         first = True
+        last_odom = -math.inf
+
+        def odometry(t: float, pose: tuple[float, float, float], twist: tuple[float, float]) -> None:
+            nonlocal last_odom
+            if t <= last_odom:  # two lasers within the stamp jitter: one odometry per stamp
+                return
+            last_odom = t
+            w.write_odometry("/odom", t, *pose, twist[0], 0.0, twist[1])
+            w.write_tf(t, "odom", "base_link", *pose)
+
         for f in frames:
             t = f.scan.stamp
             if first:
-                w.write_tf(t, "base_link", "laser", s.mount_x, s.mount_y,
-                           math.radians(s.mount_yaw_deg), static=True)
+                for frame_id, s in mounts:
+                    w.write_tf(t, "base_link", frame_id, s.mount_x, s.mount_y,
+                               math.radians(s.mount_yaw_deg), static=True)
                 first = False
-            x, y, phi = f.odom
-            w.write_odometry("/odom", t, x, y, phi, f.odom_twist[0], 0.0, f.odom_twist[1])
-            w.write_tf(t, "odom", "base_link", x, y, phi)
-            w.write_scan("/scan", f.scan)
-            w.write_ground_truth(t, "laser", f.gt)
+            for e in f.extra_scans:
+                odometry(e.scan.stamp, e.odom, e.odom_twist)
+                w.write_scan(e.topic, e.scan)
+            odometry(t, f.odom, f.odom_twist)
+            w.write_scan(MAIN_LASER_TOPIC, f.scan)
+            w.write_ground_truth(t, MAIN_LASER_FRAME, f.gt)
             if f.annotations is not None:
-                w.write_annotations(t, "laser", f.annotations)
+                w.write_annotations(t, MAIN_LASER_FRAME, f.annotations)
             kept.append(_keep(f))
             bar.update(1)
     return kept
@@ -83,9 +100,12 @@ def _write_mcap(rec: Recording, frames: Iterable[SimFrame], split_dir: Path, bar
 DROW_GEOMETRY = {"n_beams": 450, "angle_min_deg": -112.25, "angle_increment_deg": 0.5}
 
 
-def drow_geometry_problem(cfg) -> str | None:
-    """Why `cfg` cannot be written as DROW csv (450 beams, -112.25 deg, 0.5 deg fixed), naming
-    the key; None if it can."""
+def drow_format_problem(cfg) -> str | None:
+    """Why `cfg` cannot be written as DROW csv (one laser: 450 beams, -112.25 deg, 0.5 deg
+    fixed), naming the key; None if it can."""
+    if cfg.lasers:
+        return (f"--format drow holds one laser but the config's `lasers` adds "
+                f"{len(cfg.lasers)} ({', '.join(las.topic for las in cfg.lasers)}); use --format mcap")
     s = cfg.sensor
     for key, want in DROW_GEOMETRY.items():
         if getattr(s, key) != want:
@@ -122,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"drow-sim: --batch-every: {exc}", file=sys.stderr)
         return 2
     if args.format == "drow":
-        problem = drow_geometry_problem(cfg)
+        problem = drow_format_problem(cfg)
         if problem is not None:
             print(f"drow-sim: {problem}", file=sys.stderr)
             return 2
@@ -135,21 +155,25 @@ def main(argv: list[str] | None = None) -> int:
     write = _write_drow if args.format == "drow" else _write_mcap
     totals: Counter[str] = Counter()
     n_annotated = 0
+    n_extra = 0
     with tqdm(total=args.scans, unit="scan", disable=args.quiet, desc=f"drow-sim {args.split}") as bar:
         for rec, n in recordings(cfg, args.split, args.seed, args.scans):
-            if args.format == "drow" and rec.sensor.n_beams != 450:  # drow_geometry_problem rules it out
+            if args.format == "drow" and rec.sensor.n_beams != 450:  # drow_format_problem rules it out
                 raise ValueError(f"{rec.stem}: sensor.n_beams {rec.sensor.n_beams} is not DROW's 450")
             bar.set_postfix_str(f"{rec.stem} ({rec.world.kind})")
             if args.plot:
                 kept = _write_with_plot(rec, n, split_dir, bar, write)
             else:
                 kept = write(rec, rec.frames(n), split_dir, bar)
+            n_extra += sum(las.next for las in rec.lasers)
             for c in kept:
                 if c is not None:
                     totals.update(c)
                     n_annotated += 1
     counts = ", ".join(f"{c} {totals.get(c, 0)}" for c in ("wheelchair", "walker", "person"))
-    print(f"drow-sim: {args.scans} scans, {n_annotated} annotated ({counts}) in {split_dir}")
+    extra = (f" (and {n_extra} of the {len(cfg.lasers)} extra laser{'s' * (len(cfg.lasers) > 1)})"
+             if cfg.lasers else "")
+    print(f"drow-sim: {args.scans} scans{extra}, {n_annotated} annotated ({counts}) in {split_dir}")
     return 0
 
 

@@ -96,6 +96,58 @@ class SensorConfig(FrozenConfig):
         return math.radians(self.angle_increment_deg)
 
 
+MAIN_LASER_TOPIC = "/scan"
+"""The LaserScan topic of the main laser (`sensor`)."""
+MAIN_LASER_FRAME = "laser"
+"""The frame of the main laser's scans, ground truth and annotations (`base_link` -> it on
+/tf_static)."""
+RESERVED_TOPICS: tuple[str, ...] = (MAIN_LASER_TOPIC, "/odom", "/tf", "/tf_static")
+"""Topics of an MCAP log that an extra laser may not take (nor anything under /ground_truth/)."""
+RESERVED_FRAMES: tuple[str, ...] = (MAIN_LASER_FRAME, "base_link", "odom")
+"""Frames of an MCAP log that an extra laser may not take."""
+LASER_GEOMETRY_KEYS: tuple[str, ...] = ("n_beams", "angle_min_deg", "angle_increment_deg",
+                                        "range_max", "rate_hz")
+"""The `sensor` keys an extra laser may set for itself (None there: the recording's `sensor`)."""
+
+
+class ExtraLaserConfig(FrozenConfig):
+    """One more laser on the robot (MCAP only), ray-cast in the same world at its own rate.
+
+    It is the recording's `sensor` (noise, materials, no-return codes, height) with its own mount
+    and whichever beam-geometry keys it sets; its first scan is `offset_s` after the main laser's,
+    so that lasers interleave. Ground truth stays the main laser's (`/ground_truth/*`, `laser`)."""
+
+    topic: str = Field(min_length=1)  # its LaserScan topic
+    frame_id: str = Field(min_length=1)  # header.frame_id of its scans; base_link -> it on /tf_static
+    mount_x: float = Field(allow_inf_nan=False)  # position in base_link (forward, m)
+    mount_y: float = Field(allow_inf_nan=False)  # position in base_link (left, m)
+    mount_yaw_deg: float = Field(allow_inf_nan=False)  # yaw in base_link (deg, CCW)
+    n_beams: int | None = Field(None, ge=2)
+    angle_min_deg: float | None = None
+    angle_increment_deg: float | None = None  # may be negative (the MiR's scanners)
+    range_max: float | None = Field(None, gt=0)
+    rate_hz: float | None = Field(None, gt=0)
+    offset_s: float = Field(0.0, ge=0, allow_inf_nan=False)  # first scan after the main laser's first
+
+    @model_validator(mode="after")
+    def _names(self) -> "ExtraLaserConfig":
+        if self.topic in RESERVED_TOPICS or self.topic.startswith("/ground_truth"):
+            raise ValueError(f"topic: '{self.topic}' is taken by the log (the main laser is "
+                             f"{MAIN_LASER_TOPIC}; also {', '.join(RESERVED_TOPICS[1:])}, "
+                             f"/ground_truth/*)")
+        if self.frame_id in RESERVED_FRAMES:
+            raise ValueError(f"frame_id: '{self.frame_id}' is taken (the main laser is "
+                             f"'{MAIN_LASER_FRAME}'; also base_link, odom)")
+        return self
+
+    def sensor(self, base: SensorConfig) -> SensorConfig:
+        """`base` (a recording's sensor) with this laser's mount and geometry keys; ValueError
+        (pydantic's) if the combination is not a valid laser."""
+        upd = {k: getattr(self, k) for k in LASER_GEOMETRY_KEYS if getattr(self, k) is not None}
+        upd.update(mount_x=self.mount_x, mount_y=self.mount_y, mount_yaw_deg=self.mount_yaw_deg)
+        return SensorConfig.model_validate({**base.model_dump(), **upd})
+
+
 class OdometryConfig(FrozenConfig):
     """Wheel-odometry error: per-recording systematic errors plus motion-proportional noise."""
 
@@ -310,6 +362,26 @@ class SimConfig(FrozenConfig):
     ground_truth: GroundTruthConfig = GroundTruthConfig()
     recording: RecordingConfig = RecordingConfig()
     variety: VarietyConfig = VarietyConfig()
+    lasers: tuple[ExtraLaserConfig, ...] = ()
+
+    @model_validator(mode="after")
+    def _lasers(self) -> "SimConfig":
+        for key in ("topic", "frame_id"):
+            seen: dict[str, int] = {}
+            for i, laser in enumerate(self.lasers):
+                name = getattr(laser, key)
+                if name in seen:
+                    raise ValueError(f"lasers.{i}.{key}: '{name}' repeats lasers.{seen[name]}.{key}")
+                seen[name] = i
+        for i, laser in enumerate(self.lasers):
+            try:
+                laser.sensor(self.sensor)
+            except ValueError as exc:
+                msg = exc.errors()[0]["msg"] if hasattr(exc, "errors") else str(exc)
+                msg = msg.removeprefix("Value error, ")
+                raise ValueError(f"lasers.{i}: with the `sensor` values it does not set, not a "
+                                 f"valid laser: {msg}") from None
+        return self
 
 
 def default_config_path() -> Path:

@@ -25,6 +25,14 @@ four more streams, appended after the six above so that those stay what they alw
 (hard-negative clutter: door frames, poles) and `artefacts` (per scan: veiling and the no-return
 codes). The laser height is a sensor setting that does change the world as seen: the agents' and
 the clutter's cross-sections are taken at it (at the default 0.37 m they are exactly today's).
+
+Extra lasers (`SimConfig.lasers`, none by default; see `lasers.py`) scan the same world from their
+own mounts at their own rates. The world then steps from scan to scan of any laser instead of by
+the main laser's period, so, like the scan rate, the extra lasers are part of the scenario (the
+robot's and the agents' paths are not those of the same seed with the main laser alone). Each
+`SimFrame` carries the extra lasers' scans taken since the previous main scan (`extra_scans`,
+earlier than its own scan); `--scans N` counts the main laser's scans. With no extra lasers the
+world steps exactly one main period per scan, as it always did.
 """
 
 from __future__ import annotations
@@ -38,7 +46,8 @@ import numpy as np
 from drow_detect.data.ground_truth import Annotations, GtFrame, GtObject
 from drow_detect.scan import Scan
 from evaluation.sim.agents import Population
-from evaluation.sim.config import SimConfig
+from evaluation.sim.config import MAIN_LASER_FRAME, SimConfig
+from evaluation.sim.lasers import ExtraLaser, ExtraScan, mounted
 from evaluation.sim.protocol import is_annotated
 from evaluation.sim.raycast import BeamGeometry, cast
 from evaluation.sim.robot import Robot
@@ -62,6 +71,7 @@ class SimFrame:
     annotations: Annotations | None
     returns: dict[int, int]  # object id -> returns on it (objects with at least one)
     truth: GtFrame  # every agent (no view/range/visibility filter), same frames as `gt`
+    extra_scans: tuple[ExtraScan, ...] = ()  # extra lasers' scans since the previous main scan
 
 
 def recording_stem(split: str, seed: int, k: int) -> str:
@@ -89,6 +99,13 @@ class RecordingStreams:
     def spawn(cls, split: str, seed: int, k: int) -> "RecordingStreams":
         children = recording_seed(split, seed, k).spawn(len(STREAM_NAMES))
         return cls(**{name: np.random.default_rng(ss) for name, ss in zip(STREAM_NAMES, children)})
+
+    @staticmethod
+    def laser_seeds(split: str, seed: int, k: int, n: int) -> list[np.random.SeedSequence]:
+        """Seed material of the recording's n extra lasers: the children spawned after the
+        recording's own streams (which therefore stay what they are)."""
+        children = recording_seed(split, seed, k).spawn(len(STREAM_NAMES) + n)
+        return children[len(STREAM_NAMES):]
 
 
 STREAM_NAMES: tuple[str, ...] = tuple(f.name for f in fields(RecordingStreams))
@@ -126,25 +143,59 @@ class Recording:
         self.seq0 = int(st.clock.integers(lo, hi + 1))
         self.dt = 1.0 / s.rate_hz
         self._index = 0
+        seeds = RecordingStreams.laser_seeds(split, seed, k, len(cfg.lasers))
+        self.lasers = [ExtraLaser(j, lc, s, ss) for j, (lc, ss) in enumerate(zip(cfg.lasers, seeds))]
+        self._now = 0.0  # true time of the world's state, seconds after the first main scan
 
     def laser_pose(self) -> tuple[float, float, float]:
-        s = self.sensor
-        x, y, phi = self.robot.pose
-        c, si = math.cos(phi), math.sin(phi)
-        return (x + c * s.mount_x - si * s.mount_y, y + si * s.mount_x + c * s.mount_y,
-                phi + math.radians(s.mount_yaw_deg))
+        """The main laser's true pose in the area frame."""
+        return mounted(self.robot.pose, self.sensor)
+
+    def _advance(self, t: float) -> None:
+        """Step the robot and the agents to true time t (one main period without extra lasers)."""
+        dt = self.dt if not self.lasers else t - self._now
+        if dt > 0.0:
+            self.robot.step(self.streams.robot, dt, self.agents.pos, self.agents.radius)
+            self.agents.step(self.streams.agents, dt, self.robot.xy, self.cfg.robot.radius)
+        self._now = t
+
+    def _extra_scans_before(self, t: float) -> list[ExtraScan]:
+        """Every extra laser's scans due before true time t, in time order (ties: list order)."""
+        out = []
+        while self.lasers:
+            laser = min(self.lasers, key=lambda las: (las.next_time, las.index))
+            if laser.next_time >= t:
+                break
+            self._advance(laser.next_time)
+            out.append(self._extra_scan(laser))
+        return out
+
+    def _extra_scan(self, laser: ExtraLaser) -> ExtraScan:
+        robot, st = self.robot, laser.streams
+        pose = mounted(robot.pose, laser.sensor)
+        ac, asg = self.agents.primitives()
+        circles = np.concatenate([self.world.circles, ac])
+        segments = np.concatenate([self.world.segments, asg])
+        hits = cast(laser.geom, *pose, circles, segments, self.transmit, st.sensor)
+        ranges = measure(hits, self.prim_mat, self.no_return_p, laser.sensor, st.sensor,
+                         st.artefacts)
+        scan = laser.make_scan(encode_no_return(ranges, laser.sensor, st.artefacts), self.t0)
+        return ExtraScan(laser.index, laser.cfg.topic, scan, robot.pose, pose,
+                         (float(robot.odom[0]), float(robot.odom[1]), float(robot.odom[2])),
+                         (robot.odom_v, robot.odom_w))
 
     def frames(self, n: int) -> Iterator[SimFrame]:
-        """Simulate n scans (the generator continues the recording's state)."""
+        """Simulate n main-laser scans, each with the extra lasers' scans due before it (the
+        generator continues the recording's state)."""
         cfg, st, robot, agents = self.cfg, self.streams, self.robot, self.agents
         s, gtc = self.sensor, cfg.ground_truth
         geom = self.geom
         half_fov = 0.5 * abs(s.angle_increment) * (s.n_beams - 1) + 0.5 * abs(s.angle_increment)
         fov_centre = s.angle_min + 0.5 * (s.n_beams - 1) * s.angle_increment
         for i in range(n):
+            extra = tuple(self._extra_scans_before(self._index * self.dt))
             if self._index > 0:  # the first scan sees the initial state
-                robot.step(st.robot, self.dt, agents.pos, agents.radius)
-                agents.step(st.agents, self.dt, robot.xy, cfg.robot.radius)
+                self._advance(self._index * self.dt)
             lx, ly, lyaw = self.laser_pose()
             ac, asg = agents.primitives()
             circles = np.concatenate([self.world.circles, ac])
@@ -156,7 +207,7 @@ class Recording:
             stamp = self.t0 + idx * self.dt + s.stamp_jitter_s * float(st.clock.standard_normal())
             seq = self.seq0 + idx
             scan = Scan(encode_no_return(ranges, s, st.artefacts), s.angle_min, s.angle_increment,
-                        s.range_min, s.range_max, stamp, "laser", seq)
+                        s.range_min, s.range_max, stamp, MAIN_LASER_FRAME, seq)
             # ground truth in the laser frame
             owner = np.where(hits.prim >= 0, self.prim_owner[np.maximum(hits.prim, 0)], -1)
             with np.errstate(invalid="ignore"):  # a return from the surface hit, not a mixed pixel
@@ -183,7 +234,7 @@ class Recording:
             yield SimFrame(idx, scan, robot.pose, (lx, ly, lyaw),
                            (float(robot.odom[0]), float(robot.odom[1]), float(robot.odom[2])),
                            (robot.odom_v, robot.odom_w), gt, annotated, ann, returns,
-                           GtFrame(seq, stamp, everyone))
+                           GtFrame(seq, stamp, everyone), extra)
 
 
 def recordings(cfg: SimConfig, split: str, seed: int, n_scans: int) -> Iterator[tuple[Recording, int]]:
