@@ -3,11 +3,14 @@
 python benchmarks/pipeline.py [--scans N] [--repeats R] [--log FILE.mcap]
 
 Rows (median and 95th percentile ms per scan over R runs, and scans/s):
-- `detect(scan)` alone on the same scans (the baseline, measured in the same run);
+- `detect(scan)` alone on the same scans in float32 (the baseline, measured in the same run)
+  and, where the CPU has AMX tiles, in bfloat16 (`inference.precision`, drow-run's default);
 - `Pipeline.scan` (detector + frames + tracker) on one simulated 450-beam laser;
 - the same on the two MiR lasers of `../shared/realdata/mir_two_scanners.mcap` when present
   (541 beams each; identity mounts: only the time is measured here, not the frames);
-- `drow-run` end to end on the simulated log (reading, copying, encoding the outputs).
+- `drow-run` end to end on the simulated log (reading, copying, encoding the outputs), per
+  scan of the whole command, and without its start-up (importing torch, loading the model:
+  the start-up row, in ms once per run).
 Target (issue 13): >= 60 scans/s end to end on the 2 cores.
 """
 
@@ -46,6 +49,17 @@ def _row(name: str, per_scan_s: list[float]) -> str:
     ms = np.array(per_scan_s) * 1e3
     return (f"{name:<34} {np.median(ms):8.2f} {np.percentile(ms, 95):8.2f} "
             f"{1e3 / np.mean(ms):9.1f}")
+
+
+def time_startup(repeats: int) -> list[float]:
+    """Seconds from a fresh interpreter to a loaded pipeline (what drow-run pays once)."""
+    code = "from fusion.pipeline import Pipeline; Pipeline()"
+    walls = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)
+        walls.append(time.perf_counter() - t0)
+    return walls
 
 
 def time_detect(det: Detector, scans: list[tuple[str, Scan]], repeats: int) -> list[float]:
@@ -97,16 +111,25 @@ def main() -> int:
                             str(args.scans), "--seed", "3", "--format", "mcap"], check=True,
                            capture_output=True)
             log = next((Path(tmp) / "test").glob("*.mcap"))
-        det = Detector.load(None)
+        det32 = Detector.load(None)
+        det = Detector.load(None, precision="auto")  # as drow-run's default config
         sim = _scans(log, ["/scan"], args.scans)
-        rows = [_row("detect(scan), 450 beams", time_detect(det, sim, args.repeats)),
-                _row("Pipeline.scan, 1 laser (450)", time_pipeline(det, sim, args.repeats))]
+        rows = [_row("detect(scan), 450 beams, float32", time_detect(det32, sim, args.repeats))]
+        if det.precision != det32.precision:
+            rows.append(_row(f"detect(scan), 450 beams, {det.precision}",
+                             time_detect(det, sim, args.repeats)))
+        rows.append(_row(f"Pipeline.scan, 1 laser (450), {det.precision}",
+                         time_pipeline(det, sim, args.repeats)))
         if MIR.is_file():
             mir = _scans(MIR, McapLog(MIR).scan_topics(), args.scans)
             rows.append(_row("Pipeline.scan, 2 MiR lasers (541)",
                              time_pipeline(det, mir, args.repeats)))
         per_scan, n = time_drow_run(log, args.repeats)
+        startup = time_startup(args.repeats)
         rows.append(_row(f"drow-run end to end ({n} scans)", per_scan))
+        rows.append(_row("drow-run without start-up",
+                         [w - float(np.median(startup)) / n for w in per_scan]))
+        rows.append(f"{'start-up (ms once per run)':<34} {np.median(startup) * 1e3:8.0f}")
     print(f"{'':<34} {'median':>8} {'p95':>8} {'scans/s':>9}   (ms per scan; {args.repeats} runs)")
     print("\n".join(rows))
     rate = 1.0 / float(np.mean(per_scan))

@@ -3,6 +3,9 @@
 
 lasers: []            # empty: every LaserScan topic of the log, each mount from its /tf_static
                       # or give them: - {topic: /front_scan, mount: [0.3, 0.0, 0.0]}  (x, y m; yaw rad, in the base frame)
+                      #   optional per laser: mask_deg: [[130, 135]]  beam angles (deg, laser frame) seeing only the robot itself
+footprint: []         # the robot's outline in the base frame, [[x, y], ...] m (>= 3 vertices): returns inside it are the robot's own body
+deskew: true          # moving robot: each detection goes to odom with the base pose at its own beam's time (time_increment)
 base_frame: null      # robot base in /tf; null: base_link or base_footprint, whichever the log has
 odometry:
   source: auto        # auto | odometry (nav_msgs/Odometry) | tf (odom -> base) | stationary (odom = base)
@@ -13,6 +16,7 @@ odometry:
   max_jump_m: 1.0     # odometry moving more between two messages is a jump: tracks and histories reset
   max_turn_deg: 45.0  # ... or turning more
 model: null           # detector checkpoint; null: the shipped default
+precision: auto       # detector arithmetic: auto = bfloat16 on CPUs with AMX (~3x faster network, scores within ~1e-3), else float32
 tracker_config: null  # tracker YAML; null: config/tracker.yaml
 object_radius_m: {wheelchair: 0.6, walker: 0.4, person: 0.3}  # size published per track (its class's)
 reorder_window_s: 0.1 # hold scans this long so interleaved lasers reach the tracker in stamp order

@@ -176,10 +176,15 @@ class CalibrationConfig(FrozenConfig):
 
 
 class InferenceConfig(FrozenConfig):
-    """How the network is run (never changes results beyond float tolerance)."""
+    """How the network is run (never changes results beyond float tolerance; bfloat16 beyond
+    float32's, see `precision`)."""
 
     fast: bool = True
     """Batch-norm folded into the convolutions and a frozen channels-last GEMM network."""
+    precision: Literal["float32", "bfloat16", "auto"] = "float32"
+    """Arithmetic of the fast network's big convolutions: bfloat16 is ~3x faster on CPUs with
+    AMX tiles and moves logits by ~1 % (scores by ~1e-3); auto = bfloat16 where AMX is present,
+    else float32. float32 is the reference (the model card's numbers)."""
     num_threads: int = Field(0, ge=0)
     """torch intra-op threads to set when a Detector is built; 0 leaves torch's setting."""
     max_batch_windows: int = Field(8192, ge=1)

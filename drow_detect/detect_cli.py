@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
-from itertools import islice
+from itertools import chain, islice
 from pathlib import Path
 from typing import Iterator
 
@@ -53,24 +53,6 @@ def iter_scans(path: Path, topic: str | None, config: DetectorConfig | None = No
     for rec in recordings:
         for scan in rec.scans():
             yield scan, rec.annotations.get(scan.seq), None  # type: ignore[arg-type]
-
-
-def _batches(first: tuple, scans: Iterator, size: int) -> Iterator[list]:
-    """`first` and the rest of `scans` in lists of `size`; on a read error the scans read before
-    it are yielded first, then the error is raised."""
-    batch = [first]
-    try:
-        for item in scans:
-            batch.append(item)
-            if len(batch) == size:
-                yield batch
-                batch = []
-    except (ValueError, RuntimeError):
-        if batch:
-            yield batch
-        raise
-    if batch:
-        yield batch
 
 
 def _at_least_one(text: str) -> int:
@@ -117,21 +99,19 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"{args.input}: no scans")
         with atomic_output(args.out, [args.input, args.model]) as fp, \
                 tqdm(unit="scan", desc="drow-detect") as bar:
-            for pending in _batches(first, scans, args.batch):
-                inputs = [ch for _, _, ch in pending] if detector.temporal else None
-                results = detector.detect_batch([s for s, _, _ in pending], inputs)
-                for (scan, ann, _), dets in zip(pending, results):
-                    dets = dets if args.all else detector.published(dets)
-                    fp.write(dumps_line(ScanDetections(scan.seq, scan.stamp, scan.frame_id,
-                                                       tuple(dets))) + "\n")
-                    if args.plot and (ann is not None or n % args.plot_every == 0):
-                        from drow_detect.plot import plot_detections
+            items = ((s, ch, ann) for s, ann, ch in chain([first], scans))
+            for scan, ann, dets in detector.stream(items, args.batch):
+                dets = dets if args.all else detector.published(dets)
+                fp.write(dumps_line(ScanDetections(scan.seq, scan.stamp, scan.frame_id,
+                                                   tuple(dets))) + "\n")
+                if args.plot and (ann is not None or n % args.plot_every == 0):
+                    from drow_detect.plot import plot_detections
 
-                        name = f"{scan.frame_id.strip('/').replace('/', '_')}_{scan.seq:06d}.png"
-                        plot_detections(args.plot / name, scan, dets, ann, min_score=0.3)
-                    n += 1
-                    n_det += len(dets)
-                bar.update(len(pending))
+                    name = f"{scan.frame_id.strip('/').replace('/', '_')}_{scan.seq:06d}.png"
+                    plot_detections(args.plot / name, scan, dets, ann, min_score=0.3)
+                n += 1
+                n_det += len(dets)
+                bar.update(1)
     except (ValueError, RuntimeError) as exc:
         done = (f"; the output is partial: {n} scans written to {args.out}" if n else "")
         print(f"drow-detect: error: {one_line(exc)}{done}", file=sys.stderr)

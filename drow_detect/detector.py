@@ -9,19 +9,19 @@ scans (`drow_detect.temporal`).
 from __future__ import annotations
 
 import copy
-import math
 from collections.abc import Iterable, Iterator, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, TypeVar
 
 import numpy as np
 import torch
 
 from drow_detect.checkpoint import load_checkpoint
 from drow_detect.calibration import calibrated
-from drow_detect.config import CalibrationConfig, DetectorConfig, VotingConfig
+from drow_detect.config import CalibrationConfig, DetectorConfig, InferenceConfig, VotingConfig
 from drow_detect.cutout import cutout_windows, temporal_windows
-from drow_detect.fast import fast_network
+from drow_detect.detection import Detection  # re-exported: the detector's output type
+from drow_detect.fast import Precision, fast_network, network_precision
 from drow_detect.network import DrowNet, build_network
 from drow_detect.scan import Scan
 from drow_detect.targets import offsets_to_xy
@@ -31,36 +31,9 @@ from drow_detect.yaml_config import config_from_mapping
 
 DEFAULT_WEIGHTS = Path(__file__).resolve().parent / "weights" / "default.pt"
 """Where the shipped default model lives (inside the package, loads on the CPU)."""
+T = TypeVar("T")
 TEMPORAL_WEIGHTS = DEFAULT_WEIGHTS.with_name("temporal.pt")
 """The shipped temporal model (five scans per input; needs odometry): ``Detector.load(TEMPORAL_WEIGHTS)``."""
-
-
-@dataclass(frozen=True)
-class Detection:
-    """One detected object: laser-frame centre (m), score in [0, 1), class and class beliefs."""
-
-    x: float
-    y: float
-    score: float
-    cls: str
-    probs: dict[str, float] = field(default_factory=dict)
-
-    def to_json(self) -> dict:
-        return {"x": self.x, "y": self.y, "score": self.score, "class": self.cls,
-                "probs": dict(self.probs)}
-
-    @classmethod
-    def from_json(cls, d: dict) -> "Detection":
-        """From a detections line's entry; a NaN/inf position or a score or belief outside
-        [0, 1] is a ValueError naming the field."""
-        x, y, score = float(d["x"]), float(d["y"]), float(d["score"])
-        probs = {str(k): float(v) for k, v in d.get("probs", {}).items()}
-        if not (math.isfinite(x) and math.isfinite(y)):
-            raise ValueError(f"x, y must be finite, got ({x}, {y})")
-        for name, v in {"score": score, **{f"probs.{k}": p for k, p in probs.items()}}.items():
-            if not 0.0 <= v <= 1.0:
-                raise ValueError(f"{name} must be in [0, 1], got {v}")
-        return cls(x, y, score, str(d["class"]), probs)
 
 
 def _device(device: str | torch.device) -> torch.device:
@@ -101,17 +74,22 @@ class Detector:
         self.model = model.eval().to(self.device)
         fast = self.config.inference.fast and self.device.type == "cpu"
         if fast and isinstance(self.model, DrowNet):  # the MLP ablation runs eager
-            self.net: torch.nn.Module = fast_network(self.model)
+            self.net: torch.nn.Module = fast_network(
+                self.model, precision=self.config.inference.precision)
         else:
             self.net = self.model
+        self.precision = network_precision(self.net)
+        """The arithmetic the network runs in here: "float32" or "bfloat16"."""
 
     # -- construction -------------------------------------------------------------------
 
     @classmethod
     def load(cls, path: str | Path | None = None, classes: Sequence[str] | None = None,
-             device: str | torch.device = "cpu", voting: VotingConfig | None = None) -> "Detector":
+             device: str | torch.device = "cpu", voting: VotingConfig | None = None,
+             precision: Precision | None = None) -> "Detector":
         """A detector from a checkpoint (None: the shipped default), optionally with another
-        voting section; refuses a checkpoint for another class set than `classes`."""
+        voting section or inference precision (`InferenceConfig.precision`; None: the
+        checkpoint's); refuses a checkpoint for another class set than `classes`."""
         if path is None:
             path = DEFAULT_WEIGHTS
             if not path.is_file():
@@ -123,6 +101,9 @@ class Detector:
             data = config.model_dump(mode="json")
             data["voting"] = voting.model_dump(mode="json")
             config = config_from_mapping(DetectorConfig, data, f"{path} [config, voting override]")
+        if precision is not None:
+            config = config.model_copy(update={"inference": config.inference.model_copy(
+                update={"precision": InferenceConfig(precision=precision).precision})})
         model = build_network(config)
         model.load_state_dict(state)
         return cls(model, config, device)
@@ -291,6 +272,22 @@ class Detector:
         """An empty history of this model's temporal input, for one laser stream."""
         return ScanHistory(self.config.temporal)
 
+    def stream(self, items: Iterable[tuple[Scan, np.ndarray | None, T]], batch_scans: int = 16,
+               votes: bool = False) -> Iterator[tuple[Scan, T, Any]]:
+        """(scan, payload, its detections) for every (scan, inputs, payload) of `items`, in
+        order, `batch_scans` scans per network call: the one loop every batch user shares.
+
+        `inputs`: a temporal model's (T, N) ranges (`ScanHistory.step`), None for a single-scan
+        model. With `votes` the result is the scan's (xy, probs) of `votes` instead (tuning
+        re-votes those). On an error of `items` the scans read before it are yielded first.
+        """
+        for chunk in batched(items, batch_scans):
+            scans = [s for s, _, _ in chunk]
+            inputs = [x for _, x, _ in chunk] if self.temporal else None
+            results = self.votes(scans, inputs) if votes else self.detect_batch(scans, inputs)
+            for (scan, _, payload), result in zip(chunk, results):
+                yield scan, payload, result
+
     def detect_sequence(self, items: Iterable[tuple[Scan, Sequence[float] | None]],
                         batch_scans: int = 16, history: ScanHistory | None = None,
                         base_poses: bool = False) -> Iterator[list[Detection]]:
@@ -303,17 +300,37 @@ class Detector:
         """
         history = history if history is not None else self.history()
         pad = self.config.cutout.padding_depth
-        scans: list[Scan] = []
-        inputs: list[np.ndarray] = []
-        for scan, pose in items:
-            if self.temporal:
+
+        def with_inputs() -> Iterator[tuple[Scan, np.ndarray | None, None]]:
+            for scan, pose in items:
+                if not self.temporal:
+                    yield scan, None, None
+                    continue
                 if pose is None:
                     raise ValueError(f"scan at stamp {scan.stamp:.6f}: a temporal model needs "
                                      f"the pose of every scan")
-                inputs.append(history.step(scan, pose, pad, base=base_poses))  # type: ignore[arg-type]
-            scans.append(scan)
-            if len(scans) >= batch_scans:
-                yield from self.detect_batch(scans, inputs if self.temporal else None)
-                scans, inputs = [], []
-        if scans:
-            yield from self.detect_batch(scans, inputs if self.temporal else None)
+                yield scan, history.step(scan, pose, pad, base=base_poses), None  # type: ignore[arg-type]
+
+        for _, _, dets in self.stream(with_inputs(), batch_scans):
+            yield dets
+
+
+def batched(items: Iterable[T], size: int) -> Iterator[list[T]]:
+    """Consecutive lists of `size` items (the last may be shorter). Should reading `items`
+    fail, the items read before the error are yielded first, then the error is raised: the
+    output of everything readable is kept."""
+    if size < 1:
+        raise ValueError(f"batch size must be at least 1, got {size}")
+    batch: list[T] = []
+    try:
+        for item in items:
+            batch.append(item)
+            if len(batch) == size:
+                yield batch
+                batch = []
+    except Exception:
+        if batch:
+            yield batch
+        raise
+    if batch:
+        yield batch

@@ -13,11 +13,18 @@ first that works (and agrees with the folded reference on a probe batch) is used
    output layer is a GEMM over the flattened last feature map.
 2. The folded net as 1xk 2-D convolutions, traced, frozen and optimised for inference.
 3. The folded eager net.
+
+`precision="bfloat16"` runs `FusedDrowNet`'s four big convolutions in bfloat16 (float32
+accumulation; the first layer and the output GEMM stay float32): on CPUs with AMX tiles
+(Intel Sapphire Rapids and later) about three times faster, logits within ~1 % of float32.
+"auto" picks it only where AMX is present (`bf16_is_native`); elsewhere bfloat16 would be
+emulated and slower, so float32 is kept.
 """
 
 from __future__ import annotations
 
 import warnings
+from typing import Literal
 
 import torch
 import torch.nn.functional as F
@@ -74,9 +81,11 @@ class FusedDrowNet(nn.Module):
     """Folded DrowNet in NHWC with oneDNN conv+ReLU kernels; (B, C, n) (or (B, n) for C = 1) ->
     (B, out)."""
 
-    def __init__(self, net: DrowNet, plan_batch: int = 450) -> None:
+    def __init__(self, net: DrowNet, plan_batch: int = 450,
+                 dtype: torch.dtype = torch.float32) -> None:
         super().__init__()
         layers = fold_batch_norm(net)
+        self.dtype = dtype  # of the hidden convolutions (weights, activations)
         self.n_samples = net.n_samples
         w0, b0 = layers[0]                                   # (64, C, 5)
         self.k0 = w0.shape[2]
@@ -94,15 +103,15 @@ class FusedDrowNet(nn.Module):
         if self.in_channels == 1:
             self.w0 = torch.cat([w0.reshape(self.c0, self.taps).t(), b0[None, :]]).contiguous()
         else:
-            self.first = (reorder(w0[:, :, None, :].contiguous(), [0, 0], [1, 1], [1, 1], 1,
-                                  [plan_batch, self.in_channels, 1, self.n_samples]),
-                          b0.contiguous())
+            self.first = (reorder(w0[:, :, None, :].contiguous().to(dtype), [0, 0], [1, 1],
+                                  [1, 1], 1, [plan_batch, self.in_channels, 1, self.n_samples]),
+                          b0.contiguous().to(dtype))
         self.hidden: list[tuple[torch.Tensor, torch.Tensor, bool]] = []
         length = self.n_samples - self.k0 + 1
         for i, (w, b) in enumerate(layers[1:-1], start=1):
-            w4 = w[:, :, None, :].contiguous()
+            w4 = w[:, :, None, :].contiguous().to(dtype)
             packed = reorder(w4, [0, 0], [1, 1], [1, 1], 1, [plan_batch, w.shape[1], 1, length])
-            self.hidden.append((packed, b.contiguous(), i in POOL_AFTER))
+            self.hidden.append((packed, b.contiguous().to(dtype), i in POOL_AFTER))
             length = length - w.shape[2] + 1
             if i in POOL_AFTER:
                 length //= 2
@@ -122,9 +131,10 @@ class FusedDrowNet(nn.Module):
             cols = torch.ones(b, lo, self.taps + 1)
             cols[:, :, : self.taps] = x[:, 0].unfold(1, self.k0, 1)      # (B, L, k0) taps
             h = torch.mm(cols.view(b * lo, self.taps + 1), self.w0).relu_()  # (B * L, C) = NHWC
+            h = h.to(self.dtype)
             layers = self.hidden
         else:                                     # (B, C, n) -> NHWC (B, 1, n, C) as NCHW view
-            h = x.permute(0, 2, 1).contiguous()
+            h = x.permute(0, 2, 1).contiguous().to(self.dtype)
             layers = [(*self.first, False), *self.hidden]
         length, chans = (lo, self.c0) if self.first is None else (self.n_samples, self.in_channels)
         for w, bias, pool in layers:
@@ -135,27 +145,74 @@ class FusedDrowNet(nn.Module):
             if pool:
                 length //= 2
                 h = torch.maximum(h[:, 0:2 * length:2], h[:, 1:2 * length:2])
-        return torch.addmm(self.bh, h.reshape(b, length * chans), self.wh)
+        return torch.addmm(self.bh, h.reshape(b, length * chans).float(), self.wh)
 
 
-def _agrees(candidate: nn.Module, reference: nn.Module, n_samples: int, in_channels: int = 1
-            ) -> bool:
+Precision = Literal["float32", "bfloat16", "auto"]
+BF16_TOLERANCE = 0.03
+"""Largest logit difference of the bfloat16 net against float32, relative to the largest
+logit (at least 1), accepted on the probe batch (measured on the shipped model: 0.3 %)."""
+
+
+def bf16_is_native() -> bool:
+    """Whether this CPU multiplies bfloat16 matrices in hardware (AMX tiles), where the
+    bfloat16 network is faster than float32."""
+    probe = getattr(torch.cpu, "_is_amx_tile_supported", None)
+    try:
+        return bool(probe()) if probe is not None else False
+    except RuntimeError:  # pragma: no cover - torch build without the query
+        return False
+
+
+def resolve_precision(precision: Precision) -> Literal["float32", "bfloat16"]:
+    """`precision` with "auto" decided for this machine."""
+    if precision == "auto":
+        return "bfloat16" if bf16_is_native() else "float32"
+    return precision
+
+
+def _agrees(candidate: nn.Module, reference: nn.Module, n_samples: int, in_channels: int = 1,
+            rel_tol: float = 1e-4) -> bool:
     """Whether `candidate` runs and matches `reference` on a random probe batch."""
     gen = torch.Generator().manual_seed(0)
     probe = torch.rand(13, in_channels, n_samples, generator=gen) * 2 - 1
     with torch.inference_mode():
         want = reference(probe)
         got = candidate(probe)
-    tol = 1e-4 * max(1.0, float(want.abs().max()))
-    return got.shape == want.shape and bool(torch.allclose(got, want, atol=tol, rtol=1e-4))
+    tol = rel_tol * max(1.0, float(want.abs().max()))
+    return got.shape == want.shape and bool(torch.allclose(got, want, atol=tol, rtol=rel_tol))
 
 
-def fast_network(net: DrowNet, example_batch: int = 64, prefer: str = "fused") -> nn.Module:
+def fast_network(net: DrowNet, example_batch: int = 64, prefer: str = "fused",
+                 precision: Precision = "float32") -> nn.Module:
     """The fastest implementation of `net` that agrees with the folded reference on this machine.
 
     `prefer`: "fused" (try `FusedDrowNet` first), "traced" (skip it) or "folded" (eager only).
+    `precision` (see the module doc): "bfloat16" (or "auto" on an AMX CPU) returns the
+    bfloat16 `FusedDrowNet` where it runs and agrees within `BF16_TOLERANCE`, else warns and
+    falls back to float32 (`network_precision` says which one runs).
     """
     folded = FoldedDrowNet(net.cpu()).eval()
+    return _fast_network(net, folded, example_batch, prefer, resolve_precision(precision))
+
+
+def network_precision(module: nn.Module) -> str:
+    """"bfloat16" for the bfloat16 `FusedDrowNet`, else "float32"."""
+    return "bfloat16" if getattr(module, "dtype", None) == torch.bfloat16 else "float32"
+
+
+def _fast_network(net: DrowNet, folded: nn.Module, example_batch: int, prefer: str,
+                  precision: str) -> nn.Module:
+    if precision == "bfloat16":
+        try:
+            bf16 = FusedDrowNet(net, dtype=torch.bfloat16).eval()
+            if _agrees(bf16, folded, net.n_samples, net.in_channels, BF16_TOLERANCE):
+                return bf16
+            warnings.warn("the bfloat16 DROW net disagrees with float32 beyond "
+                          f"{BF16_TOLERANCE:g}; running float32", RuntimeWarning, stacklevel=3)
+        except (RuntimeError, AttributeError, ValueError) as exc:  # no bf16 oneDNN kernels
+            warnings.warn(f"bfloat16 inference is not available here ({exc}); running float32",
+                          RuntimeWarning, stacklevel=3)
     if prefer == "folded":
         return folded
     if prefer == "fused":

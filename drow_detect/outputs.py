@@ -13,8 +13,8 @@ Every command of the project writes its files this way (issue 12's rules):
 - an existing non-regular target (a device such as ``/dev/null``, a pipe) is written directly: it
   cannot be replaced by renaming, and must not be.
 
-`drow_track` cannot import this package (DESIGN.md's import rule) and keeps its own copy of the
-file-output half (`drow_track/outputs.py`).
+Every command uses it, `drow-track` too since it moved to `fusion` (`drow_track`, which
+cannot import this package, writes no files).
 """
 
 from __future__ import annotations

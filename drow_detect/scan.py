@@ -36,6 +36,9 @@ class Scan:
     stamp: float = 0.0
     frame_id: str = "laser"
     seq: int | None = None
+    time_increment: float = 0.0
+    """Seconds between consecutive beams (LaserScan.time_increment; the stamp is beam 0's):
+    a moving robot's scan is de-skewed with it. 0: unknown or instantaneous."""
     _angles: np.ndarray | None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -45,7 +48,7 @@ class Scan:
         ranges = ranges.copy()
         ranges.flags.writeable = False
         object.__setattr__(self, "ranges", ranges)
-        for name in ("angle_min", "angle_increment", "range_min", "stamp"):
+        for name in ("angle_min", "angle_increment", "range_min", "stamp", "time_increment"):
             value = float(getattr(self, name))
             if not math.isfinite(value):
                 raise ValueError(f"Scan.{name} must be finite, got {value}")
@@ -83,6 +86,7 @@ class Scan:
                 stamp=float(sec) + 1e-9 * float(nanosec),
                 frame_id=str(msg.header.frame_id),
                 seq=seq,
+                time_increment=float(getattr(msg, "time_increment", 0.0)),
             )
         except ValueError as exc:
             raise ValueError(f"LaserScan in frame '{msg.header.frame_id}': {exc}") from None
@@ -101,7 +105,7 @@ class Scan:
         """A copy with some fields changed (e.g. new ranges with the same geometry)."""
         kwargs = {k: getattr(self, k) for k in (
             "ranges", "angle_min", "angle_increment", "range_min", "range_max", "stamp",
-            "frame_id", "seq")}
+            "frame_id", "seq", "time_increment")}
         kwargs.update(changes)
         return Scan(**kwargs)
 
@@ -167,6 +171,7 @@ class Scan:
         return (self.same_geometry(other) and self.stamp == other.stamp
                 and self.frame_id == other.frame_id and self.range_min == other.range_min
                 and self.range_max == other.range_max and self.seq == other.seq
+                and self.time_increment == other.time_increment
                 and np.array_equal(self.ranges, other.ranges, equal_nan=True))
 
     __hash__ = None  # type: ignore[assignment]

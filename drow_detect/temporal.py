@@ -9,7 +9,8 @@ z-buffer). Beams no past return falls on read "no return". The public DROW code 
 scans by the odometry rotation only; the full re-projection also accounts for translation, which
 matters for a robot moving at walking speed past objects a metre away.
 
-Poses are planar laser poses ``(x, y, phi)`` in one fixed frame (odometry's), metres and radians.
+Poses are planar laser poses ``(x, y, phi)`` in one fixed frame (odometry's), metres and radians;
+their algebra (`compose`, `relative`, `check_pose`) lives in `drow_detect.poses`.
 `ScanHistory` keeps the past scans of one laser stream and breaks the history, rather than align
 across it, when the stream has a gap, runs backwards, or the odometry jumps (moves or turns
 too far between two scans); each restart is logged.
@@ -31,38 +32,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from drow_detect.config import TemporalConfig
+from drow_detect.poses import Pose, check_pose, compose, relative, transform_points, wrap_angle
 from drow_detect.scan import Scan
 
 log = logging.getLogger(__name__)
 
-Pose = tuple[float, float, float]
-"""A planar pose (x, y, phi): metres, metres, radians."""
-
 LOGGED_BREAKS = 3
 """History restarts of one stream logged as warnings; later ones go to the debug level."""
-
-
-def compose(a: Pose, b: Pose) -> Pose:
-    """The pose ``a * b``: `b` given in the frame of `a`, expressed in `a`'s parent frame."""
-    c, s = math.cos(a[2]), math.sin(a[2])
-    return (a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], a[2] + b[2])
-
-
-def relative(frm: Pose, to: Pose) -> Pose:
-    """The pose of `to` in the frame of `frm` (``frm^-1 * to``)."""
-    dx, dy = to[0] - frm[0], to[1] - frm[1]
-    c, s = math.cos(frm[2]), math.sin(frm[2])
-    return (c * dx + s * dy, -s * dx + c * dy, to[2] - frm[2])
-
-
-def check_pose(pose: Sequence[float], what: str = "pose") -> Pose:
-    """`pose` as a (x, y, phi) tuple of floats; a clear error for a wrong length or NaN/inf."""
-    if len(pose) != 3:
-        raise ValueError(f"{what} must be (x, y, phi), got {len(pose)} values")
-    out = (float(pose[0]), float(pose[1]), float(pose[2]))
-    if not all(math.isfinite(v) for v in out):
-        raise ValueError(f"{what} must be finite, got {out}")
-    return out
 
 
 def project_points(points: np.ndarray, past_pose: Pose, now_pose: Pose, now: Scan) -> np.ndarray:
@@ -75,10 +51,8 @@ def project_points(points: np.ndarray, past_pose: Pose, now_pose: Pose, now: Sca
     """
     out = np.full(now.n_beams, np.inf)
     if len(points):
-        dx, dy, dphi = relative(now_pose, past_pose)
-        c, s = math.cos(dphi), math.sin(dphi)
-        x = c * points[:, 0] - s * points[:, 1] + dx
-        y = s * points[:, 0] + c * points[:, 1] + dy
+        moved = transform_points(relative(now_pose, past_pose), points)
+        x, y = moved[:, 0], moved[:, 1]
         rho = np.hypot(x, y)
         idx = np.rint(now.beam_index(np.arctan2(y, x))).astype(np.intp)
         ok = (idx >= 0) & (idx < now.n_beams) & (rho >= now.range_min) & (rho <= now.range_max)
@@ -156,7 +130,7 @@ class ScanHistory:
                       f"(max_gap_s {self.cfg.max_gap_s:g})")
         else:
             moved = math.hypot(pose[0] - last.pose[0], pose[1] - last.pose[1])
-            turned = abs(math.degrees(math.remainder(pose[2] - last.pose[2], 2 * math.pi)))
+            turned = abs(math.degrees(wrap_angle(pose[2] - last.pose[2])))
             if moved > self.cfg.max_jump_m:
                 reason = (f"odometry jumps {moved:.2f} m between stamps {last.stamp:.6f} and "
                           f"{scan.stamp:.6f} (max_jump_m {self.cfg.max_jump_m:g})")

@@ -3,7 +3,8 @@
 `EvalFrames` holds every annotated frame's ground-truth centres and detections in flat arrays
 with per-frame offsets, so the matcher walks frames without Python objects per detection.
 
-Joining detections (`drow-detect` JSON Lines, one line per scan) to annotated frames: by `seq`
+Detections files (`drow-detect` JSON Lines, one line per scan) are read with the one reader of
+that format, `drow_detect.detections_io` (no torch). Joining them to annotated frames: by `seq`
 for DROW-format data, the line's stamp checked against the scan's (within `stamp_tolerance_s`),
 which also tells apart recordings of a split that share seqs; for MCAP logs by stamp within
 `stamp_tolerance_s` and equal `frame_id`. An annotated frame without a detections line is an
@@ -26,8 +27,6 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
-import json
-import math
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,13 +34,13 @@ from typing import Any
 
 import numpy as np
 
-from drow_detect.data.text_lines import text_lines
 from drow_detect.config import DetectorConfig
 from drow_detect.data.drow_dataset import DrowFormatError, Recording, read_split
 from drow_detect.data.ground_truth import CLASSES, Annotations
 from drow_detect.data.mcap_io import McapLog
 from drow_detect.data.region import Region
 from drow_detect.data.sources import recording_stream, scan_streams, stream_inputs
+from drow_detect.detections_io import DetectionsFormatError, iter_lines
 
 
 class EvalDataError(ValueError):
@@ -64,7 +63,7 @@ class DetArrays:
 
     @classmethod
     def from_detections(cls, dets: Sequence[Any]) -> "DetArrays":
-        """From objects with x, y, score, cls and probs (e.g. `drow_detect.detector.Detection`)."""
+        """From objects with x, y, score, cls and probs (e.g. `drow_detect.detection.Detection`)."""
         if not dets:
             return cls.empty()
         probs = np.full((len(dets), len(CLASSES)), np.nan)
@@ -311,72 +310,6 @@ class DetLine:
     where: str
 
 
-def _number(v: Any, what: str) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise ValueError(f"{what} must be a number, got {v!r}")
-    v = float(v)
-    if not math.isfinite(v):
-        raise ValueError(f"{what} is not finite")
-    return v
-
-
-def parse_detections_line(text: str) -> tuple[int | None, float, str, DetArrays]:
-    """(seq, stamp, frame_id, detections) of one JSON line; ValueError says what is wrong.
-
-    The format is `drow_detect.detections_io`'s; its reader is not used because it coerces
-    rather than checks (strings, booleans, NaN and unknown classes pass) and because it imports
-    torch through `drow_detect.detector`, which scoring a detections file must not need. Lines
-    go straight to flat arrays, without a `Detection` object per detection."""
-    try:
-        d = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"not JSON: {exc}") from None
-    if not isinstance(d, dict):
-        raise ValueError("a line must be a JSON object")
-    seq = d.get("seq")
-    if seq is not None and (isinstance(seq, bool) or not isinstance(seq, int)):
-        raise ValueError(f"seq must be an integer or null, got {seq!r}")
-    if "stamp" not in d:
-        raise ValueError("missing 'stamp'")
-    stamp = _number(d["stamp"], "stamp")
-    frame_id = d.get("frame_id", "")
-    if not isinstance(frame_id, str):
-        raise ValueError(f"frame_id must be a string, got {frame_id!r}")
-    raw = d.get("detections")
-    if not isinstance(raw, list):
-        raise ValueError("'detections' must be a list")
-    n = len(raw)
-    xy = np.zeros((n, 2))
-    score = np.zeros(n)
-    probs = np.full((n, len(CLASSES)), np.nan)
-    names = []
-    for i, det in enumerate(raw):
-        what = f"detection {i}"
-        if not isinstance(det, dict):
-            raise ValueError(f"{what} must be an object")
-        for key in ("x", "y", "score", "class"):
-            if key not in det:
-                raise ValueError(f"{what}: missing '{key}'")
-        xy[i] = _number(det["x"], f"{what}: x"), _number(det["y"], f"{what}: y")
-        score[i] = _number(det["score"], f"{what}: score")
-        name = det["class"]
-        if name not in CLASSES:
-            raise ValueError(f"{what}: unknown class {name!r} (known: {', '.join(CLASSES)})")
-        names.append(name)
-        p = det.get("probs")
-        if p:
-            if not isinstance(p, dict):
-                raise ValueError(f"{what}: probs must be an object class -> probability")
-            for c, v in p.items():
-                if c not in CLASSES:
-                    raise ValueError(f"{what}: probs has unknown class {c!r}")
-                v = _number(v, f"{what}: probs[{c}]")
-                if v < 0:
-                    raise ValueError(f"{what}: probs[{c}] is negative")
-            probs[i] = [float(p.get(c, 0.0)) for c in CLASSES]
-    return seq, stamp, frame_id, DetArrays(xy, score, tuple(names), probs)
-
-
 def detection_files(path: str | Path) -> list[Path]:
     """The file itself, or every ``*.jsonl`` of a folder (sorted)."""
     path = Path(path)
@@ -391,16 +324,16 @@ def detection_files(path: str | Path) -> list[Path]:
 
 
 def read_detection_lines(path: str | Path) -> Iterator[DetLine]:
-    """Every line of a detections file (or folder of them); errors name the file and line."""
+    """Every line of a detections file (or folder of them), read with the one detections reader
+    (`drow_detect.detections_io`, which checks every value and needs no torch), the detections
+    of each line as flat arrays; errors name the file and line."""
     for file in detection_files(path):
-        for lineno, line in text_lines(file, EvalDataError, "bad detections line: "):
-            if not line.strip():
-                continue
-            try:
-                seq, stamp, frame_id, dets = parse_detections_line(line)
-            except ValueError as exc:
-                raise EvalDataError(f"{file}:{lineno}: bad detections line: {exc}") from None
-            yield DetLine(seq, stamp, frame_id, dets, f"{file}:{lineno}")
+        try:
+            for lineno, item in iter_lines(file, CLASSES):
+                yield DetLine(item.seq, item.stamp, item.frame_id,
+                              DetArrays.from_detections(item.detections), f"{file}:{lineno}")
+        except DetectionsFormatError as exc:
+            raise EvalDataError(str(exc)) from None
 
 
 # -- annotated frames -----------------------------------------------------------------------
@@ -601,25 +534,12 @@ def mcap_inputs(path: str | Path, scans: Sequence[Any], config: DetectorConfig,
 
 def run_detector(detector: Any, items: Iterable[tuple[Any, Any]], n: int, batch: int,
                  progress: bool = False) -> list[DetArrays]:
-    """`detector.detect_batch` over (scan, inputs) pairs in batches of `batch` scans (inputs:
-    None for a single-scan detector)."""
+    """`Detector.stream` over (scan, inputs) pairs in batches of `batch` scans (inputs:
+    None for a single-scan detector), as arrays."""
     from tqdm import tqdm
     out: list[DetArrays] = []
-    buf: list[tuple[Any, Any]] = []
-    bar = tqdm(total=n, desc="detecting", unit="scan", disable=not progress)
-
-    def flush() -> None:
-        inputs = [x for _, x in buf] if buf[0][1] is not None else None
-        dets = detector.detect_batch([s for s, _ in buf], inputs)
-        out.extend(DetArrays.from_detections(d) for d in dets)
-        bar.update(len(buf))
-
-    for item in items:
-        buf.append(item)
-        if len(buf) >= batch:
-            flush()
-            buf = []
-    if buf:
-        flush()
-    bar.close()
+    with tqdm(total=n, desc="detecting", unit="scan", disable=not progress) as bar:
+        for _, _, dets in detector.stream(((s, x, None) for s, x in items), batch):
+            out.append(DetArrays.from_detections(dets))
+            bar.update(1)
     return out

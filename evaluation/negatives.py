@@ -24,7 +24,8 @@ from tqdm import tqdm
 
 from drow_detect.outputs import check_output_folder
 from drow_detect.data.mcap_io import McapLog
-from drow_detect.detector import Detection, Detector
+from drow_detect.detection import Detection
+from drow_detect.detector import Detector
 
 log = logging.getLogger(__name__)
 

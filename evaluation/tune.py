@@ -75,16 +75,14 @@ def cache_outputs(detector: Detector, data: str | Path, batch: int = 16,
                                     stationary=stationary))
     if not triples:
         raise ValueError(f"{data}: no annotated scans to tune on")
-    for start in tqdm(range(0, len(triples), batch), desc="network", unit="batch",
-                      disable=not progress):
-        chunk = triples[start:start + batch]
-        inputs = [x for _, _, x in chunk] if detector.temporal else None
-        for (scan, ann, _), (xy, probs) in zip(chunk, detector.votes([s for s, _, _ in chunk],
-                                                                      inputs)):
-            label = f"{scan.frame_id}:{scan.seq}:{scan.stamp:.6f}"
-            out.append(CachedScan(label, ann, xy, probs,
-                                  check_region_frame(region, scan.frame_id, f"{data}: {label}"),
-                                  scan.angle_increment))
+    items = ((scan, x, ann) for scan, ann, x in triples)
+    for scan, ann, (xy, probs) in tqdm(detector.stream(items, batch, votes=True),
+                                       total=len(triples), desc="network", unit="scan",
+                                       disable=not progress):
+        label = f"{scan.frame_id}:{scan.seq}:{scan.stamp:.6f}"
+        out.append(CachedScan(label, ann, xy, probs,
+                              check_region_frame(region, scan.frame_id, f"{data}: {label}"),
+                              scan.angle_increment))
     return out
 
 

@@ -17,16 +17,18 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from tqdm import tqdm
 
 from drow_detect.outputs import check_output_folder
 from drow_detect.data.ground_truth import GtObject
-from drow_detect.detector import Detection, Detector
+from drow_detect.detection import Detection
+from drow_detect.detector import Detector
 from evaluation.matching import assign
 from evaluation.sim.config import SimConfig, load_sim_config, with_protocol
 from evaluation.sim.simulator import recordings
@@ -104,38 +106,27 @@ def count_split(detector: Detector, sim: SimConfig, split: str, seed: int, n_sca
     """Simulate (split, seed, n_scans) and count recall by returns on its annotated scans."""
     m = sim.ground_truth.min_returns
     counts = VisibilityCounts(tuple(detector.classes), tuple(sorted(set(edges) | ({m} if m >= 1 else set()))))
-    pending: list = []
-    inputs: list = []
     pad = detector.config.cutout.padding_depth
 
-    def flush() -> None:
-        dets = detector.detect_batch([f.scan for f in pending],
-                                     inputs if detector.temporal else None)
-        for f, ds in zip(pending, dets):
-            # the labelled objects, and those unlabelled only for want of returns (hit by a beam,
-            # within range); the labelled bins then hold exactly drow-eval's ground truth
-            listed = {o.id for o in f.gt.objects}
-            objs = [o for o in f.truth.objects if o.id in listed
-                    or (f.returns.get(o.id, 0) < m and np.hypot(o.x, o.y) <= sim.ground_truth.max_range)]
-            counts.add_frame(objs, f.returns, ds, radius, threshold)
-        pending.clear()
-        inputs.clear()
-
-    with tqdm(total=n_scans, unit="scan", disable=not progress, desc="visibility") as bar:
-        for rec, n in recordings(sim, split, seed, n_scans):
-            history = detector.history()  # temporal models: the recording's odometry
-            for f in rec.frames(n):
-                bar.update(1)
-                if detector.temporal:
-                    ch = history.step(f.scan, f.odom, pad, inputs=f.annotated, base=True)
+    def annotated() -> Iterator[tuple[Any, Any, Any]]:
+        """(scan, inputs, frame) of the annotated frames; every frame feeds the history."""
+        with tqdm(total=n_scans, unit="scan", disable=not progress, desc="visibility") as bar:
+            for rec, n in recordings(sim, split, seed, n_scans):
+                history = detector.history()  # temporal models: the recording's odometry
+                for f in rec.frames(n):
+                    bar.update(1)
+                    ch = (history.step(f.scan, f.odom, pad, inputs=f.annotated, base=True)
+                          if detector.temporal else None)
                     if f.annotated:
-                        inputs.append(ch)
-                if f.annotated:
-                    pending.append(f)
-                    if len(pending) >= batch:
-                        flush()
-    if pending:
-        flush()
+                        yield f.scan, ch, f
+
+    for _, f, ds in detector.stream(annotated(), batch):
+        # the labelled objects, and those unlabelled only for want of returns (hit by a beam,
+        # within range); the labelled bins then hold exactly drow-eval's ground truth
+        listed = {o.id for o in f.gt.objects}
+        objs = [o for o in f.truth.objects if o.id in listed
+                or (f.returns.get(o.id, 0) < m and np.hypot(o.x, o.y) <= sim.ground_truth.max_range)]
+        counts.add_frame(objs, f.returns, ds, radius, threshold)
     return counts
 
 

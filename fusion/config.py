@@ -24,11 +24,24 @@ class LaserConfig(FrozenConfig):
     """(x, y, yaw in rad) of the laser in the base frame; None: from the log's /tf_static or /tf
     (base frame -> the scans' frame_id). Given, it overrides the log's."""
 
+    mask_deg: tuple[tuple[float, float], ...] = ()
+    """Beam-angle intervals [from, to] (degrees, in this laser's own frame) that see only the
+    robot's own body (a pillar, a bumper, a cable): their returns are read as no return."""
+
     @field_validator("mount")
     @classmethod
     def _finite(cls, v: tuple[float, float, float] | None) -> tuple[float, float, float] | None:
         if v is not None and not all(math.isfinite(x) for x in v):
             raise ValueError(f"mount must be finite (x, y, yaw), got {list(v)}")
+        return v
+
+    @field_validator("mask_deg")
+    @classmethod
+    def _intervals(cls, v: tuple[tuple[float, float], ...]) -> tuple[tuple[float, float], ...]:
+        for lo, hi in v:
+            if not (math.isfinite(lo) and math.isfinite(hi) and -360.0 <= lo < hi <= 360.0):
+                raise ValueError(f"mask_deg intervals must be [from, to] with from < to, in "
+                                 f"[-360, 360] degrees, got [{lo}, {hi}]")
         return v
 
 
@@ -65,12 +78,23 @@ class FusionConfig(FrozenConfig):
     odometry: OdometryConfig = OdometryConfig()
     model: str | None = None
     """Detector checkpoint; None: the shipped default model."""
+    precision: Literal["float32", "bfloat16", "auto"] = "auto"
+    """The detector network's arithmetic (drow_detect InferenceConfig.precision): auto runs
+    bfloat16 where the CPU has AMX tiles (~3x faster network, scores within ~1e-3 of
+    float32's), float32 elsewhere."""
     tracker_config: str | None = None
     """Tracker YAML; None: the repository's config/tracker.yaml where present (else the
     built-in defaults, which equal it), as drow-track does."""
     object_radius_m: dict[str, float] = {"wheelchair": 0.6, "walker": 0.4, "person": 0.3}
     """Per class, the radius drawn for a track and published as its `size` (a planner's
     footprint of the object)."""
+    footprint: tuple[tuple[float, float], ...] = ()
+    """The robot's outline in the base frame ((x, y) vertices in m, a polygon of at least 3):
+    every laser's returns inside it are the robot's own body, read as no return. Empty: none."""
+    deskew: bool = True
+    """On a moving robot, move each detection to odom with the base pose at its own beam's time
+    (scan stamp + beam index * LaserScan.time_increment), not at the scan's stamp: a robot
+    turning at 0.8 rad/s sweeps a 30 ms scan 1.4 degrees, 12 cm at 5 m."""
     reorder_window_s: float = Field(0.1, ge=0)
     """Scans are held this long (in stamp time) so that interleaved lasers reach the tracker in
     stamp order; a scan older than what was already tracked is dropped and counted. The wait
@@ -82,6 +106,14 @@ class FusionConfig(FrozenConfig):
         bad = {k: r for k, r in v.items() if not (math.isfinite(r) and r > 0)}
         if bad:
             raise ValueError(f"object_radius_m must be positive and finite, got {bad}")
+        return v
+
+    @field_validator("footprint")
+    @classmethod
+    def _polygon(cls, v: tuple[tuple[float, float], ...]) -> tuple[tuple[float, float], ...]:
+        if v and (len(v) < 3 or not all(math.isfinite(c) for xy in v for c in xy)):
+            raise ValueError(f"footprint must be empty or a polygon of at least 3 finite (x, y) "
+                             f"vertices, got {[list(xy) for xy in v]}")
         return v
 
     @model_validator(mode="after")

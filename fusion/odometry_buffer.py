@@ -2,10 +2,11 @@
 
 Offline, `drow_detect.data.odometry.OdometryTrack` holds a whole recording; a running pipeline
 only has what arrived so far. This buffer keeps the last few seconds, interpolates linearly
-(heading along the shorter arc), and says why it cannot give a pose rather than guessing: a
-stamp before the buffer, after the latest pose by more than the tolerance (odometry late or
-stopped), or inside a gap. A pose that moves or turns too far from the previous one is a jump:
-`add` reports it and the buffer restarts from it, so nothing interpolates across the jump.
+(heading along the shorter arc, `drow_detect.poses.interpolate`), and says why it cannot give a
+pose rather than guessing: a stamp before the buffer, after the latest pose by more than the
+tolerance (odometry late or stopped), or inside a gap. A pose that moves or turns too far from
+the previous one is a jump: `add` reports it and the buffer restarts from it, so nothing
+interpolates across the jump.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from collections import deque
 
 import numpy as np
 
-from drow_detect.temporal import Pose, check_pose
+from drow_detect.poses import Pose, check_pose, interpolate, unwrap_angle
 from fusion.config import OdometryConfig
 
 
@@ -52,7 +53,7 @@ class OdometryBuffer:
         reason = None
         if self._t:
             lx, ly, lphi = self._p[-1]
-            phi = lphi + math.remainder(phi - lphi, 2.0 * math.pi)
+            phi = unwrap_angle(phi, lphi)
             moved, turned = math.hypot(x - lx, y - ly), abs(phi - lphi)
             if moved > self.cfg.max_jump_m:
                 reason = f"moves {moved:.2f} m between stamps {self._t[-1]:.6f} and {stamp:.6f}"
@@ -81,11 +82,7 @@ class OdometryBuffer:
         k = int(np.searchsorted(t, stamp, side="right"))
         if 0 < k < len(t) and t[k] - t[k - 1] > self.cfg.max_gap_s and t[k - 1] != stamp:
             return None, f"odometry has a gap from {t[k - 1]:.6f} to {t[k]:.6f}"
-        p = np.asarray(self._p)
-        x = float(np.interp(stamp, t, p[:, 0]))
-        y = float(np.interp(stamp, t, p[:, 1]))
-        phi = float(np.interp(stamp, t, p[:, 2]))
-        return (x, y, math.remainder(phi, 2.0 * math.pi)), ""
+        return interpolate(t, np.asarray(self._p), stamp), ""
 
     def ready_for(self, stamp: float) -> bool:
         """Whether the buffer can decide about `stamp` (odometry has reached past it)."""

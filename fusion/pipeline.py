@@ -28,11 +28,13 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
+from matplotlib.path import Path as MplPath
 
-from drow_detect.detector import Detection as LaserDetection
+from drow_detect.detection import Detection as LaserDetection
 from drow_detect.detector import Detector
+from drow_detect.poses import Pose, check_pose, compose, transform_points
 from drow_detect.scan import Scan
-from drow_detect.temporal import Pose, ScanHistory, check_pose, compose
+from drow_detect.temporal import ScanHistory
 from drow_track.config import TrackerConfig
 from drow_track.config import default_config_path as default_tracker_config
 from drow_track.config import load_config as load_tracker_config
@@ -43,6 +45,11 @@ from fusion.odometry_buffer import OdometryBuffer
 
 log = logging.getLogger(__name__)
 
+STANDING_BEYOND_M = 0.3
+STANDING_MAX_SHARE = 0.4
+STANDING_MIN_RETURNS = 20
+"""Stationary mode's check (`Pipeline._check_standing`): over this share of a scan's returns
+lying more than this beyond its laser's first scan's means the robot moved."""
 LOGGED_PER_KIND = 3
 """Warnings logged per kind of dropped input; later ones go to the debug level (counted)."""
 
@@ -70,7 +77,8 @@ class Pipeline:
         none (drow-run reads them from the log's /tf_static); config mounts win. `stationary`
         (default: the config's odometry source is 'stationary'): odom = base throughout."""
         self.config = config or FusionConfig()
-        self.detector = detector if detector is not None else Detector.load(self.config.model)
+        self.detector = detector if detector is not None else Detector.load(
+            self.config.model, precision=self.config.precision)
         if tracker is None:
             path = self.config.tracker_config or (
                 default_tracker_config() if default_tracker_config().is_file() else None)
@@ -85,6 +93,8 @@ class Pipeline:
         for laser in self.config.lasers:
             if laser.mount is not None:
                 self.mounts[laser.topic] = laser.mount
+        self._masks = {laser.topic: laser.mask_deg for laser in self.config.lasers}
+        self._footprint = MplPath(self.config.footprint) if self.config.footprint else None
         self.stationary = (self.config.odometry.source == "stationary" if stationary is None
                            else stationary)
         o = self.config.odometry  # keep what a held scan may still need
@@ -93,6 +103,7 @@ class Pipeline:
         self.counters: Counter[str] = Counter()
         self._histories: dict[str, ScanHistory] = {}
         self._frames: dict[str, str] = {}
+        self._standing_ref: dict[str, Scan] = {}
         self._pending: list[tuple[float, int, str, Scan]] = []
         self._order = itertools.count()
         self._newest = -math.inf
@@ -158,7 +169,8 @@ class Pipeline:
         return out
 
     def drop(self, kind: str, message: str) -> None:
-        """Count one refused input under `kind` and log why (warnings for the first few)."""
+        """Count one refused input (or one warning) under `kind` and log why (warnings for the
+        first few of each kind)."""
         self.counters[kind] += 1
         level = logging.WARNING if self.counters[kind] <= LOGGED_PER_KIND else logging.DEBUG
         log.log(level, "%s (%s #%d)", message, kind, self.counters[kind])
@@ -176,6 +188,7 @@ class Pipeline:
                                    f"it in the config or the log's /tf_static; dropped")
             return None
         if self.stationary:
+            self._check_standing(topic, scan)
             return mount
         base, why = self.odom.pose_at(scan.stamp)
         if base is None:
@@ -195,14 +208,15 @@ class Pipeline:
         pose = self._laser_pose(topic, scan)
         if pose is None:
             return None
+        scan = self._self_masked(topic, scan)
         try:
             dets = self._detect(topic, scan, pose)
         except ValueError as exc:
             self.drop("bad_scan", f"{where}: {exc}; dropped")
             return None
-        c, s = math.cos(pose[2]), math.sin(pose[2])
-        odom = [Detection(pose[0] + c * d.x - s * d.y, pose[1] + s * d.x + c * d.y, d.score,
-                          dict(d.probs), d.cls) for d in dets]
+        xy = self._to_odom(topic, scan, dets, pose)
+        odom = [Detection(float(p[0]), float(p[1]), d.score, dict(d.probs), d.cls)
+                for p, d in zip(xy, dets)]
         fov = FieldOfView(pose[0], pose[1], pose[2], scan.angle_min, scan.angle_max,
                           scan.range_max, scan.range_min)
         tracks = self.tracker.step(scan.stamp, odom, False, (pose[0], pose[1]), source=topic,
@@ -210,6 +224,76 @@ class Pipeline:
         self.counters["tracked"] += 1
         self._tracks = tracks
         return StepResult(topic, scan, pose, dets, odom, tracks)
+
+    def _check_standing(self, topic: str, scan: Scan) -> None:
+        """Stationary mode assumes a standing robot; warn (counted as `moving_while_stationary`)
+        where this laser's returns lie beyond its first scan's: people only ever come nearer
+        than the background, a moving robot's walls move both ways (or where over 60 % of them
+        moved at all). Measured: at most 22 % of the returns lie more than 0.3 m beyond (27 %
+        moved) in the real standing recordings, 60-80 % in the 'empty room', whose robot moves.
+        A check, not odometry: a robot driving straight down a corridor changes few ranges."""
+        ref = self._standing_ref.setdefault(topic, scan)
+        if not ref.same_geometry(scan):
+            return
+        both = ref.valid & scan.valid
+        if both.sum() < STANDING_MIN_RETURNS:
+            return
+        change = scan.ranges[both] - ref.ranges[both]
+        share = float(np.mean(change > STANDING_BEYOND_M))
+        if share > STANDING_MAX_SHARE or np.mean(np.abs(change) > STANDING_BEYOND_M) > 0.6:
+            self.drop("moving_while_stationary",
+                      f"{topic} scan at stamp {scan.stamp:.6f}: {share:.0%} of its returns lie "
+                      f"over {STANDING_BEYOND_M:g} m beyond this laser's first scan's: the robot "
+                      f"moves, and stationary mode (odom = base) gives tracks in a moving frame; "
+                      f"give the log's odometry")
+
+    def _self_masked(self, topic: str, scan: Scan) -> Scan:
+        """`scan` with the returns of the robot's own body read as no return: the laser's
+        `mask_deg` beams and the returns inside the `footprint` (counted)."""
+        intervals = self._masks.get(topic, ())
+        if not intervals and self._footprint is None:
+            return scan
+        valid = scan.valid
+        drop = np.zeros(scan.n_beams, dtype=bool)
+        if intervals:
+            deg = np.degrees(scan.angles)
+            for lo, hi in intervals:  # any angle convention: measured from `lo`, mod 360
+                drop |= np.mod(deg - lo, 360.0) <= hi - lo
+        if self._footprint is not None:
+            base = transform_points(self.mounts[topic], scan.points(only_valid=False))
+            drop |= self._footprint.contains_points(np.nan_to_num(base, nan=1e9))
+        drop &= valid
+        if not drop.any():
+            return scan
+        self.counters["self_masked_returns"] += int(drop.sum())
+        return scan.replace(ranges=np.where(drop, np.nan, scan.ranges))
+
+    def _to_odom(self, topic: str, scan: Scan, dets: list[LaserDetection], pose: Pose
+                 ) -> np.ndarray:
+        """Detections' positions (N, 2) in odom. De-skewed (`deskew`, a moving robot, a scan
+        with `time_increment`): each with the laser pose at its own beam's time, the base pose
+        interpolated between the scan's first and last beam."""
+        xy = np.array([(d.x, d.y) for d in dets], dtype=np.float64).reshape(-1, 2)
+        if not (self.config.deskew and not self.stationary and scan.time_increment != 0
+                and len(dets) and scan.n_beams > 1):
+            return transform_points(pose, xy)
+        sweep = (scan.n_beams - 1) * scan.time_increment
+        first, _ = self.odom.pose_at(scan.stamp)
+        last, why = self.odom.pose_at(scan.stamp + sweep)
+        if first is None or last is None:
+            self.drop("deskew_unavailable", f"{topic} scan at stamp {scan.stamp:.6f}: no "
+                                             f"odometry over its sweep ({why}); not de-skewed")
+            return transform_points(pose, xy)
+        frac = np.clip(scan.beam_index(np.arctan2(xy[:, 1], xy[:, 0])) / (scan.n_beams - 1),
+                       0.0, 1.0)
+        turn = math.remainder(last[2] - first[2], 2 * math.pi)
+        mount = self.mounts[topic]
+        out = np.empty_like(xy)
+        for k, f in enumerate(frac):
+            base = (first[0] + f * (last[0] - first[0]), first[1] + f * (last[1] - first[1]),
+                    first[2] + f * turn)
+            out[k] = transform_points(compose(base, mount), xy[k])[0]
+        return out
 
     def _detect(self, topic: str, scan: Scan, pose: Pose) -> list[LaserDetection]:
         det = self.detector

@@ -14,8 +14,8 @@ from dataclasses import dataclass, field
 from drow_detect.data import ros_convert as rc
 from drow_detect.data.mcap_io import (LASER_SCAN, ODOMETRY, TF_MESSAGE, McapLog, McapLogWriter,
                                       McapReadError, odometry_pose, transform_poses)
+from drow_detect.poses import Pose, compose
 from drow_detect.scan import Scan
-from drow_detect.temporal import Pose, compose
 from drow_track.io_jsonl import track_record, write_jsonl
 from fusion import messages as msgs
 from fusion.config import FusionConfig
@@ -177,13 +177,15 @@ class Replay:
 
     def run(self, writer: McapLogWriter, jsonl=None, progress=None) -> None:
         """Every message of the log: copied, and fed to the pipeline; outputs written."""
-        topics = self.mcap.topics()
         plan = self.plan
-        for topic, log_time, m in self.mcap.messages():
+        needed = set(plan.lasers) | {"/tf"} | ({plan.odometry_topic} if plan.odometry_topic
+                                               else set())
+        for record in self.mcap.records(decode=needed):
             self.stats.messages += 1
-            schema = topics[topic].schema
-            writer.write(topic, schema, rc.message_dict(m), log_time / 1e9, log_time_ns=log_time)
+            writer.copy(record)  # as stored: no decoding and re-encoding
             self.stats.copied += 1
+            topic, m, log_time = record.topic, record.decoded, record.message.log_time
+            schema = record.schema.name if record.schema else ""
             results: list[StepResult] = []
             if topic in plan.lasers:
                 seq = self._seq.get(topic, 0)

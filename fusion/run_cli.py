@@ -126,7 +126,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     dropped = {k: v for k, v in sorted(c.items()) if k not in ("scans", "tracked")}
     print(f"drow-run: {c['scans']} scans, {c['tracked']} tracked in {wall:.1f} s "
-          f"({c['tracked'] / max(wall, 1e-9):.0f} scans/s); odometry: {plan.odometry}; "
+          f"({c['tracked'] / max(wall, 1e-9):.0f} scans/s, detector in "
+          f"{pipe.detector.precision}); odometry: {plan.odometry}; "
           f"dropped/reset: {dropped or 'none'} -> {args.out}")
     return 0
 

@@ -43,6 +43,35 @@ MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
 POSE_ARRAY = "geometry_msgs/msg/PoseArray"
 
 
+@dataclass(frozen=True)
+class LogRecord:
+    """One message of a log as stored, and decoded (None where not asked for)."""
+
+    topic: str
+    schema: Schema | None
+    channel: Channel
+    message: Message  # log_time, publish_time, sequence, data (the CDR bytes)
+    decoded: Any
+
+
+class _Decoders:
+    """ROS 2 CDR decoders per channel, made on first use."""
+
+    def __init__(self) -> None:
+        self._factory = DecoderFactory()
+        self._by_channel: dict[int, Any] = {}
+
+    def decode(self, schema: Schema | None, channel: Channel, message: Message) -> Any:
+        if channel.id not in self._by_channel:
+            self._by_channel[channel.id] = self._factory.decoder_for(channel.message_encoding,
+                                                                     schema)
+        decoder = self._by_channel[channel.id]
+        if decoder is None:
+            raise McapError(f"topic {channel.topic}: no decoder for encoding "
+                            f"'{channel.message_encoding}'")
+        return decoder(message.data)
+
+
 class McapReadError(RuntimeError):
     """An MCAP file could not be read to its end; the message names the file and position."""
 
@@ -135,8 +164,8 @@ class McapLog:
                     for cid, c in sorted(s.channels.items())}
         schemas: dict[str, str] = {}
         try:
-            for topic, schema, _, _ in self._stream(None, decode=False):
-                schemas.setdefault(topic, schema)
+            for r in self._stream(None, decode=False):
+                schemas.setdefault(r.topic, r.schema.name if r.schema else "")
         except McapReadError as exc:  # truncated: report the topics seen before the end
             if not schemas:
                 raise
@@ -148,26 +177,27 @@ class McapLog:
 
     # -- generic streaming ----------------------------------------------------------------
 
-    def _stream(self, topics: Iterable[str] | None, decode: bool = True
-                ) -> Iterator[tuple[str, str, int, Any]]:
+    def _stream(self, topics: Iterable[str] | None, decode: bool | frozenset[str] = True
+                ) -> Iterator[LogRecord]:
+        """Every message of `topics` (None: all) in file order; `decode`: all, none, or the
+        topics in the set (the others' `decoded` is None)."""
         wanted = None if topics is None else set(topics)
         n = 0
         per_topic: Counter[str] = Counter()
         with self.path.open("rb") as f:
             try:
                 if self._summary is not None and self._summary.chunk_indexes:
-                    it = self._indexed_messages(f, wanted, decode)
+                    it = self._indexed_messages(f, wanted)
                 else:
-                    factories = [DecoderFactory()] if decode else ()
-                    reader = NonSeekingReader(f, validate_crcs=True, decoder_factories=factories)
-                    it = (reader.iter_decoded_messages(topics=wanted, log_time_order=False)
-                          if decode else ((s, c, m, None) for s, c, m in
-                                          reader.iter_messages(topics=wanted,
-                                                               log_time_order=False)))
-                for schema, channel, message, decoded in it:
+                    reader = NonSeekingReader(f, validate_crcs=True)
+                    it = reader.iter_messages(topics=wanted, log_time_order=False)
+                decoders = _Decoders()
+                for schema, channel, message in it:
                     n += 1
                     per_topic[channel.topic] += 1
-                    yield channel.topic, schema.name if schema else "", message.log_time, decoded
+                    want = decode if isinstance(decode, bool) else channel.topic in decode
+                    yield LogRecord(channel.topic, schema, channel, message,
+                                    decoders.decode(schema, channel, message) if want else None)
             except Exception as exc:  # noqa: BLE001 - decompression, CRC, struct, CDR errors
                 raise McapReadError(
                     f"{self.path}: truncated or corrupt after {n} messages "
@@ -175,17 +205,15 @@ class McapLog:
                     f"{type(exc).__name__}: {str(exc) or 'unexpected end of file'}") from exc
         self._check_complete(wanted, per_topic)
 
-    def _indexed_messages(self, f: Any, wanted: set[str] | None, decode: bool
-                          ) -> Iterator[tuple[Schema | None, Channel, Message, Any]]:
-        """(schema, channel, message, decoded or None) of every chunk the summary (whose CRC
-        matched) indexes, one chunk at a time in file order, each chunk CRC-checked. Reading by
-        the index, not by streaming, means a chunk whose record header is corrupt (an opcode a
-        streaming reader skips as unknown, a length that swallows the next chunk) is an error,
-        never a chunk silently dropped with the later scans renumbered."""
+    def _indexed_messages(self, f: Any, wanted: set[str] | None
+                          ) -> Iterator[tuple[Schema | None, Channel, Message]]:
+        """(schema, channel, message) of every chunk the summary (whose CRC matched) indexes,
+        one chunk at a time in file order, each chunk CRC-checked. Reading by the index, not
+        by streaming, means a chunk whose record header is corrupt (an opcode a streaming
+        reader skips as unknown, a length that swallows the next chunk) is an error, never a
+        chunk silently dropped with the later scans renumbered."""
         s = self._summary
         assert s is not None
-        factory = DecoderFactory()
-        decoders: dict[int, Any] = {}
         for index in sorted(s.chunk_indexes, key=lambda c: c.chunk_start_offset):
             f.seek(index.chunk_start_offset)
             stream = ReadDataStream(f)
@@ -198,18 +226,7 @@ class McapLog:
                 channel = s.channels[record.channel_id]
                 if wanted is not None and channel.topic not in wanted:
                     continue
-                schema = s.schemas.get(channel.schema_id)
-                decoded = None
-                if decode:
-                    if channel.id not in decoders:
-                        decoders[channel.id] = factory.decoder_for(channel.message_encoding,
-                                                                   schema)
-                    decoder = decoders[channel.id]
-                    if decoder is None:
-                        raise McapError(f"topic {channel.topic}: no decoder for encoding "
-                                        f"'{channel.message_encoding}'")
-                    decoded = decoder(record.data)
-                yield schema, channel, record, decoded
+                yield s.schemas.get(channel.schema_id), channel, record
 
     def _check_complete(self, wanted: set[str] | None, got: Counter[str]) -> None:
         s = self._summary
@@ -228,8 +245,16 @@ class McapLog:
 
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[tuple[str, int, Any]]:
         """(topic, log_time_ns, decoded message) in file order."""
-        for topic, _, log_time, decoded in self._stream(topics):
-            yield topic, log_time, decoded
+        for r in self._stream(topics):
+            yield r.topic, r.message.log_time, r.decoded
+
+    def records(self, topics: Iterable[str] | None = None,
+                decode: bool | Iterable[str] = True) -> Iterator[LogRecord]:
+        """Every message as stored (schema, channel, bytes, times) in file order, decoded
+        where `decode` says (True, False, or the topics to decode): what a faithful copy
+        (`McapLogWriter.copy`) needs without re-encoding."""
+        yield from self._stream(topics, decode if isinstance(decode, bool)
+                                else frozenset(decode))
 
     # -- typed readers --------------------------------------------------------------------
 
@@ -354,6 +379,8 @@ class McapLogWriter:
             self._file = path
         self._writer = Ros2Writer(self._file, chunk_size=chunk_size, enable_crcs=True)
         self._schemas: dict[str, Any] = {}
+        self._raw_schemas: dict[tuple[str, str, bytes], int] = {}
+        self._raw_channels: dict[tuple, int] = {}
         self._closed = False
 
     def __enter__(self) -> "McapLogWriter":
@@ -381,6 +408,26 @@ class McapLogWriter:
             self._schemas[type_name] = schema
         t = rc.stamp_to_ns(stamp) if log_time_ns is None else int(log_time_ns)
         self._writer.write_message(topic, schema, message, log_time=t, publish_time=t)
+
+    def copy(self, record: LogRecord) -> None:
+        """Write `record` as it was stored (its schema, channel metadata, bytes, log and
+        publish times, sequence): a faithful copy, without decoding and re-encoding."""
+        mcap = self._writer._writer  # the mcap Writer under mcap_ros2's (ROS 2 profile)
+        sch = record.schema
+        sid = 0
+        if sch is not None:
+            key = (sch.name, sch.encoding, sch.data)
+            if key not in self._raw_schemas:
+                self._raw_schemas[key] = mcap.register_schema(sch.name, sch.encoding, sch.data)
+            sid = self._raw_schemas[key]
+        ch = record.channel
+        ckey = (ch.topic, ch.message_encoding, sid, tuple(sorted(ch.metadata.items())))
+        if ckey not in self._raw_channels:
+            self._raw_channels[ckey] = mcap.register_channel(ch.topic, ch.message_encoding, sid,
+                                                             dict(ch.metadata))
+        m = record.message
+        mcap.add_message(self._raw_channels[ckey], m.log_time, m.data, m.publish_time,
+                         m.sequence)
 
     def write_scan(self, topic: str, scan: Scan) -> None:
         self.write(topic, LASER_SCAN, rc.encode_scan(scan), scan.stamp)
@@ -413,4 +460,4 @@ class McapLogWriter:
             self.write(topic, POSE_ARRAY, msg, stamp)
 
 
-__all__ = ["McapLog", "McapLogWriter", "McapReadError", "Pose2D", "TopicInfo", "CLASSES"]
+__all__ = ["LogRecord", "McapLog", "McapLogWriter", "McapReadError", "Pose2D", "TopicInfo", "CLASSES"]

@@ -2,17 +2,16 @@
 
 DESIGN.md: detections (and, for temporal models, past scans) are moved with the odometry pose
 interpolated at the scan's stamp. Positions are interpolated linearly, the heading along the
-shorter arc (the series is unwrapped first).
+shorter arc (the series is unwrapped first; `drow_detect.poses.interpolate`).
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable
 
 import numpy as np
 
-from drow_detect.temporal import Pose
+from drow_detect.poses import Pose, interpolate
 
 
 class OdometryError(ValueError):
@@ -42,8 +41,8 @@ class OdometryTrack:
         keep = np.concatenate([[True], np.diff(t) > 0])  # repeated stamps: the first one
         self.stamps, self.source, self.tolerance_s = t[keep], source, tolerance_s
         self.max_gap_s = max_gap_s
-        p = p[keep]
-        self._x, self._y, self._phi = p[:, 0], p[:, 1], np.unwrap(p[:, 2])
+        self._poses = np.asfortranarray(p[keep])  # columns contiguous for np.interp
+        self._poses[:, 2] = np.unwrap(self._poses[:, 2])
 
     def __len__(self) -> int:
         return int(self.stamps.size)
@@ -58,10 +57,7 @@ class OdometryTrack:
         if 0 < k < len(self.stamps) and self.stamps[k] - self.stamps[k - 1] > self.max_gap_s:
             raise OdometryError(f"{self.source}: no odometry at stamp {stamp:.6f} (a gap from "
                                 f"{self.stamps[k - 1]:.6f} to {self.stamps[k]:.6f})")
-        x = float(np.interp(stamp, self.stamps, self._x))
-        y = float(np.interp(stamp, self.stamps, self._y))
-        phi = float(np.interp(stamp, self.stamps, self._phi))
-        return (x, y, math.remainder(phi, 2.0 * math.pi))
+        return interpolate(self.stamps, self._poses, stamp)
 
     @classmethod
     def from_drow(cls, rows: np.ndarray, source: str) -> "OdometryTrack":

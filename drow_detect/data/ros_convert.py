@@ -121,7 +121,8 @@ def encode_scan(scan: Any) -> dict:
     """A `Scan` as a sensor_msgs/LaserScan dict (ranges as given: no-return stays NaN/inf/0)."""
     return {"header": header(scan.stamp, scan.frame_id),
             "angle_min": scan.angle_min, "angle_max": scan.angle_max,
-            "angle_increment": scan.angle_increment, "time_increment": 0.0, "scan_time": 0.0,
+            "angle_increment": scan.angle_increment, "time_increment": scan.time_increment,
+            "scan_time": 0.0,
             "range_min": scan.range_min,
             "range_max": scan.range_max,
             "ranges": [float(r) for r in scan.ranges], "intensities": []}

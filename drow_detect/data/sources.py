@@ -20,8 +20,9 @@ from drow_detect.data.drow_dataset import (CSV_SUFFIX, ODOM_SUFFIX, Recording, r
 from drow_detect.data.ground_truth import Annotations
 from drow_detect.data.mcap_io import McapLog
 from drow_detect.data.odometry import OdometryError, OdometryTrack
+from drow_detect.poses import IDENTITY, Pose
 from drow_detect.scan import Scan
-from drow_detect.temporal import Pose, ScanHistory
+from drow_detect.temporal import ScanHistory
 
 ODOMETRY_SCHEMA = "nav_msgs/msg/Odometry"
 
@@ -142,7 +143,7 @@ class Stationary:
     such as the real labelled recordings): the base at the origin at every stamp."""
 
     def at(self, stamp: float) -> Pose:
-        return (0.0, 0.0, 0.0)
+        return IDENTITY
 
 
 def scan_streams(path: str | Path, with_odometry: bool, scan_topic: str | None = None,

@@ -17,8 +17,11 @@ from drow_detect.data.drow_dataset import DrowFormatError, DrowRecordingWriter, 
 from drow_detect.data.ground_truth import Annotations, GtObject
 from drow_detect.data.mcap_io import McapLog, McapLogWriter, McapReadError
 from drow_detect.scan import DROW_N_BEAMS, Scan
-from drow_track.io_jsonl import FormatError, detection_record, iter_detections, write_jsonl
+from drow_detect.detections_io import DetectionsFormatError
+from drow_track.io_jsonl import write_jsonl
 from drow_track.types import Detection
+from fusion.track_cli import iter_detections
+from tests.track_input import detection_record
 
 PNG = b"\x89PNG\r\n\x1a\n" + bytes(range(100))
 """Binary garbage: a PNG signature (0x89 is no UTF-8 start byte) and some bytes."""
@@ -212,7 +215,7 @@ def _record_seqs(path, match=None):
     if match is None:
         got.extend(r.seq for r in iter_detections(path, CLASSES))
         return got
-    with pytest.raises(FormatError, match=match):
+    with pytest.raises(DetectionsFormatError, match=match):
         for r in iter_detections(path, CLASSES):
             got.append(r.seq)
     return got

@@ -148,3 +148,24 @@ def test_a_flipped_byte_anywhere_in_a_chunk_is_an_error_naming_the_file(tmp_path
         with pytest.raises(McapReadError, match=f"flip{offset}.mcap: truncated or corrupt"):
             for _ in McapLog(bad_path).scans("/scan"):
                 pass
+
+
+def test_records_decode_only_what_is_asked_and_copy_is_byte_for_byte(tmp_path):
+    src = tmp_path / "in.mcap"
+    _write_log(src)
+    recs = list(McapLog(src).records(decode={"/scan"}))
+    assert {r.topic for r in recs} >= {"/scan", "/odom"}
+    for r in recs:
+        assert (r.decoded is not None) == (r.topic == "/scan")
+    copy = tmp_path / "copy.mcap"
+    with McapLogWriter(copy) as w:
+        for r in recs:
+            w.copy(r)
+        w.write_scan("/extra", _scan(0))  # the ROS 2 writer and raw copies share the file
+    a = [(r.topic, r.message.log_time, bytes(r.message.data), r.schema.data)
+         for r in McapLog(src).records(decode=False)]
+    b = [(r.topic, r.message.log_time, bytes(r.message.data), r.schema.data)
+         for r in McapLog(copy).records(decode=False)]
+    assert b[:-1] == a and b[-1][0] == "/extra"
+    assert [t for t, _, _ in McapLog(copy).messages(["/scan"])] == ["/scan"] * len(
+        [r for r in recs if r.topic == "/scan"])

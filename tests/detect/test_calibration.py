@@ -86,7 +86,8 @@ def test_config_refuses_unknown_classes_and_bad_thresholds():
 
 def test_detector_publishes_above_operating_thresholds(tmp_path):
     from drow_detect.checkpoint import save_checkpoint
-    from drow_detect.detector import Detection, Detector
+    from drow_detect.detection import Detection
+    from drow_detect.detector import Detector
     from drow_detect.network import build_network
 
     cfg = DetectorConfig()

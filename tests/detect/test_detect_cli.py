@@ -215,9 +215,10 @@ def test_a_scan_with_more_beams_than_the_cap_is_refused():
         det.detect(Scan(np.full(501, 3.0), -1.0, 0.004, frame_id="laser"))
 
 
-@pytest.mark.parametrize("field, value, words", [("score", float("nan"), "score must be in"),
-                                                 ("score", 1.5, "score must be in"),
-                                                 ("x", float("inf"), "x, y must be finite")])
+@pytest.mark.parametrize("field, value, words", [
+    ("score", float("nan"), r"detections\[0\]\.score must be a finite number"),
+    ("score", 1.5, r"detections\[0\]\.score must be in"),
+    ("x", float("inf"), r"detections\[0\]\.x must be a finite number")])
 def test_detections_reader_refuses_impossible_values(tmp_path, field, value, words):
     good = {"seq": 0, "stamp": 1.0, "frame_id": "laser",
             "detections": [{"x": 1.0, "y": 2.0, "score": 0.5, "class": "person",

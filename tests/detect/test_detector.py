@@ -7,7 +7,8 @@ import torch
 
 from drow_detect.config import DetectorConfig
 from drow_detect.detections_io import ScanDetections, dumps_line, read_jsonl, write_jsonl
-from drow_detect.detector import Detection, Detector
+from drow_detect.detection import Detection
+from drow_detect.detector import Detector
 from drow_detect.network import DrowNet
 from drow_detect.scan import Scan
 

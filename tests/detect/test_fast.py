@@ -5,7 +5,8 @@ import torch
 from tests.detect.helpers import random_net
 from drow_detect.config import DetectorConfig, InferenceConfig, NetworkConfig
 from drow_detect.detector import Detector
-from drow_detect.fast import FoldedDrowNet, FusedDrowNet, fast_network
+from drow_detect.fast import (BF16_TOLERANCE, FoldedDrowNet, FusedDrowNet, fast_network,
+                             network_precision)
 from drow_detect.scan import Scan
 
 
@@ -69,3 +70,38 @@ def test_a_detector_refuses_a_net_whose_offsets_differ_from_its_config():
         Detector(random_net(3, offset_sets=3), DetectorConfig())
     with pytest.raises(ValueError, match="per_class"):
         Detector(random_net(3), DetectorConfig(network=NetworkConfig(offsets="per_class")))
+
+
+bf16_kernels = pytest.mark.skipif(not torch.ops.mkldnn._is_mkldnn_bf16_supported(),
+                                  reason="this CPU/torch build has no bfloat16 oneDNN kernels")
+
+
+@bf16_kernels
+@pytest.mark.parametrize("in_channels", [1, 5])
+def test_bf16_network_is_close_to_float32_and_not_equal(in_channels):
+    net = random_net(3, seed=11, in_channels=in_channels)
+    x = torch.randn(200, in_channels, 48).clamp(-1, 1)
+    with torch.inference_mode():
+        ref = FoldedDrowNet(net).eval()(x)
+        bf16 = FusedDrowNet(net, dtype=torch.bfloat16)
+        got = bf16(x)
+    assert network_precision(bf16) == "bfloat16"
+    err = float((got - ref).abs().max()) / max(1.0, float(ref.abs().max()))
+    assert 0 < err < BF16_TOLERANCE      # really bfloat16 (not float32), within the tolerance
+    assert got.dtype == torch.float32    # outputs stay float32 for the softmax and voting
+
+
+def test_auto_precision_follows_the_cpu(monkeypatch):
+    import drow_detect.fast as fast
+    monkeypatch.setattr(fast, "bf16_is_native", lambda: False)
+    assert fast.resolve_precision("auto") == "float32"
+    net = random_net(3, seed=2)
+    assert network_precision(fast_network(net, precision="auto")) == "float32"
+    monkeypatch.setattr(fast, "bf16_is_native", lambda: True)
+    assert fast.resolve_precision("auto") == "bfloat16"
+    assert fast.resolve_precision("float32") == "float32"
+
+
+def test_an_unknown_precision_is_refused_naming_the_key():
+    with pytest.raises(ValueError, match="precision"):
+        InferenceConfig(precision="float16")

@@ -14,9 +14,9 @@ from drow_detect.data.sources import annotated_inputs
 from drow_detect.detector import Detector
 from drow_detect.fast import FoldedDrowNet, FusedDrowNet, fast_network
 from drow_detect.network import DrowNet
+from drow_detect.poses import compose, relative
 from drow_detect.scan import DROW_N_BEAMS, Scan
-from drow_detect.temporal import (ScanHistory, align_scan, compose, fill_single_holes,
-                                  project_points, relative)
+from drow_detect.temporal import ScanHistory, align_scan, fill_single_holes, project_points
 from drow_detect.training import build_windows
 from tests.synthetic import cast_discs, moving_split, synthetic_split
 

@@ -108,7 +108,7 @@ def test_cli_malformed_line_names_file_and_line(drow_split, tmp_path, capsys):
     assert main(["--data", str(split), "--out", str(tmp_path / "o"), "--detections",
                  str(jsonl)]) == 2
     err = capsys.readouterr().err
-    assert f"{jsonl}:2:" in err and "score must be a number" in err
+    assert f"{jsonl}:2:" in err and "score must be a finite number, got 'high'" in err
 
 
 def test_cli_missing_detections_is_an_error(drow_split, tmp_path, capsys):

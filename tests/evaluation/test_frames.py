@@ -8,9 +8,9 @@ import re
 import numpy as np
 import pytest
 
+from drow_detect.detections_io import parse_line
 from tests.evaluation.eval_builders import annotations, dets
-from evaluation.frames import (DetArrays, EvalDataError, EvalFrames, parse_detections_line,
-                               read_detection_lines)
+from evaluation.frames import DetArrays, EvalDataError, EvalFrames, read_detection_lines
 
 GOOD = {"seq": 17, "stamp": 1.31, "frame_id": "laser", "detections": [
     {"x": 2.1, "y": -0.4, "score": 0.93, "class": "walker",
@@ -18,19 +18,23 @@ GOOD = {"seq": 17, "stamp": 1.31, "frame_id": "laser", "detections": [
 
 
 def test_contract_line_parses():
-    seq, stamp, fid, d = parse_detections_line(json.dumps(GOOD))
-    assert (seq, stamp, fid, d.cls) == (17, 1.31, "laser", ("walker",))
+    item = parse_line(json.dumps(GOOD))
+    d = DetArrays.from_detections(item.detections)
+    assert (item.seq, item.stamp, item.frame_id, d.cls) == (17, 1.31, "laser", ("walker",))
     np.testing.assert_allclose(d.xy, [[2.1, -0.4]])
     np.testing.assert_allclose(d.probs, [[0.02, 0.88, 0.03]])
 
 
 @pytest.mark.parametrize("mutate, words", [
-    (lambda d: d.pop("stamp"), "missing 'stamp'"),
+    (lambda d: d.pop("stamp"), "missing key 'stamp'"),
     (lambda d: d.update(seq="17"), "seq must be an integer"),
-    (lambda d: d["detections"][0].update(score=float("nan")), "not JSON|not finite"),
-    (lambda d: d["detections"][0].update({"class": "car"}), "unknown class 'car'"),
-    (lambda d: d["detections"][0].pop("x"), "missing 'x'"),
-    (lambda d: d["detections"][0]["probs"].update(car=0.1), "probs has unknown class"),
+    (lambda d: d["detections"][0].update(score=float("nan")), "score must be a finite number"),
+    (lambda d: d["detections"][0].update(score=1.5), r"score must be in \[0, 1\]"),
+    (lambda d: d["detections"][0].update({"class": "car"}), "has class 'car' not in"),
+    (lambda d: d["detections"][0].pop("x"), "misses 'x'"),
+    (lambda d: d["detections"][0].pop("class"), "misses 'class'"),
+    (lambda d: d["detections"][0]["probs"].update(car=0.1), "probs has class 'car' not in"),
+    (lambda d: d["detections"][0]["probs"].update(walker=-0.1), "probs.walker must be in"),
     (lambda d: d.update(detections={}), "must be a list"),
 ])
 def test_malformed_lines_name_file_and_line(tmp_path, mutate, words):
@@ -132,11 +136,10 @@ def test_bad_csv_values_name_file_and_line(tmp_path, edit, words):
 
 
 def test_lines_written_by_drow_detect_parse_to_the_same_detections(tmp_path):
-    # evaluation keeps its own, stricter parser (drow_detect.detections_io imports torch through
-    # drow_detect.detector, which drow-eval on a detections file must not need); this pins the
-    # two to one format: whatever drow-detect writes, drow-eval reads back unchanged
+    # drow-eval reads with the one detections reader (drow_detect.detections_io, no torch):
+    # whatever drow-detect writes, drow-eval reads back unchanged
+    from drow_detect.detection import Detection
     from drow_detect.detections_io import ScanDetections, write_jsonl
-    from drow_detect.detector import Detection
     items = [ScanDetections(7, 12.5, "laser", (
                  Detection(1.5, -0.25, 0.875, "walker", {"wheelchair": 0.1, "walker": 0.8,
                                                          "person": 0.1}),

@@ -14,6 +14,7 @@ from tests.evaluation.test_cli import drow_split, line  # noqa: F401 (drow_split
 from drow_detect.data.ground_truth import CLASSES
 from drow_detect.data.mcap_io import McapLogWriter
 from drow_detect.data.region import POLYGON_STAMPED, REGION_TOPIC, Region
+from drow_detect.detector import Detector
 from drow_detect.scan import Scan
 from evaluation.cli import main
 from evaluation.frames import EvalFrames, region_keep
@@ -123,6 +124,8 @@ class StubDetector:
     classes = CLASSES
     temporal = False
     config = None
+
+    stream = Detector.stream  # the real batching loop over the stub's detect_batch
 
     def detect_batch(self, scans, inputs=None):
         by_stamp = {t: d for t, _, d in HAND}

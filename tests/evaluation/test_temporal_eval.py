@@ -15,7 +15,7 @@ from drow_detect.data.mcap_io import McapLogWriter
 from drow_detect.data.sources import recording_odometry
 from drow_detect.detect_cli import main as detect_main
 from drow_detect.detector import Detector
-from drow_detect.temporal import compose
+from drow_detect.poses import compose
 from evaluation.cli import main as eval_main
 from evaluation.tune import main as tune_main
 from tests.detect.test_temporal import random_temporal_net

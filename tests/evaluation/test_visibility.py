@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from drow_detect.data.ground_truth import GtObject
-from drow_detect.detector import Detection
+from drow_detect.detection import Detection
 from evaluation.cli import main as eval_main
 from evaluation.visibility import VisibilityCounts
 

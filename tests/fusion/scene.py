@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from drow_detect.scan import Scan
-from drow_detect.temporal import Pose, compose
+from drow_detect.poses import Pose, compose
 
 N_BEAMS, FOV = 450, math.radians(225.0)
 LEG_R, LEG_GAP, ROOM_R = 0.07, 0.3, 9.0

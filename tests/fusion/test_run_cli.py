@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from drow_detect.data.mcap_io import McapLog
-from drow_detect.temporal import compose
+from drow_detect.poses import compose
 from evaluation.sim.cli import main as sim_main
 from fusion.messages import detections_dtype, tracks_from_cloud
 
@@ -82,6 +82,14 @@ def test_the_output_is_deterministic_and_the_input_copied_unchanged(sim_log, run
     out = [(t, lt, rc.message_dict(m)) for t, lt, m in McapLog(again).messages()
            if not t.startswith("/drow/") and t != "/diagnostics"]
     assert out == src
+
+    def stored(path, ours=False):  # each message as stored: bytes, times, schema, metadata
+        return [(r.topic, r.message.log_time, r.message.publish_time, r.message.sequence,
+                 bytes(r.message.data), r.schema.name, r.schema.data, r.channel.metadata)
+                for r in McapLog(path).records(decode=False)
+                if ours or not (r.topic.startswith("/drow/") or r.topic == "/diagnostics")]
+    assert stored(again) == stored(sim_log)  # copied byte for byte, not re-encoded
+    assert {"/scan", "/odom"} <= {r[0] for r in stored(again)}
 
 
 def test_a_truncated_log_gives_the_output_of_what_was_readable(sim_log, tmp_path, capsys):

@@ -1,11 +1,14 @@
-"""Properties of the detections JSON Lines readers: `drow_track.io_jsonl.iter_detections` /
-`read_detections` (the tracker's input) and `drow_detect.detections_io.read_jsonl`.
+"""Properties of the one detections JSON Lines reader, `drow_detect.detections_io` (`iter_lines`,
+`read_jsonl`), and of its two users: the tracker's input (`fusion.track_cli.iter_detections` /
+`read_detections`, lines in the fixed frame) and the evaluation's (`evaluation.frames.
+read_detection_lines`).
 
 On any lines (random JSON values, random text, random bytes, a good file truncated or with
-flipped bytes) the tracker's reader raises nothing but `FormatError` (a ValueError whose message
-starts with ``file:line:``, the first bad line), after yielding every good line before it in
-order; what it yields has an integer seq, a finite stamp, and detections with finite positions,
-scores and class probabilities in [0, 1] and a configured class (or none). Good lines round-trip.
+flipped bytes) the tracker's reader raises nothing but `DetectionsFormatError` (a ValueError whose
+message starts with ``file:line:``, the first bad line), after yielding every good line before it
+in order; what it yields has an integer seq, a finite stamp, and detections with finite
+positions, scores and class probabilities in [0, 1] and a configured class. The detector-side and
+the evaluation's readers deliver the same lines and fail at the same line. Good lines round-trip.
 """
 
 from __future__ import annotations
@@ -20,11 +23,15 @@ import pytest
 from hypothesis import event
 from hypothesis import strategies as st
 
-from drow_detect.detections_io import read_jsonl
-from drow_track.io_jsonl import (FormatError, detection_record, iter_detections,
-                                 parse_scan_line, read_detections, write_jsonl)
+from drow_detect.detection import Detection as LaserDetection
+from drow_detect.detections_io import (DetectionsFormatError, ScanDetections, dumps_line,
+                                       parse_line, read_jsonl)
+from drow_track.io_jsonl import write_jsonl
 from drow_track.types import Detection
+from evaluation.frames import EvalDataError, read_detection_lines
+from fusion.track_cli import iter_detections, read_detections, tracker_scan
 from tests.property.twice import fast_and_slow
+from tests.track_input import detection_record
 
 CLASSES = ("wheelchair", "walker", "person")
 KEYS = ["seq", "stamp", "frame_id", "detections", "pose", "x", "y", "score", "class", "probs",
@@ -81,8 +88,9 @@ def _dump(obj: object) -> str:
 
 
 def _line_ok(text: str, assume_fixed: bool) -> bool:
+    """Whether the tracker takes this line: the one reader's checks, then the tracker's own."""
     try:
-        parse_scan_line(text, CLASSES, assume_fixed=assume_fixed)
+        tracker_scan(parse_line(text, CLASSES), assume_fixed)
     except ValueError:
         return False
     return True
@@ -102,19 +110,38 @@ def _check_records(records: list) -> None:
             assert all(math.isfinite(p) and 0.0 <= p <= 1.0 for p in d.probs.values())
 
 
-def _read_all(path: Path, assume_fixed: bool) -> tuple[list, FormatError | None]:
+def _read_all(path: Path, assume_fixed: bool) -> tuple[list, DetectionsFormatError | None]:
     got, err = [], None
     try:
         for rec in iter_detections(path, CLASSES, assume_fixed=assume_fixed):
             got.append(rec)
-    except FormatError as exc:
+    except DetectionsFormatError as exc:
         err = exc
     return got, err
 
 
+def _other_readers_agree(path: Path) -> None:
+    """The detector-side reader and the evaluation's deliver the same lines, and fail (naming
+    the line) at the same line."""
+    det, det_err = [], None
+    try:
+        det.extend(read_jsonl(path))
+    except ValueError as exc:
+        assert re.match(rf"{re.escape(str(path))}:\d+: bad detections line: ", str(exc))
+        det_err = str(exc)
+    ev, ev_err = [], None
+    try:
+        ev.extend(read_detection_lines(path))
+    except EvalDataError as exc:
+        ev_err = str(exc)
+    assert ev_err == det_err
+    assert [(x.seq, x.stamp, x.frame_id, len(x.detections)) for x in det] == [
+        (x.seq, x.stamp, x.frame_id, len(x.dets.score)) for x in ev]
+
+
 def check_json_lines(objs: list, blank_every: int, assume_fixed: bool) -> None:
     """Lines of random JSON values: every good line before the first bad one is delivered, in
-    order, then a FormatError at exactly that line."""
+    order, then a DetectionsFormatError at exactly that line."""
     lines = [_dump(o) for o in objs]
     text_lines = []
     for i, line in enumerate(lines):
@@ -137,10 +164,7 @@ def check_json_lines(objs: list, blank_every: int, assume_fixed: bool) -> None:
         else:
             event("FormatError")
             assert err is not None and str(err).startswith(f"{path}:{first_bad + 1}: ")
-        try:  # the detector-side reader: only ValueError naming the line
-            list(read_jsonl(path))
-        except ValueError as exc:
-            assert re.match(rf"{re.escape(str(path))}:\d+: bad detections line: ", str(exc))
+        _other_readers_agree(path)
 
 
 test_detections_reader_json_values, test_detections_reader_json_values_slow = fast_and_slow(
@@ -150,7 +174,7 @@ test_detections_reader_json_values, test_detections_reader_json_values_slow = fa
 
 
 def check_random_bytes(data: bytes) -> None:
-    """Any bytes: FormatError naming a line of the file, or records that are well formed."""
+    """Any bytes: DetectionsFormatError naming a line, or records that are well formed."""
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "d.jsonl"
         path.write_bytes(data)
@@ -160,10 +184,7 @@ def check_random_bytes(data: bytes) -> None:
             m = re.match(rf"{re.escape(str(path))}:(\d+): ", str(err))
             assert m and 1 <= int(m.group(1)) <= data.count(b"\n") + 1
             assert len(got) < int(m.group(1))
-        try:
-            list(read_jsonl(path))
-        except ValueError as exc:
-            assert re.match(rf"{re.escape(str(path))}:\d+: bad detections line: ", str(exc))
+        _other_readers_agree(path)
 
 
 test_detections_reader_random_bytes, test_detections_reader_random_bytes_slow = fast_and_slow(
@@ -233,10 +254,10 @@ test_detections_reader_damaged_file, test_detections_reader_damaged_file_slow = 
 ])
 def test_values_beyond_float_or_nesting_are_format_errors(tmp_path, line, msg):
     """Found by the properties above: a huge integer raised OverflowError, deep nesting
-    RecursionError; both are now a FormatError at the line."""
+    RecursionError; both are now a DetectionsFormatError at the line."""
     path = tmp_path / "d.jsonl"
     path.write_text('{"seq": 0, "stamp": 0.0, "detections": []}\n' + line + "\n")
-    with pytest.raises(FormatError, match=re.escape(f"{path}:2: {msg}")):
+    with pytest.raises(DetectionsFormatError, match=re.escape(f"{path}:2: {msg}")):
         read_detections(path, CLASSES)
     assert [r.seq for r in _read_all(path, False)[0]] == [0]
 
@@ -252,3 +273,33 @@ def test_detector_side_reader_errors_name_the_line(tmp_path, line):
     path.write_text(line + "\n")
     with pytest.raises(ValueError, match=re.escape(f"{path}:1: bad detections line: ")):
         list(read_jsonl(path))
+
+
+finite = st.floats(-1e6, 1e6, allow_nan=False)
+unit = st.floats(0, 1)
+laser_detections = st.builds(
+    LaserDetection, finite, finite, unit, st.sampled_from(CLASSES),
+    st.dictionaries(st.sampled_from(CLASSES), unit))
+scan_items = st.builds(
+    ScanDetections, st.one_of(st.none(), st.integers(-10**6, 10**6)), finite,
+    st.sampled_from(["laser", "odom", "/front/scan"]),
+    st.lists(laser_detections, max_size=5).map(tuple),
+    st.one_of(st.none(), st.tuples(finite, finite, st.floats(-10, 10))))
+
+
+def check_one_schema_round_trip(item: ScanDetections, unknown_at: int) -> None:
+    """What the one writer writes, the one reader reads back equal (seq null and the optional
+    pose included); a detection of an unknown class is an error naming it, or dropped alone."""
+    assert parse_line(dumps_line(item)) == item
+    obj = item.to_json()
+    at = unknown_at % (len(obj["detections"]) + 1)
+    obj["detections"].insert(at, {"x": 0.0, "y": 0.0, "score": 0.5, "class": "dog"})
+    text = json.dumps(obj)
+    with pytest.raises(ValueError, match=re.escape(f"detections[{at}] has class 'dog' not in")):
+        parse_line(text)
+    assert parse_line(text, drop_unknown=True) == item
+
+
+test_one_schema_round_trip, test_one_schema_round_trip_slow = fast_and_slow(
+    scan_items, st.integers(0, 10), fast=60,
+)(check_one_schema_round_trip)

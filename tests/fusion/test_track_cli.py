@@ -1,13 +1,16 @@
+"""drow-track (`fusion.track_cli`): its reader of detections lines and the command."""
+
 import json
 import math
 
 import pytest
 
-from drow_track.cli import main
-from drow_track.io_jsonl import (FormatError, detection_record, read_detections, read_tracks,
-                                 write_jsonl)
+from drow_detect.detections_io import DetectionsFormatError
+from drow_track.io_jsonl import read_tracks, write_jsonl
 from drow_track.scenarios import scenario
 from drow_track.types import Detection
+from fusion.track_cli import main, read_detections
+from tests.track_input import detection_record
 
 CLASSES = ("wheelchair", "walker", "person")
 
@@ -46,7 +49,7 @@ def test_malformed_line_names_file_and_line(tmp_path, bad, msg):
     p = tmp_path / "d.jsonl"
     good = '{"seq": 0, "stamp": 0.0, "frame_id": "odom", "detections": []}'
     p.write_text(good + "\n" + bad + "\n")
-    with pytest.raises(FormatError) as e:
+    with pytest.raises(DetectionsFormatError) as e:
         read_detections(p, CLASSES)
     assert f"{p}:2:" in str(e.value) and msg in str(e.value)
 
@@ -87,8 +90,6 @@ def test_cli_bad_input_exit_code(tmp_path, capsys):
 
 
 def test_laser_frame_detections_without_pose_are_refused(tmp_path, capsys):
-    from drow_track.cli import main
-
     det = tmp_path / "d.jsonl"
     det.write_text('{"seq": 0, "stamp": 0.0, "frame_id": "laser", "detections": '
                    '[{"x": 1.0, "y": 0.0, "score": 0.9, "class": "person"}]}\n')
@@ -98,3 +99,17 @@ def test_laser_frame_detections_without_pose_are_refused(tmp_path, capsys):
     out = tmp_path / "new" / "dir" / "t.jsonl"  # parent folders are created
     assert main(["--detections", str(det), "--out", str(out), "--assume-fixed-frame"]) == 0
     assert out.is_file()
+
+
+def test_the_tracker_needs_an_integer_seq_and_the_pose_of_another_frame(tmp_path):
+    """The one reader takes `seq: null` (MCAP scans have none); the tracker's output needs a seq,
+    so drow-track refuses such a line at its line, as it refuses a laser line without a pose."""
+    p = tmp_path / "d.jsonl"
+    good = '{"seq": 0, "stamp": 0.0, "frame_id": "odom", "detections": []}'
+    p.write_text(good + '\n{"seq": null, "stamp": 0.1, "frame_id": "odom", "detections": []}\n')
+    with pytest.raises(DetectionsFormatError, match=f"^{p}:2: seq must be an integer, got None$"):
+        read_detections(p, CLASSES)
+    p.write_text(good + '\n{"seq": 1, "stamp": 0.1, "frame_id": "laser", "detections": []}\n')
+    with pytest.raises(DetectionsFormatError, match=f"^{p}:2: detections are in frame 'laser'"):
+        read_detections(p, CLASSES)
+    assert [s.seq for s in read_detections(p, CLASSES, assume_fixed=True)] == [0, 1]

@@ -4,9 +4,10 @@ import os
 
 import pytest
 
-from drow_track.cli import main
-from drow_track.io_jsonl import detection_record, read_detections, read_tracks, write_jsonl
+from drow_track.io_jsonl import read_tracks, write_jsonl
 from drow_track.scenarios import scenario
+from fusion.track_cli import main, read_detections
+from tests.track_input import detection_record
 
 CLASSES = ("wheelchair", "walker", "person")
 

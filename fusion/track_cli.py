@@ -1,22 +1,77 @@
 """drow-track: detections JSON Lines in, tracks JSON Lines out.
 
-Detections whose class is not in the configured class set are an error naming the file and
-line, unless --drop-unknown-classes is given (then they are ignored).
+Lines are read with the one detections reader (`drow_detect.detections_io`). Tracking happens in
+the fixed (odom) frame: a line in another frame needs its `pose` (the pose of its frame in odom
+at the scan's stamp), which moves its detections into odom here (`drow_detect.poses`); without
+one it is an error unless --assume-fixed-frame says the sensor never moved. The tracker
+(`drow_track`) takes odom-frame detections only. Detections whose class is not in the configured
+class set are an error naming the file and line, unless --drop-unknown-classes is given (then
+they are ignored). Every error names the file and the line.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
+import numpy as np
 from tqdm import tqdm
 
-from .config import TrackerConfig, default_config_path, load_config
-from .io_jsonl import FormatError, iter_detections, track_record, write_jsonl
-from .outputs import OutputError, check_output, replacing_output
-from .tracker import Tracker
+from drow_detect.detection import Detection as LaserDetection
+from drow_detect.detections_io import (FIXED_FRAME, DetectionsFormatError, ScanDetections,
+                                       iter_lines)
+from drow_detect.poses import Pose, transform_points
+from drow_track.config import TrackerConfig, default_config_path, load_config
+from drow_track.io_jsonl import ScanRecord, track_record, write_jsonl
+from drow_detect.outputs import OutputError, atomic_output, check_output_file
+from drow_track.tracker import Tracker
+from drow_track.types import Detection
+
+
+def to_fixed_frame(dets: Sequence[LaserDetection], pose: Pose | None) -> list[Detection]:
+    """Detections of a frame whose pose in the fixed frame is `pose` (None: they are there
+    already) as the tracker's detections: ``p' = t + R(phi) p``; a detection without beliefs
+    believes in its class."""
+    xy = [(d.x, d.y) for d in dets]
+    if pose is not None and dets:
+        with np.errstate(over="ignore", invalid="ignore"):  # a non-finite result is refused
+            xy = [(float(x), float(y)) for x, y in transform_points(pose, xy)]
+    return [Detection(x, y, d.score, dict(d.probs) if d.probs else {d.cls: 1.0}, d.cls)
+            for (x, y), d in zip(xy, dets)]
+
+
+def tracker_scan(item: ScanDetections, assume_fixed: bool = False) -> ScanRecord:
+    """One read line as the tracker's input, in the fixed frame (ValueError when it cannot be:
+    no seq, or another frame without a pose, unless `assume_fixed`)."""
+    if item.seq is None:
+        raise ValueError("seq must be an integer, got None")
+    if item.pose is None and item.frame_id != FIXED_FRAME and not assume_fixed:
+        raise ValueError(
+            f"detections are in frame '{item.frame_id}' and the line has no 'pose' of that "
+            f"frame in '{FIXED_FRAME}'; tracking must happen in the fixed frame (add the pose, "
+            f"or pass --assume-fixed-frame if the sensor never moved)")
+    return ScanRecord(item.seq, item.stamp, item.frame_id,
+                      to_fixed_frame(item.detections, item.pose), item.pose)
+
+
+def iter_detections(path: str | Path, classes: Sequence[str], drop_unknown: bool = False,
+                    assume_fixed: bool = False) -> Iterator[ScanRecord]:
+    """The scans of a detections file in order, in the fixed frame, streamed: every good line is
+    yielded before a bad one raises `DetectionsFormatError` (``file:line: reason``)."""
+    for lineno, item in iter_lines(path, classes, drop_unknown, what=""):
+        try:
+            scan = tracker_scan(item, assume_fixed)
+        except ValueError as exc:
+            raise DetectionsFormatError(f"{path}:{lineno}: {exc}") from None
+        yield scan
+
+
+def read_detections(path: str | Path, classes: Sequence[str], drop_unknown: bool = False,
+                    assume_fixed: bool = False) -> list[ScanRecord]:
+    """All scans of a detections file (`iter_detections`)."""
+    return list(iter_detections(path, classes, drop_unknown, assume_fixed))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -40,7 +95,7 @@ def _plot_path(path: str | None, inputs: list[str | None]) -> Path | None:
     """The --plot path, checked before tracking: a format matplotlib writes, not an input."""
     if path is None:
         return None
-    out = check_output(path, inputs)
+    out = check_output_file(path, inputs)
     from matplotlib.figure import Figure
 
     formats = Figure().canvas.get_supported_filetypes()
@@ -58,7 +113,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         default = default_config_path()
         config_path = args.config or (default if default.is_file() else None)
         inputs = [args.detections, config_path]
-        out = check_output(args.out, inputs)
+        out = check_output_file(args.out, inputs)
         plot = _plot_path(args.plot, [*inputs, args.out])
         if plot is not None and plot.resolve() == out.resolve():
             raise OutputError(f"{plot}: --plot and --out are the same file")
@@ -69,7 +124,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                                 args.assume_fixed_frame)
         tracker = Tracker(cfg)
         records, kept = [], []
-        with replacing_output(out, inputs) as f:
+        with atomic_output(out, inputs) as f:
             for scan in tqdm(scans, desc="tracking", unit="scan", mininterval=1.0,
                              disable=None):
                 sensor = scan.pose[:2] if scan.pose is not None else None
@@ -86,10 +141,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                   f"repeated a stamp of their frame (their lines repeat the previous tracks)",
                   file=sys.stderr)
         if plot is not None:
-            from .plot import plot_tracks
+            from drow_track.plot import plot_tracks
 
             plot_tracks(records, plot, kept)
-    except ValueError as exc:  # ConfigError, FormatError, OutputError and bad values
+    except ValueError as exc:  # ConfigError, DetectionsFormatError, OutputError and bad values
         partial = f"; the output is partial: {n} scans written to {args.out}" if n else ""
         print(f"drow-track: error: {exc}{partial}", file=sys.stderr)
         return 2
