@@ -28,7 +28,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from drow_detect.config import DetectorConfig, NetworkConfig, TemporalConfig  # noqa: E402
+from drow_detect.config import DetectorConfig, InferenceConfig, NetworkConfig, TemporalConfig  # noqa: E402
 from drow_detect.detector import Detector  # noqa: E402
 from drow_detect.fast import fast_network  # noqa: E402
 from drow_detect.network import DrowNet  # noqa: E402
@@ -99,6 +99,9 @@ def main(argv: list[str] | None = None) -> int:
                          "temporal model): each window votes at a centre per class")
     ap.add_argument("--beams", type=int, default=450,
                     help="beams per scan (450: DROW's S300; others over 270 deg, e.g. 768)")
+    ap.add_argument("--precision", choices=("float32", "bfloat16", "auto"), default="float32",
+                    help="the fast network's arithmetic (inference.precision; bfloat16 needs "
+                         "AMX tiles to be fast)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
@@ -106,7 +109,8 @@ def main(argv: list[str] | None = None) -> int:
 
     config = DetectorConfig(temporal=TemporalConfig(scans=args.scans),
                             network=NetworkConfig(offsets="per_class" if args.per_class_offsets
-                                                  else "shared"))
+                                                  else "shared"),
+                            inference=InferenceConfig(precision=args.precision))
     net = random_net(len(config.classes), in_channels=args.scans, offset_sets=config.offset_sets)
     scan = synthetic_scan(beams=args.beams)
     history = ScanHistory(config.temporal)
@@ -179,7 +183,7 @@ def main(argv: list[str] | None = None) -> int:
     flop_all = FLOP_PER_WINDOW * scan.n_beams       # the baseline runs every window
     res.update(beams=scan.n_beams, windows_run=int(scan.valid.sum()), votes=n_votes,
                detections=n_det, threads=torch.get_num_threads(), repeats=args.repeats,
-               scans=args.scans, offsets=config.network.offsets,
+               scans=args.scans, offsets=config.network.offsets, precision=det.precision,
                gflops_network=flop / 1e9 / (res["network_ms"] / 1e3),
                gflops_baseline=flop_all / 1e9 / (res["baseline_ms"] / 1e3),
                load_average=load_before)
@@ -191,7 +195,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{args.scans} scan(s) per input, {config.network.offsets} offsets, median of "
           f"{args.repeats}")
     print(f"{'stage':<28}{'ms/scan':>10}")
-    for key, name in (("cutout", "cutout"), ("network", "network (fast)"),
+    for key, name in (("cutout", "cutout"), ("network", f"network (fast, {det.precision})"),
                       ("voting", "voting + detections"), ("total", "total detect(scan)"),
                       ("baseline", "baseline: eager PyTorch net"),
                       ("traced", "  (frozen TorchScript net)")):

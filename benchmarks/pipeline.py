@@ -17,6 +17,7 @@ Target (issue 13): >= 60 scans/s end to end on the 2 cores.
 from __future__ import annotations
 
 import argparse
+import logging
 import subprocess
 import sys
 import tempfile
@@ -73,6 +74,7 @@ def time_detect(det: Detector, scans: list[tuple[str, Scan]], repeats: int) -> l
 
 
 def time_pipeline(det: Detector, scans: list[tuple[str, Scan]], repeats: int) -> list[float]:
+    logging.getLogger("fusion.pipeline").setLevel(logging.ERROR)  # timing only: frames unchecked
     topics = sorted({t for t, _ in scans})
     cfg = FusionConfig(lasers=tuple(LaserConfig(topic=t, mount=(0.0, 0.0, 0.0)) for t in topics),
                        odometry=OdometryConfig(source="stationary"), reorder_window_s=0.0)
@@ -133,8 +135,10 @@ def main() -> int:
     print(f"{'':<34} {'median':>8} {'p95':>8} {'scans/s':>9}   (ms per scan; {args.repeats} runs)")
     print("\n".join(rows))
     rate = 1.0 / float(np.mean(per_scan))
+    steady = 1.0 / (float(np.mean(per_scan)) - float(np.median(startup)) / n)
     print(f"target >= {TARGET_SCANS_PER_S:g} scans/s end to end: "
-          f"{'met' if rate >= TARGET_SCANS_PER_S else 'not met'} ({rate:.1f})")
+          f"{'met' if rate >= TARGET_SCANS_PER_S else 'not met'} ({rate:.1f} over {n} scans "
+          f"with the start-up; {steady:.1f} without it, what a longer log approaches)")
     return 0
 
 

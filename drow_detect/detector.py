@@ -15,6 +15,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 import torch
+from threadpoolctl import ThreadpoolController
 
 from drow_detect.checkpoint import load_checkpoint
 from drow_detect.calibration import calibrated
@@ -32,6 +33,10 @@ from drow_detect.yaml_config import config_from_mapping
 DEFAULT_WEIGHTS = Path(__file__).resolve().parent / "weights" / "default.pt"
 """Where the shipped default model lives (inside the package, loads on the CPU)."""
 T = TypeVar("T")
+WINDOW_BUCKET = 32
+"""Network calls are padded to a multiple of this many windows: the number of valid beams
+varies from scan to scan, and each new batch shape costs oneDNN a kernel compilation (20-80 ms,
+the 95th percentile of per-scan time before); padding keeps a laser to a handful of shapes."""
 TEMPORAL_WEIGHTS = DEFAULT_WEIGHTS.with_name("temporal.pt")
 """The shipped temporal model (five scans per input; needs odometry): ``Detector.load(TEMPORAL_WEIGHTS)``."""
 
@@ -188,7 +193,11 @@ class Detector:
             for start in range(0, m, step):
                 x = x_all[start:start + step]
                 x = (x.unsqueeze(1) if x.dim() == 2 else x).to(self.device)
-                outs.append(self.net(x).reshape(x.shape[0], -1).float().cpu())
+                n = x.shape[0]
+                pad = -n % WINDOW_BUCKET  # a few batch shapes only: oneDNN compiles a kernel
+                if pad:                   # per new shape (tens of ms each)
+                    x = torch.cat([x, x.new_zeros((pad, *x.shape[1:]))])
+                outs.append(self.net(x)[:n].reshape(n, -1).float().cpu())
             out = torch.cat(outs) if len(outs) > 1 else outs[0]
             probs = torch.softmax(out[:, :n_cls], dim=1)
         offsets = out[:, n_cls:].numpy().astype(np.float64).reshape(m, *off_shape)
@@ -264,9 +273,11 @@ class Detector:
         """Detections of each scan; one network call for all their windows (a temporal model
         needs their `inputs`, see `votes`)."""
         cfg = self.config.voting
-        return [self.to_detections(vote(xy, p, self.classes, cfg,
-                                        vote_weight(s.angle_increment, cfg)))
-                for s, (xy, p) in zip(scans, self.votes(scans, inputs))]
+        votes = self.votes(scans, inputs)
+        with single_threaded_blas():
+            return [self.to_detections(vote(xy, p, self.classes, cfg,
+                                            vote_weight(s.angle_increment, cfg)))
+                    for s, (xy, p) in zip(scans, votes)]
 
     def history(self) -> ScanHistory:
         """An empty history of this model's temporal input, for one laser stream."""
@@ -313,6 +324,21 @@ class Detector:
 
         for _, _, dets in self.stream(with_inputs(), batch_scans):
             yield dets
+
+
+_BLAS: ThreadpoolController | None = None
+
+
+def single_threaded_blas() -> Any:
+    """A context in which NumPy's and SciPy's BLAS run on one thread.
+
+    Voting's matrix products are small; OpenBLAS threads for them, then spins its idle threads,
+    which steal the cores from torch's next network call: on 2 cores that doubled the median
+    time per scan and made the 95th percentile 90 ms (measured with benchmarks/pipeline.py)."""
+    global _BLAS
+    if _BLAS is None:
+        _BLAS = ThreadpoolController()
+    return _BLAS.limit(limits=1, user_api="blas")
 
 
 def batched(items: Iterable[T], size: int) -> Iterator[list[T]]:
