@@ -61,6 +61,7 @@ SUBCOMMANDS: dict[str, Callable[[list[str]], int]] = {
     "calibrate": _lazy("evaluation.calibrate"),   # runs the detector
     "negatives": _lazy("evaluation.negatives"),   # runs the detector
     "realstats": _lazy("evaluation.real_stats"),  # reads many logs
+    "compare": _lazy("evaluation.compare"),       # runs the detector and the pipeline
 }
 """name -> handler(argv) of `drow-eval NAME ...` forms."""
 

@@ -104,7 +104,7 @@ class Pipeline:
         self._histories: dict[str, ScanHistory] = {}
         self._frames: dict[str, str] = {}
         self._standing_ref: dict[str, Scan] = {}
-        self._pending: list[tuple[float, int, str, Scan]] = []
+        self._pending: list[tuple[float, int, str, Scan, list[LaserDetection] | None]] = []
         self._order = itertools.count()
         self._newest = -math.inf
         self._tracks: list[Track] = []
@@ -126,10 +126,13 @@ class Pipeline:
             return []
         return self._release(final=False)
 
-    def scan(self, topic: str, scan: Scan) -> list[StepResult]:
-        """One laser scan; returns the scans processed now (in stamp order)."""
+    def scan(self, topic: str, scan: Scan, detections: list[LaserDetection] | None = None
+             ) -> list[StepResult]:
+        """One laser scan; returns the scans processed now (in stamp order). `detections`:
+        this scan's laser-frame detections when already known (an offline re-run with another
+        tracker over the same detector output); the detector is not run then."""
         self.counters["scans"] += 1
-        heapq.heappush(self._pending, (scan.stamp, next(self._order), topic, scan))
+        heapq.heappush(self._pending, (scan.stamp, next(self._order), topic, scan, detections))
         self._newest = max(self._newest, scan.stamp)
         return self._release(final=False)
 
@@ -162,8 +165,8 @@ class Pipeline:
                 if (not self.stationary and not self.odom.ready_for(stamp)
                         and stamp > self._newest - window - self.config.odometry.max_gap_s):
                     break  # its odometry may still come (waits at most max_gap_s of scans)
-            _, _, topic, scan = heapq.heappop(self._pending)
-            result = self._process(topic, scan)
+            _, _, topic, scan, known = heapq.heappop(self._pending)
+            result = self._process(topic, scan, known)
             if result is not None:
                 out.append(result)
         return out
@@ -196,7 +199,8 @@ class Pipeline:
             return None
         return compose(base, mount)
 
-    def _process(self, topic: str, scan: Scan) -> StepResult | None:
+    def _process(self, topic: str, scan: Scan, known: list[LaserDetection] | None = None
+                 ) -> StepResult | None:
         where = f"{topic} scan at stamp {scan.stamp:.6f}"
         if self.tracker.stamp is not None and scan.stamp < self.tracker.stamp:
             self.drop("late", f"{where}: older than the tracker's time "
@@ -210,7 +214,7 @@ class Pipeline:
             return None
         scan = self._self_masked(topic, scan)
         try:
-            dets = self._detect(topic, scan, pose)
+            dets = self._detect(topic, scan, pose) if known is None else list(known)
         except ValueError as exc:
             self.drop("bad_scan", f"{where}: {exc}; dropped")
             return None

@@ -9,6 +9,7 @@ The output holds no wall-clock value: the same input gives the same bytes.
 from __future__ import annotations
 
 import logging
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 
 from drow_detect.data import ros_convert as rc
@@ -177,13 +178,25 @@ class Replay:
 
     def run(self, writer: McapLogWriter, jsonl=None, progress=None) -> None:
         """Every message of the log: copied, and fed to the pipeline; outputs written."""
+        for results in self.results(writer, progress):
+            self._publish(writer, jsonl, results)
+        self.finish(writer, jsonl)
+
+    def results(self, copy_to: McapLogWriter | None = None, progress=None,
+                detections: Mapping[tuple[str, float], list] | None = None
+                ) -> Iterator[list[StepResult]]:
+        """The pipeline's results after each message of the log, in file order (each message
+        first copied to `copy_to`, if given). `detections`: (laser topic, stamp) -> the
+        laser-frame detections of that scan from an earlier run, given to the pipeline
+        instead of running the detector again. The held scans are left to `finish`/`flush`."""
         plan = self.plan
         needed = set(plan.lasers) | {"/tf"} | ({plan.odometry_topic} if plan.odometry_topic
                                                else set())
         for record in self.mcap.records(decode=needed):
             self.stats.messages += 1
-            writer.copy(record)  # as stored: no decoding and re-encoding
-            self.stats.copied += 1
+            if copy_to is not None:
+                copy_to.copy(record)  # as stored: no decoding and re-encoding
+                self.stats.copied += 1
             topic, m, log_time = record.topic, record.decoded, record.message.log_time
             schema = record.schema.name if record.schema else ""
             results: list[StepResult] = []
@@ -196,7 +209,8 @@ class Replay:
                     self.pipe.drop("bad_scan", f"{topic} message at {log_time / 1e9:.6f}: "
                                                 f"{exc}; dropped")
                     continue
-                results = self.pipe.scan(topic, scan)
+                cached = None if detections is None else detections.get((topic, scan.stamp))
+                results = self.pipe.scan(topic, scan, cached)
                 if progress is not None:
                     progress.update(1)
             elif plan.odometry == "odometry" and topic == plan.odometry_topic:
@@ -206,8 +220,7 @@ class Replay:
                 for p in transform_poses(m):
                     if p.parent == self.config.odometry.odom_frame and p.child == plan.base_frame:
                         results += self.pipe.odometry(p.stamp, (p.x, p.y, p.phi))
-            self._publish(writer, jsonl, results)
-        self.finish(writer, jsonl)
+            yield results
 
     def finish(self, writer: McapLogWriter, jsonl=None) -> None:
         """Process the held scans (the log's end, or the last readable message)."""

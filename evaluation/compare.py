@@ -1,0 +1,402 @@
+"""`drow-eval compare`: single-scan against tracked precision/recall on the same annotated scans.
+
+    drow-eval compare --data LOG.mcap|FOLDER --out DIR [--model CKPT] [--fusion-config YAML]
+                      [--config EVAL_YAML] [--whole-scan] [--bootstrap N] [--no-plots] [-q]
+
+Each MCAP log runs once through the perception pipeline (`fusion.Pipeline`, as `drow-run` does:
+the log's lasers, mounts and odometry). On every annotated scan three sets of detections are
+scored with the same matcher and the same evaluation region:
+
+- ``single``: the detector's own detections of that scan (every one, as `drow-detect --all`);
+- ``tracked``: the tracks the pipeline publishes right after that scan (causal: nothing from
+  later scans; confirmed and coasting tracks, no tentative ones, no raw detections), moved into
+  the scan's laser frame, each scored by its confidence times its class belief;
+- ``tracked_gnn``: the same with the tracker reduced to one hypothesis (k = 1, global nearest
+  neighbour), fed the very same detections (the detector is not run twice).
+
+Scored scans: every scan of a simulated log's full ground truth (`/ground_truth/objects`; the
+DROW protocol annotates only 5 %), else the annotated scans (the real labelled files label
+every scan inside their region); `--annotated-only` restricts to the annotated ones.
+
+metrics.json holds the three blocks (each as `drow-eval` writes one) and the differences of
+AP, with a paired bootstrap over annotated scans (the same resample for both sides) giving a
+95 % interval for each difference. Why a scan may be missing on the pipeline side (its laser
+has no mount, no odometry at its stamp) is counted: such scans are scored with no detections
+on every side alike.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from drow_detect.data.ground_truth import Annotations
+from drow_detect.data.mcap_io import McapLog
+from drow_detect.data.ros_convert import GT_OBJECTS_TOPIC
+from drow_detect.data.sources import mcap_folder
+from drow_detect.outputs import check_output_folder, one_line, os_error
+from drow_detect.poses import Pose, relative
+from drow_track.types import Track
+from evaluation.config import EvaluationConfig, load_evaluation_config
+from evaluation.frames import (AnnotatedFrame, DetArrays, EvalDataError, EvalFrames,
+                               annotated_classes, is_mcap, mcap_frames, pooled)
+from evaluation.pr import AGNOSTIC, ModeMatches, average_precision, pr_curve
+from evaluation.report import EvaluationResult, evaluate, metrics, radius_key
+
+log = logging.getLogger("drow-eval")
+
+MODES = ("single", "tracked", "tracked_gnn")
+"""The three scored sets (see the module doc), in report order."""
+
+
+@dataclass
+class LogRun:
+    """One log's annotated frames and, per mode, their detections (laser frame)."""
+
+    path: Path
+    frames: list[AnnotatedFrame]
+    dets: dict[str, list[DetArrays]]
+    counters: dict[str, dict[str, int]]  # per tracker run: the pipeline's counters
+    missing: int  # annotated scans the pipeline did not process
+
+
+def tracks_in_laser(tracks: Sequence[Track], laser_pose: Pose) -> DetArrays:
+    """Tracks (odom) as detections in the laser frame at `laser_pose`: score = confidence,
+    class = most probable class, probs = the class belief (so a class's score is confidence
+    times belief, as `EvalFrames` forms it)."""
+    if not tracks:
+        return DetArrays.empty()
+
+    class _AsDetection:  # the fields DetArrays.from_detections reads
+        def __init__(self, t: Track) -> None:
+            x, y, _ = relative(laser_pose, (float(t.position[0]), float(t.position[1]), 0.0))
+            self.x, self.y, self.score = x, y, float(t.confidence)
+            self.cls, self.probs = t.class_name, dict(t.class_probs)
+
+    return DetArrays.from_detections([_AsDetection(t) for t in tracks])
+
+
+def _pipeline(log_path: Path, fusion_cfg, detector, tracker_cfg, known=None, progress=None):
+    """Every StepResult of the log through a fresh pipeline, and its counters."""
+    from drow_track.tracker import Tracker
+    from fusion.pipeline import Pipeline
+    from fusion.replay import Replay, plan_log
+
+    mcap = McapLog(log_path)
+    plan = plan_log(mcap, fusion_cfg)
+    for note in plan.notes:
+        log.warning("%s: %s", log_path, note)
+    pipe = Pipeline(fusion_cfg, detector=detector, tracker=Tracker(tracker_cfg),
+                    mounts=plan.mounts, stationary=plan.odometry == "stationary")
+    replay = Replay(mcap, fusion_cfg, pipe, plan)
+    out = []
+    for results in replay.results(progress=progress, detections=known):
+        out += results
+    out += pipe.flush()
+    return out, dict(pipe.counters)
+
+
+def scored_frames(log_path: Path, annotated_only: bool = False) -> list[AnnotatedFrame]:
+    """The frames to score: every scan of the log's full ground truth (`/ground_truth/objects`,
+    which simulated logs carry: its labelled objects), else (or with `annotated_only`) the
+    annotated scans (`/ground_truth/annotations/<class>`, the DROW protocol's share)."""
+    mcap = McapLog(log_path)
+    if not annotated_only and GT_OBJECTS_TOPIC in mcap.topics():
+        frames = [AnnotatedFrame(f"{fid}@{stamp:.6f}", gt.seq, stamp, fid,
+                                 Annotations.from_objects(gt.seq, gt.objects))
+                  for stamp, fid, gt in mcap.ground_truth()]
+        if frames:
+            return frames
+    return mcap_frames(log_path)
+
+
+def run_log(log_path: Path, fusion_cfg, detector, tracker_cfg, tolerance: float,
+            progress: bool = False, annotated_only: bool = False) -> LogRun:
+    """One log: the MHT pipeline run, the GNN run on the same detections, joined to the
+    scored frames (`scored_frames`) by (laser frame, stamp within `tolerance`)."""
+    frames = scored_frames(log_path, annotated_only)
+    n_scans = sum(i.count or 0 for t, i in McapLog(log_path).topics().items()
+                  if t in McapLog(log_path).scan_topics())
+    runs, counters = {}, {}
+    known: dict[tuple[str, float], list] = {}
+    for mode, cfg in (("tracked", tracker_cfg), ("tracked_gnn", tracker_cfg.gnn())):
+        with tqdm(total=n_scans or None, unit="scan", desc=f"{log_path.name} {mode}",
+                  disable=not progress) as bar:
+            results, counters[mode] = _pipeline(log_path, fusion_cfg, detector, cfg,
+                                                known if mode != "tracked" else None, bar)
+        if mode == "tracked":
+            known = {(r.topic, r.scan.stamp): r.detections for r in results}
+        runs[mode] = results
+    by_frame: dict[str, list] = {}
+    for r in runs["tracked"]:
+        by_frame.setdefault(r.scan.frame_id, []).append(r)
+    gnn = {(r.topic, r.scan.stamp): r for r in runs["tracked_gnn"]}
+    dets: dict[str, list[DetArrays]] = {m: [] for m in MODES}
+    missing = 0
+    for fr in frames:
+        cands = by_frame.get(fr.frame_id, [])
+        r = min(cands, key=lambda c: abs(c.scan.stamp - fr.stamp), default=None)
+        if r is None or abs(r.scan.stamp - fr.stamp) > tolerance:
+            missing += 1
+            for m in MODES:
+                dets[m].append(DetArrays.empty())
+            continue
+        dets["single"].append(DetArrays.from_detections(r.detections))
+        dets["tracked"].append(tracks_in_laser(r.tracks, r.laser_pose))
+        g = gnn.get((r.topic, r.scan.stamp))
+        dets["tracked_gnn"].append(DetArrays.empty() if g is None
+                                   else tracks_in_laser(g.tracks, g.laser_pose))
+    return LogRun(log_path, frames, dets, counters, missing)
+
+
+# -- paired bootstrap of AP differences -----------------------------------------------------
+
+
+def _frame_rows(start: np.ndarray, frames: np.ndarray) -> np.ndarray:
+    """Row indices of `frames` (with repeats) under per-frame offsets `start`."""
+    lo, hi = start[frames], start[frames + 1]
+    n = hi - lo
+    if n.sum() == 0:
+        return np.zeros(0, np.intp)
+    return np.repeat(lo - np.concatenate([[0], np.cumsum(n)[:-1]]), n) + np.arange(n.sum())
+
+
+def resampled_ap(mm: ModeMatches, radius: float, frames: np.ndarray) -> float | None:
+    """AP of `mm` at `radius` over the annotated frames `frames` (indices, repeats allowed)."""
+    rows = _frame_rows(mm.det_start, frames)
+    n_gt = int((mm.gt_start[frames + 1] - mm.gt_start[frames]).sum())
+    k = mm.radii.index(radius)
+    return average_precision(pr_curve(mm.scores[rows], mm.gains[k][rows], n_gt))
+
+
+def bootstrap_differences(results: Mapping[str, EvaluationResult], base: str, radius: float,
+                          n: int, seed: int = 0) -> dict[str, dict[str, dict]]:
+    """Per other mode and class (agnostic first): AP(mode) - AP(base) with a 95 % interval
+    from `n` paired resamples of the annotated frames (the same frames for both sides)."""
+    rng = np.random.default_rng(seed)
+    n_frames = results[base].n_frames
+    samples = [rng.integers(0, n_frames, n_frames) for _ in range(n)]
+    out: dict[str, dict[str, dict]] = {}
+    for mode, res in results.items():
+        if mode == base:
+            continue
+        out[mode] = {}
+        for name in (AGNOSTIC, *res.classes):
+            a, b = results[base].matches[name], res.matches[name]
+            full_a = average_precision(a.curve(radius))
+            full_b = average_precision(b.curve(radius))
+            diffs = []
+            for s in samples:
+                ap_a, ap_b = resampled_ap(a, radius, s), resampled_ap(b, radius, s)
+                if ap_a is not None and ap_b is not None:
+                    diffs.append(ap_b - ap_a)
+            lo, hi = (np.percentile(diffs, [2.5, 97.5]) if diffs else (np.nan, np.nan))
+            out[mode][name] = {
+                "ap_" + base: full_a, "ap_" + mode: full_b,
+                "difference": None if full_a is None or full_b is None else full_b - full_a,
+                "ci95": None if not diffs else [float(lo), float(hi)],
+                "bootstrap_samples": len(diffs)}
+    return out
+
+
+# -- the report -----------------------------------------------------------------------------
+
+
+def _fmt(v: float | None) -> str:
+    return "-" if v is None else f"{v:.3f}"
+
+
+def report_markdown(m: dict, radius: float, plots: Mapping[str, str]) -> str:
+    """report.md: the three modes side by side and the AP differences with their intervals."""
+    key = radius_key(radius)
+    names = [AGNOSTIC, *m["classes"]]
+    lines = [f"# Single-scan against tracked: {m['data']}", "",
+             f"{m['n_frames']} annotated scans of {len(m['logs'])} log(s); model "
+             f"{m['model']}; match radius {radius:g} m; region "
+             f"{'applied' if m['region_applied'] else 'not applied / none'}.", "",
+             "What tracking buys: `tracked` is what `drow-run` publishes (confirmed and coasting "
+             "tracks, causal), scored by confidence x class belief; `tracked_gnn` the same "
+             "tracker with one hypothesis.", "",
+             "| class | " + " | ".join(f"{mo} AP / peak-F1 / EER" for mo in MODES) + " |",
+             "|---|" + "---|" * len(MODES)]
+    for n in names:
+        cells = []
+        for mo in MODES:
+            r = m[mo][key][n]
+            cells.append(f"{_fmt(r['ap'])} / {_fmt(r['peak_f1'])} / {_fmt(r['eer'])}")
+        lines.append(f"| {n} | " + " | ".join(cells) + " |")
+    lines += ["", "AP differences against `single` (95 % paired bootstrap interval over "
+              f"annotated scans, {m['bootstrap']} resamples):", "",
+              "| class | tracked - single | tracked_gnn - single |", "|---|---|---|"]
+    for n in names:
+        cells = []
+        for mo in ("tracked", "tracked_gnn"):
+            d = m["differences"][mo][n]
+            ci = d["ci95"]
+            cells.append(f"{_fmt(d['difference'])}" + (
+                f" [{ci[0]:+.3f}, {ci[1]:+.3f}]" if ci else ""))
+        lines.append(f"| {n} | " + " | ".join(cells) + " |")
+    lines += ["", "Per log (agnostic AP):", "", "| log | scans | single | tracked | tracked_gnn "
+              "| annotated scans the pipeline dropped |", "|---|---|---|---|---|---|"]
+    for lg in m["logs"]:
+        lines.append(f"| {lg['log']} | {lg['n_frames']} | " + " | ".join(
+            _fmt(lg[mo]) for mo in MODES) + f" | {lg['missing']} |")
+    for name, path in plots.items():
+        lines += ["", f"![{name}]({path})"]
+    return "\n".join(lines) + "\n"
+
+
+def plot_compare(results: Mapping[str, EvaluationResult], radius: float, path: Path) -> Path:
+    """One panel per class (and agnostic): the three modes' PR curves."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from evaluation.plots import _draw, _label, _style_pr
+
+    first = next(iter(results.values()))
+    names = [*first.classes, AGNOSTIC]
+    fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 4.6), squeeze=False)
+    fig.suptitle(f"Single-scan against tracked, match radius {radius:g} m, "
+                 f"{first.n_frames} annotated scans")
+    colours = {"single": "#444444", "tracked": "#d62728", "tracked_gnn": "#9467bd"}
+    for ax, name in zip(axes[0], names):
+        for mode, res in results.items():
+            c = res.curves[name][radius]
+            _draw(ax, c, colours[mode], _label(c, f"{mode}: "), marks=False)
+        _style_pr(ax, f"{name} (n_gt {first.curves[name][radius].n_gt})")
+        if ax.lines:
+            ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), fontsize=8,
+                      frameon=False)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+# -- the command ----------------------------------------------------------------------------
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="drow-eval compare",
+                                description=__doc__.splitlines()[0])
+    p.add_argument("--data", required=True, type=Path,
+                   help="an MCAP log with annotations, or a folder of them")
+    p.add_argument("--out", required=True, type=Path, help="output folder (created)")
+    p.add_argument("--model", type=Path, help="detector checkpoint (default: the fusion "
+                                              "config's, else the shipped model)")
+    p.add_argument("--fusion-config", type=Path,
+                   help="pipeline YAML (default: config/fusion.yaml)")
+    p.add_argument("--config", type=Path, help="evaluation YAML (default: config/evaluation.yaml)")
+    p.add_argument("--whole-scan", action="store_true",
+                   help="ignore the logs' evaluation regions")
+    p.add_argument("--annotated-only", action="store_true",
+                   help="score only the annotated scans (the DROW protocol's 5 %%), not every "
+                        "scan of a simulated log's full ground truth")
+    p.add_argument("--bootstrap", type=int, default=200, metavar="N",
+                   help="paired bootstrap resamples for the AP differences (default 200)")
+    p.add_argument("--no-plots", action="store_true")
+    p.add_argument("-q", "--quiet", action="store_true")
+    return p
+
+
+def _logs(data: Path) -> list[Path]:
+    if data.is_dir():
+        logs = mcap_folder(data)
+        if not logs:
+            raise EvalDataError(f"{data}: no MCAP logs in this folder (compare replays logs "
+                                f"through the pipeline: drow-sim --format mcap writes them)")
+        return logs
+    if not data.exists():
+        raise EvalDataError(f"{data}: no such file or folder")
+    if not is_mcap(data):
+        raise EvalDataError(f"{data}: compare reads MCAP logs (the pipeline replays a log's "
+                            f"lasers and odometry); a DROW folder has no such log")
+    return [data]
+
+
+def run(args: argparse.Namespace) -> int:
+    from drow_detect.detector import Detector  # lazily: loads torch
+    from drow_track.config import TrackerConfig, default_config_path, load_config
+    from evaluation.cli import build_frames
+    from fusion.config import default_fusion_config_path, load_fusion_config
+
+    fusion_path = args.fusion_config or default_fusion_config_path()
+    check_output_folder(args.out, [args.data, args.model, args.config, args.fusion_config])
+    logs = _logs(args.data)
+    if args.bootstrap < 0:
+        raise ValueError(f"--bootstrap must be >= 0, got {args.bootstrap}")
+    cfg: EvaluationConfig = load_evaluation_config(args.config)
+    fusion_cfg = load_fusion_config(args.fusion_config)
+    model = args.model or fusion_cfg.model
+    detector = Detector.load(model, precision=fusion_cfg.precision)
+    tpath = fusion_cfg.tracker_config or (default_config_path()
+                                          if default_config_path().is_file() else None)
+    tracker_cfg = load_config(tpath) if tpath else TrackerConfig()
+    t0 = time.perf_counter()
+    runs = [run_log(p, fusion_cfg, detector, tracker_cfg, cfg.stamp_tolerance_s,
+                    progress=not args.quiet, annotated_only=args.annotated_only) for p in logs]
+    wanted = tuple(c for c in cfg.classes if c in detector.classes)
+    classes = annotated_classes([f for r in runs for f in r.frames], wanted)
+    per_mode: dict[str, EvaluationResult] = {}
+    per_log: list[dict] = [{"log": str(r.path), "n_frames": len(r.frames), "missing": r.missing,
+                            "pipeline": r.counters} for r in runs]
+    region_applied = False
+    for mode in MODES:
+        parts: list[EvalFrames] = []
+        for r, row in zip(runs, per_log):
+            ef = build_frames(r.path, r.frames, r.dets[mode], classes, args.whole_scan)
+            region_applied |= ef.region is not None and ef.region.applied
+            parts.append(ef)
+            res = evaluate(ef, cfg)
+            row[mode] = average_precision(res.curves[AGNOSTIC][cfg.headline_radius])
+        per_mode[mode] = evaluate(pooled(parts), cfg)
+    source = str(model) if model else "default model"
+    m: dict = {mode: metrics(res, str(args.data), source) for mode, res in per_mode.items()}
+    m.update(data=str(args.data), model=source, classes=list(classes),
+             n_frames=per_mode["single"].n_frames, headline_radius=cfg.headline_radius,
+             region_applied=region_applied, bootstrap=args.bootstrap, logs=per_log,
+             fusion_config=str(fusion_path), detector_precision=detector.precision,
+             differences=bootstrap_differences(per_mode, "single", cfg.headline_radius,
+                                               args.bootstrap))
+    args.out.mkdir(parents=True, exist_ok=True)
+    plots = {}
+    if not args.no_plots:
+        plots["PR curves"] = plot_compare(per_mode, cfg.headline_radius,
+                                          args.out / "pr_compare.png").name
+    (args.out / "metrics.json").write_text(json.dumps(m, indent=2, allow_nan=False) + "\n")
+    (args.out / "report.md").write_text(report_markdown(m, cfg.headline_radius, plots))
+    if not args.quiet:
+        d = m["differences"]["tracked"][AGNOSTIC]
+        print(f"drow-eval compare: {m['n_frames']} annotated scans of {len(logs)} log(s) in "
+              f"{time.perf_counter() - t0:.1f} s; agnostic AP single {_fmt(d['ap_single'])}, "
+              f"tracked {_fmt(d['ap_tracked'])}, tracked_gnn "
+              f"{_fmt(m['differences']['tracked_gnn'][AGNOSTIC]['ap_tracked_gnn'])}; wrote "
+              f"{args.out}")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="%(name)s: %(message)s")
+    try:
+        return run(args)
+    except (ValueError, RuntimeError) as exc:
+        print(f"drow-eval compare: error: {one_line(exc)}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"drow-eval compare: error: {os_error(exc, args.out)}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

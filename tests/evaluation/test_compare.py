@@ -1,0 +1,113 @@
+"""drow-eval compare: single-scan against tracked PR on the same scans of a log."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from drow_track.types import Track, TrackStatus
+from evaluation.compare import main, resampled_ap, tracks_in_laser
+from evaluation.frames import DetArrays, EvalFrames, pooled
+from evaluation.pr import AGNOSTIC, average_precision
+from evaluation.report import evaluate
+from tests.evaluation.eval_builders import annotations
+
+
+def _track(x, y, conf=0.9, probs=None):
+    return Track(1, TrackStatus.CONFIRMED, np.array([x, y, 0.0, 0.0]), np.eye(4),
+                 probs or {"wheelchair": 0.1, "walker": 0.2, "person": 0.7}, conf, 5, 5, 0)
+
+
+def test_tracks_move_into_the_laser_frame_with_confidence_and_belief():
+    # laser at (1, 1) facing +y: odom (2, 1) is 1 m to its right, i.e. laser (0, -1)
+    d = tracks_in_laser([_track(2.0, 1.0), _track(1.0, 3.0, conf=0.4)], (1.0, 1.0, math.pi / 2))
+    np.testing.assert_allclose(d.xy, [[0.0, -1.0], [2.0, 0.0]], atol=1e-12)
+    np.testing.assert_allclose(d.score, [0.9, 0.4])
+    assert d.cls == ("person", "person")
+    np.testing.assert_allclose(d.probs[0], [0.1, 0.2, 0.7])
+    assert tracks_in_laser([], (0.0, 0.0, 0.0)).xy.shape == (0, 2)
+
+
+def _frames(seed: int, n: int = 12) -> EvalFrames:
+    rng = np.random.default_rng(seed)
+    items = []
+    for f in range(n):
+        gt = rng.uniform(1, 5, (int(rng.integers(0, 4)), 2))
+        det_xy = np.concatenate([gt + rng.normal(0, 0.2, gt.shape),
+                                 rng.uniform(1, 5, (int(rng.integers(0, 3)), 2))])
+        k = len(det_xy)
+        dets = DetArrays(det_xy, rng.uniform(0, 1, k), ("person",) * k,
+                         np.tile([0.0, 0.0, 1.0], (k, 1)))
+        items.append((f"f{f}", annotations(f, {"person": [tuple(p) for p in gt]}), dets))
+    return EvalFrames.build(("person",), items)
+
+
+def test_a_resample_scores_like_the_frames_it_draws():
+    """Cross-check against the protocol itself: all frames once give the full AP; every frame
+    twice gives the AP of the frames pooled twice; a subset gives that subset's AP."""
+    ef = _frames(3)
+    res = evaluate(ef)
+    mm = res.matches[AGNOSTIC]
+    n = ef.n_frames
+    full = average_precision(res.curves[AGNOSTIC][0.5])
+    assert resampled_ap(mm, 0.5, np.arange(n)) == pytest.approx(full)
+    twice = evaluate(pooled([ef, ef]))
+    assert resampled_ap(mm, 0.5, np.r_[np.arange(n), np.arange(n)]) == pytest.approx(
+        average_precision(twice.curves[AGNOSTIC][0.5]))
+    sub = np.array([1, 4, 5, 9])
+    part = EvalFrames.build(("person",), [
+        (ef.labels[f], annotations(f, {"person": [tuple(p) for p in
+                                            ef.gt_xy[ef.gt_start[f]:ef.gt_start[f + 1]]]}),
+         DetArrays(ef.det_xy[ef.det_start[f]:ef.det_start[f + 1]],
+                   ef.det_score[ef.det_start[f]:ef.det_start[f + 1]],
+                   ("person",) * int(ef.det_start[f + 1] - ef.det_start[f]),
+                   np.tile([0.0, 0.0, 1.0], (int(ef.det_start[f + 1] - ef.det_start[f]), 1))))
+        for f in sub])
+    assert resampled_ap(mm, 0.5, sub) == pytest.approx(
+        average_precision(evaluate(part).curves[AGNOSTIC][0.5]))
+
+
+@pytest.fixture(scope="module")
+def sim_log(tmp_path_factory):
+    from evaluation.sim.cli import main as sim_main
+
+    out = tmp_path_factory.mktemp("sim")
+    assert sim_main(["--out", str(out), "--split", "test", "--scans", "120", "--seed", "5",
+                     "--format", "mcap"]) == 0
+    return next((out / "test").glob("*.mcap"))
+
+
+def test_compare_scores_three_modes_on_every_scan(sim_log, tmp_path):
+    out = tmp_path / "cmp"
+    assert main(["--data", str(sim_log), "--out", str(out), "--bootstrap", "30", "-q"]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["n_frames"] == 120  # every scan of the full ground truth, not the annotated 5 %
+    for mode in ("single", "tracked", "tracked_gnn"):
+        head = m[mode]["radius_0.5"]["agnostic"]
+        assert head["n_gt"] > 100 and head["ap"] is not None and head["n_det"] > 0
+    d = m["differences"]["tracked"]["agnostic"]
+    assert d["difference"] == pytest.approx(d["ap_tracked"] - d["ap_single"])
+    lo, hi = d["ci95"]
+    assert lo <= d["difference"] <= hi and d["bootstrap_samples"] == 30
+    assert m["single"]["radius_0.5"]["agnostic"]["ap"] == pytest.approx(d["ap_single"])
+    (row,) = m["logs"]
+    assert row["missing"] == 0 and row["pipeline"]["tracked"]["tracked"] == 120
+    assert (out / "pr_compare.png").stat().st_size > 10_000
+    assert "tracked - single" in (out / "report.md").read_text()
+    # the DROW protocol's annotated share only
+    ann = tmp_path / "ann"
+    assert main(["--data", str(sim_log), "--out", str(ann), "--bootstrap", "0",
+                 "--annotated-only", "--no-plots", "-q"]) == 0
+    m2 = json.loads((ann / "metrics.json").read_text())
+    assert 0 < m2["n_frames"] < 120
+    assert m2["differences"]["tracked"]["agnostic"]["ci95"] is None
+
+
+def test_compare_refuses_what_it_cannot_replay(sim_log, tmp_path, capsys):
+    drow = tmp_path / "drow"
+    drow.mkdir()
+    assert main(["--data", str(drow), "--out", str(tmp_path / "o")]) == 2
+    assert "no MCAP logs" in capsys.readouterr().err
+    assert main(["--data", str(sim_log), "--out", str(sim_log.parent)]) == 2
+    assert "error" in capsys.readouterr().err
