@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from drow_track.config import TrackerConfig
-from drow_track.scenarios import many_targets
+from evaluation.scenarios import many_targets
 from drow_track.tracker import Tracker
 from drow_track.types import Detection
 

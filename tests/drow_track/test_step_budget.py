@@ -8,7 +8,7 @@ import pytest
 from drow_track.association import _children_of
 from drow_track.config import AssociationConfig, TrackerConfig, config_from_mapping
 from drow_track.gating import DENSE_PAIRS, gate, gate_mask
-from drow_track.scenarios import scenario
+from evaluation.scenarios import scenario
 from drow_track.scoring import birth_score, value
 from drow_track.tracker import Tracker, _nearest_only
 from drow_track.types import Detection

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from drow_track.config import TrackerConfig
-from drow_track.mot import mot_metrics
-from drow_track.scenarios import scenario
+from evaluation.mot import mot_metrics
+from evaluation.scenarios import scenario
 from drow_track.tracker import Tracker
 from drow_track.types import Detection, TrackStatus
 
@@ -119,7 +119,7 @@ def test_nan_stamp_and_detection_rejected():
 
 def test_public_ids_consecutive_in_confirmation_order():
     """Clutter trial tracks use no public id: ids are 1, 2, 3, ... as tracks get confirmed."""
-    from drow_track.scenarios import many_targets
+    from evaluation.scenarios import many_targets
 
     sc = many_targets(10, seed=1, clutter=20.0)
     tr = Tracker()

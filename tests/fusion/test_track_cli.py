@@ -7,7 +7,7 @@ import pytest
 
 from drow_detect.detections_io import DetectionsFormatError
 from drow_track.io_jsonl import read_tracks, write_jsonl
-from drow_track.scenarios import scenario
+from evaluation.scenarios import scenario
 from drow_track.types import Detection
 from fusion.track_cli import main, read_detections
 from tests.track_input import detection_record

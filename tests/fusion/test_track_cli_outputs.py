@@ -5,7 +5,7 @@ import os
 import pytest
 
 from drow_track.io_jsonl import read_tracks, write_jsonl
-from drow_track.scenarios import scenario
+from evaluation.scenarios import scenario
 from fusion.track_cli import main, read_detections
 from tests.track_input import detection_record
 

@@ -10,8 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import DEFAULT_CLASSES
-from .types import Detection
+from drow_track.config import DEFAULT_CLASSES
+from drow_track.types import Detection
 
 OBJECT_RADIUS = 0.3  # m, for occlusion
 
