@@ -18,6 +18,10 @@ Scored scans: every scan of a simulated log's full ground truth (`/ground_truth/
 DROW protocol annotates only 5 %), else the annotated scans (the real labelled files label
 every scan inside their region); `--annotated-only` restricts to the annotated ones.
 
+Where the log gives object identities (`/ground_truth/objects`), `mot` holds CLEAR MOT, IDF1,
+HOTA and the rates of `evaluation.mot` for both trackers at 0.5 and 0.75 m, per contiguous
+segment (a gap over 1 s starts a new one) and pooled.
+
 metrics.json holds the three blocks (each as `drow-eval` writes one) and the differences of
 AP, with a paired bootstrap over annotated scans (the same resample for both sides) giving a
 95 % interval for each difference. Why a scan may be missing on the pipeline side (its laser
@@ -30,6 +34,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import sys
 import time
 from collections.abc import Mapping, Sequence
@@ -39,7 +44,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from drow_detect.data.ground_truth import Annotations
+from drow_detect.data.ground_truth import Annotations, GtFrame
 from drow_detect.data.mcap_io import McapLog
 from drow_detect.data.ros_convert import GT_OBJECTS_TOPIC
 from drow_detect.data.sources import mcap_folder
@@ -48,7 +53,9 @@ from drow_detect.poses import Pose, relative
 from drow_track.types import Track
 from evaluation.config import EvaluationConfig, load_evaluation_config
 from evaluation.frames import (AnnotatedFrame, DetArrays, EvalDataError, EvalFrames,
-                               annotated_classes, is_mcap, mcap_frames, pooled)
+                               annotated_classes, is_mcap, mcap_frames, pooled, read_region,
+                               region_keep)
+from evaluation.mot import MotFrame, ReportedTrack, TruthObject, pool, score_recording
 from evaluation.pr import AGNOSTIC, ModeMatches, average_precision, pr_curve
 from evaluation.report import EvaluationResult, evaluate, metrics, radius_key
 
@@ -56,6 +63,8 @@ log = logging.getLogger("drow-eval")
 
 MODES = ("single", "tracked", "tracked_gnn")
 """The three scored sets (see the module doc), in report order."""
+MOT_MODES = ("tracked", "tracked_gnn")
+MOT_RADII = (0.5, 0.75)
 
 
 @dataclass
@@ -67,6 +76,7 @@ class LogRun:
     dets: dict[str, list[DetArrays]]
     counters: dict[str, dict[str, int]]  # per tracker run: the pipeline's counters
     missing: int  # annotated scans the pipeline did not process
+    mot: dict[str, list[MotFrame]]  # per tracked mode: the scans with object identities
 
 
 def tracks_in_laser(tracks: Sequence[Track], laser_pose: Pose) -> DetArrays:
@@ -105,25 +115,29 @@ def _pipeline(log_path: Path, fusion_cfg, detector, tracker_cfg, known=None, pro
     return out, dict(pipe.counters)
 
 
-def scored_frames(log_path: Path, annotated_only: bool = False) -> list[AnnotatedFrame]:
-    """The frames to score: every scan of the log's full ground truth (`/ground_truth/objects`,
-    which simulated logs carry: its labelled objects), else (or with `annotated_only`) the
+def scored_frames(log_path: Path, annotated_only: bool = False
+                  ) -> tuple[list[AnnotatedFrame], list[GtFrame | None]]:
+    """The frames to score, with their full ground truth where the log has one (object ids and
+    velocities, for MOT): every scan of `/ground_truth/objects` (simulated logs and the real
+    labelled files carry it: their labelled objects), else (or with `annotated_only`) the
     annotated scans (`/ground_truth/annotations/<class>`, the DROW protocol's share)."""
     mcap = McapLog(log_path)
     if not annotated_only and GT_OBJECTS_TOPIC in mcap.topics():
-        frames = [AnnotatedFrame(f"{fid}@{stamp:.6f}", gt.seq, stamp, fid,
-                                 Annotations.from_objects(gt.seq, gt.objects))
-                  for stamp, fid, gt in mcap.ground_truth()]
-        if frames:
-            return frames
-    return mcap_frames(log_path)
+        gts = list(mcap.ground_truth())
+        if gts:
+            return ([AnnotatedFrame(f"{fid}@{stamp:.6f}", gt.seq, stamp, fid,
+                                    Annotations.from_objects(gt.seq, gt.objects))
+                     for stamp, fid, gt in gts], [gt for _, _, gt in gts])
+    frames = mcap_frames(log_path)
+    return frames, [None] * len(frames)
 
 
 def run_log(log_path: Path, fusion_cfg, detector, tracker_cfg, tolerance: float,
-            progress: bool = False, annotated_only: bool = False) -> LogRun:
+            progress: bool = False, annotated_only: bool = False,
+            whole_scan: bool = False) -> LogRun:
     """One log: the MHT pipeline run, the GNN run on the same detections, joined to the
     scored frames (`scored_frames`) by (laser frame, stamp within `tolerance`)."""
-    frames = scored_frames(log_path, annotated_only)
+    frames, gts = scored_frames(log_path, annotated_only)
     n_scans = sum(i.count or 0 for t, i in McapLog(log_path).topics().items()
                   if t in McapLog(log_path).scan_topics())
     runs, counters = {}, {}
@@ -141,8 +155,10 @@ def run_log(log_path: Path, fusion_cfg, detector, tracker_cfg, tolerance: float,
         by_frame.setdefault(r.scan.frame_id, []).append(r)
     gnn = {(r.topic, r.scan.stamp): r for r in runs["tracked_gnn"]}
     dets: dict[str, list[DetArrays]] = {m: [] for m in MODES}
+    mot: dict[str, list[MotFrame]] = {m: [] for m in MOT_MODES}
+    region = None if whole_scan else read_region(log_path)
     missing = 0
-    for fr in frames:
+    for fr, gt in zip(frames, gts):
         cands = by_frame.get(fr.frame_id, [])
         r = min(cands, key=lambda c: abs(c.scan.stamp - fr.stamp), default=None)
         if r is None or abs(r.scan.stamp - fr.stamp) > tolerance:
@@ -150,12 +166,45 @@ def run_log(log_path: Path, fusion_cfg, detector, tracker_cfg, tolerance: float,
             for m in MODES:
                 dets[m].append(DetArrays.empty())
             continue
-        dets["single"].append(DetArrays.from_detections(r.detections))
-        dets["tracked"].append(tracks_in_laser(r.tracks, r.laser_pose))
         g = gnn.get((r.topic, r.scan.stamp))
-        dets["tracked_gnn"].append(DetArrays.empty() if g is None
-                                   else tracks_in_laser(g.tracks, g.laser_pose))
-    return LogRun(log_path, frames, dets, counters, missing)
+        steps = {"tracked": r, "tracked_gnn": g}
+        dets["single"].append(DetArrays.from_detections(r.detections))
+        for m in MOT_MODES:
+            st = steps[m]
+            dets[m].append(DetArrays.empty() if st is None
+                           else tracks_in_laser(st.tracks, st.laser_pose))
+            if gt is not None and st is not None:
+                mot[m].append(mot_frame(fr.stamp, gt, st.tracks, st.laser_pose, region))
+    return LogRun(log_path, frames, dets, counters, missing, mot)
+
+
+def mot_frame(stamp: float, gt: GtFrame, tracks: Sequence[Track], laser_pose: Pose,
+              region=None) -> MotFrame:
+    """One scan for MOT, in its laser frame: the labelled objects (ids, velocities) and the
+    published tracks (velocities turned into the laser's axes, as the ground truth gives the
+    objects' odom velocities), both restricted to the evaluation region where there is one."""
+    objs = [TruthObject(o.id, o.x, o.y, o.vx, o.vy, o.cls) for o in gt.objects]
+    c, s = math.cos(laser_pose[2]), math.sin(laser_pose[2])
+    trks = []
+    for t in tracks:
+        x, y, _ = relative(laser_pose, (float(t.position[0]), float(t.position[1]), 0.0))
+        vx, vy = float(t.velocity[0]), float(t.velocity[1])
+        trks.append(ReportedTrack(t.id, x, y, c * vx + s * vy, -s * vx + c * vy, t.class_name))
+    if region is not None:
+        keep_o = region_keep(region, np.array([[o.x, o.y] for o in objs]).reshape(-1, 2))
+        keep_t = region_keep(region, np.array([[t.x, t.y] for t in trks]).reshape(-1, 2))
+        objs = [o for o, k in zip(objs, keep_o) if k]
+        trks = [t for t, k in zip(trks, keep_t) if k]
+    return MotFrame(stamp, tuple(objs), tuple(trks))
+
+
+def mot_summary(runs: Sequence[LogRun], mode: str, radius: float) -> dict | None:
+    """MOT of `mode` at `radius` over every log with object identities, per contiguous segment
+    (a gap over 1 s starts a new one) and pooled; None where no log has identities."""
+    results = [score_recording(r.mot[mode], radius) for r in runs if r.mot.get(mode)]
+    if not results:
+        return None
+    return {k: (v if math.isfinite(v) else None) for k, v in pool(results).summary().items()}
 
 
 # -- paired bootstrap of AP differences -----------------------------------------------------
@@ -250,6 +299,20 @@ def report_markdown(m: dict, radius: float, plots: Mapping[str, str]) -> str:
     for lg in m["logs"]:
         lines.append(f"| {lg['log']} | {lg['n_frames']} | " + " | ".join(
             _fmt(lg[mo]) for mo in MODES) + f" | {lg['missing']} |")
+    mot = m.get("mot", {})
+    if any(v is not None for per in mot.values() for v in per.values()):
+        cols = ("mota", "motp", "idf1", "hota", "deta", "assa", "num_switches",
+                "switches_per_min", "false_tracks_per_min", "velocity_rmse",
+                "time_to_confirm_median_s")
+        lines += ["", "MOT (object identities of `/ground_truth/objects`; per contiguous "
+                  "segment, pooled; MOTP and velocity RMSE in m and m/s):", "",
+                  "| tracker | radius | " + " | ".join(cols) + " |",
+                  "|---|---|" + "---|" * len(cols)]
+        for mode, per in mot.items():
+            for rad, summ in per.items():
+                if summ is not None:
+                    lines.append(f"| {mode} | {rad} m | " + " | ".join(
+                        _fmt(summ[c]) for c in cols) + " |")
     for name, path in plots.items():
         lines += ["", f"![{name}]({path})"]
     return "\n".join(lines) + "\n"
@@ -344,7 +407,8 @@ def run(args: argparse.Namespace) -> int:
     tracker_cfg = load_config(tpath) if tpath else TrackerConfig()
     t0 = time.perf_counter()
     runs = [run_log(p, fusion_cfg, detector, tracker_cfg, cfg.stamp_tolerance_s,
-                    progress=not args.quiet, annotated_only=args.annotated_only) for p in logs]
+                    progress=not args.quiet, annotated_only=args.annotated_only,
+                    whole_scan=args.whole_scan) for p in logs]
     wanted = tuple(c for c in cfg.classes if c in detector.classes)
     classes = annotated_classes([f for r in runs for f in r.frames], wanted)
     per_mode: dict[str, EvaluationResult] = {}
@@ -367,7 +431,9 @@ def run(args: argparse.Namespace) -> int:
              region_applied=region_applied, bootstrap=args.bootstrap, logs=per_log,
              fusion_config=str(fusion_path), detector_precision=detector.precision,
              differences=bootstrap_differences(per_mode, "single", cfg.headline_radius,
-                                               args.bootstrap))
+                                               args.bootstrap),
+             mot={mode: {f"{r:g}": mot_summary(runs, mode, r) for r in MOT_RADII}
+                  for mode in MOT_MODES})
     args.out.mkdir(parents=True, exist_ok=True)
     plots = {}
     if not args.no_plots:

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from drow_track.types import Track, TrackStatus
-from evaluation.compare import main, resampled_ap, tracks_in_laser
+from drow_detect.data.ground_truth import GtFrame, GtObject
+from evaluation.compare import main, mot_frame, resampled_ap, tracks_in_laser
 from evaluation.frames import DetArrays, EvalFrames, pooled
 from evaluation.pr import AGNOSTIC, average_precision
 from evaluation.report import evaluate
@@ -95,12 +96,19 @@ def test_compare_scores_three_modes_on_every_scan(sim_log, tmp_path):
     assert row["missing"] == 0 and row["pipeline"]["tracked"]["tracked"] == 120
     assert (out / "pr_compare.png").stat().st_size > 10_000
     assert "tracked - single" in (out / "report.md").read_text()
+    for mode in ("tracked", "tracked_gnn"):  # identities from /ground_truth/objects
+        at5, at75 = m["mot"][mode]["0.5"], m["mot"][mode]["0.75"]
+        assert at5["mota"] <= 1 and 0 <= at5["idf1"] <= 1 and 0 <= at5["hota"] <= 1
+        assert 0 < at5["motp"] <= 0.5 and at75["motp"] <= 0.75
+        assert at75["mota"] >= at5["mota"] and at75["idf1"] >= at5["idf1"]  # looser radius
+    assert "MOT (object identities" in (out / "report.md").read_text()
     # the DROW protocol's annotated share only
     ann = tmp_path / "ann"
     assert main(["--data", str(sim_log), "--out", str(ann), "--bootstrap", "0",
                  "--annotated-only", "--no-plots", "-q"]) == 0
     m2 = json.loads((ann / "metrics.json").read_text())
     assert 0 < m2["n_frames"] < 120
+    assert m2["mot"]["tracked"]["0.5"] is None  # annotations carry no identities
     assert m2["differences"]["tracked"]["agnostic"]["ci95"] is None
 
 
@@ -111,3 +119,22 @@ def test_compare_refuses_what_it_cannot_replay(sim_log, tmp_path, capsys):
     assert "no MCAP logs" in capsys.readouterr().err
     assert main(["--data", str(sim_log), "--out", str(sim_log.parent)]) == 2
     assert "error" in capsys.readouterr().err
+
+
+def test_mot_frames_hold_laser_frame_positions_velocities_and_the_region():
+    from drow_detect.data.region import Region
+
+    # laser at (1, 1) facing +y; a track at odom (2, 1) moving +x (1 m/s): in the laser frame
+    # it is at (0, -1) moving -y
+    t = Track(7, TrackStatus.CONFIRMED, np.array([2.0, 1.0, 1.0, 0.0]), np.eye(4),
+              {"person": 1.0}, 0.9, 5, 5, 0)
+    gt = GtFrame(3, 0.5, (GtObject(4, "person", 0.1, -1.0, 0.0, -1.0),
+                          GtObject(5, "walker", 5.0, 5.0)))
+    f = mot_frame(0.5, gt, [t], (1.0, 1.0, math.pi / 2))
+    (tr,) = f.tracks
+    assert tr.id == 7 and (tr.x, tr.y) == pytest.approx((0.0, -1.0))
+    assert (tr.vx, tr.vy) == pytest.approx((0.0, -1.0))
+    assert [o.id for o in f.objects] == [4, 5] and f.objects[0].vy == -1.0
+    square = Region(np.array([[-2.0, -2.0], [2.0, -2.0], [2.0, 2.0], [-2.0, 2.0]]), "laser")
+    inside = mot_frame(0.5, gt, [t], (1.0, 1.0, math.pi / 2), square)
+    assert [o.id for o in inside.objects] == [4] and len(inside.tracks) == 1
