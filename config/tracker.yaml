@@ -34,6 +34,10 @@ lifecycle:
   confirm_m: 3                  # M of M-of-N confirmation
   confirm_n: 4                  # N of M-of-N confirmation
   score_cap: 12.0               # confidence = sigmoid(min(L, score_cap)), capped so that coasting lowers it quickly
+  score_evidence_weight: 1.0    # reported confidence only: each hit also adds w * clip(logit(score) - logit(prior), +-clip) of its detection's score (0: off)
+  score_evidence_prior: 0.5     # the score a detection of no evidence either way has
+  score_evidence_clip: 4.0      # largest log-odds one detection's score adds or takes
+  score_evidence_survival: 0.95  # reported confidence only: the existence survives each scan with this probability (IPDA's p_S; 1: never decays)
   tentative_score_drop: 4.0     # delete a tentative track when its score falls this far below its maximum
   confirmed_score_drop: 60.0    # the same for confirmed tracks
   coast_young_s: 0.6            # delete a confirmed track unseen for this long (s) ...

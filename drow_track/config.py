@@ -76,6 +76,13 @@ class LifecycleConfig(_Frozen):
     confirm_m: int = Field(3, ge=1)
     confirm_n: int = Field(4, ge=1, le=32)
     score_cap: float = 12.0
+    # Reported confidence only (not association or confirmation): each hit also adds
+    # w * clip(logit(s) - logit(prior), +-clip) of its detection's score s, so tracks fed by
+    # weak detections rank below tracks fed by strong ones (the LLR alone saturates for both).
+    score_evidence_weight: float = Field(1.0, ge=0)
+    score_evidence_prior: float = Field(0.5, gt=0, lt=1)
+    score_evidence_clip: float = Field(4.0, gt=0)
+    score_evidence_survival: float = Field(0.95, gt=0, le=1)
     tentative_score_drop: float = Field(4.0, gt=0)
     confirmed_score_drop: float = Field(60.0, gt=0)
     coast_young_s: float = Field(0.6, gt=0)

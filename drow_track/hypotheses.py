@@ -7,6 +7,8 @@ score, counters, class posterior and the ids of the detections it used over the 
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -122,12 +124,14 @@ def branch(
     stamp: float,
     cfg: TrackerConfig,
     blind: np.ndarray | None = None,
+    amp: np.ndarray | None = None,
 ) -> Leaves:
     """Children of predicted leaves `parent`: a hit on detection det[i], or a miss where det[i] < 0.
 
     `blind` (per predicted leaf): the scan could not see it (outside its laser's field of view);
     such a leaf without a detection is not missed: its miss count, hit window and coasting
-    flag stay as they were (its age still grows)."""
+    flag stay as they were (its age still grows). `amp` (per detection): what its score adds
+    to the reported evidence of the leaf that takes it (`lifecycle.score_evidence_*`)."""
     out = pred.take(parent)
     hit = det >= 0
     unseen = ~hit & (blind[parent] if blind is not None else False)
@@ -138,7 +142,15 @@ def branch(
     gain = miss[parent].astype(float)
     gain[hit] = pairs.gain[p]
     out.score = out.score + gain
-    out.evidence = np.minimum(out.evidence + gain, cfg.lifecycle.score_cap)
+    shown = gain.copy()
+    if amp is not None:
+        shown[hit] += amp[det[hit]]
+    lc = cfg.lifecycle
+    ev = out.evidence
+    if lc.score_evidence_survival < 1.0:  # existence survives a scan with this probability
+        ev = (math.log(lc.score_evidence_survival)
+              - np.logaddexp(math.log1p(-lc.score_evidence_survival), -ev))
+    out.evidence = np.minimum(ev + shown, lc.score_cap)
     out.max_score = np.maximum(out.max_score, out.score)
     out.hits = out.hits + hit
     out.misses = out.misses + (~hit & ~unseen)
@@ -162,15 +174,19 @@ def births(
     stamp: float,
     motion: MotionModel,
     cfg: TrackerConfig,
+    amp: np.ndarray | None = None,
 ) -> Leaves:
-    """One new track per detection, with score ln(lambda_B / lambda_FA)."""
+    """One new track per detection, with score ln(lambda_B / lambda_FA) (its evidence plus
+    the detection's `amp`, see `branch`)."""
     n = len(z)
     x, P, mu = motion.birth(z)
     s = np.full(n, scoring.birth_score(cfg.association))
+    ev = s + (amp if amp is not None else 0.0)
     hist = np.full((n, cfg.association.n_scan), NOT_BORN, dtype=np.int64)
     hist[:, -1] = det_gid
     return Leaves(
-        tid=tids.astype(np.int64), x=x, P=P, mu=mu, score=s, evidence=s.copy(), max_score=s.copy(),
+        tid=tids.astype(np.int64), x=x, P=P, mu=mu, score=s, evidence=np.minimum(
+            ev, cfg.lifecycle.score_cap), max_score=s.copy(),
         hits=np.ones(n, dtype=np.int64), misses=np.zeros(n, dtype=np.int64),
         age=np.ones(n, dtype=np.int64), last_hit=np.full(n, stamp),
         confirmed=np.zeros(n, dtype=bool), hit_bits=np.ones(n, dtype=np.int64),

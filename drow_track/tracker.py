@@ -103,14 +103,14 @@ class Tracker:
         if self._refuse(stamp, source):
             return self._select(include_tentative)
         dt = 0.0 if self.stamp is None else stamp - self.stamp
-        z, lik, gid = self._measurements(detections)
+        z, lik, gid, amp = self._measurements(detections)
         cfg = self.config
         self._age_out(stamp, dt)
 
         pred = predict_leaves(self.leaves, self.motion, dt)
         mask, p_d, blind = self._gate(pred, z, sensor, field_of_view)
         pairs = hypothesise(pred, z, mask, p_d, self.motion, cfg)
-        children, hyps = self._assign(pred, pairs, p_d, z, lik, gid, stamp, blind)
+        children, hyps = self._assign(pred, pairs, p_d, z, lik, gid, stamp, blind, amp)
         hyps = n_scan_prune(children, hyps)
         leaves, hyps = self._lifecycle(children, hyps, stamp)
 
@@ -153,7 +153,12 @@ class Tracker:
                                  for i, d in enumerate(dets)], cfg.classes)
         gid = self._next_gid + np.arange(len(dets), dtype=np.int64)
         self._next_gid += len(dets)
-        return z, lik, gid
+        lc = cfg.lifecycle
+        s = np.clip(np.array([d.score for d in dets], dtype=float), 1e-6, 1 - 1e-6)
+        prior = math.log(lc.score_evidence_prior / (1 - lc.score_evidence_prior))
+        amp = lc.score_evidence_weight * np.clip(np.log(s / (1 - s)) - prior,
+                                                 -lc.score_evidence_clip, lc.score_evidence_clip)
+        return z, lik, gid, amp
 
     def _gate(self, pred: Leaves, z: np.ndarray, sensor, field_of_view: FieldOfView | None
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -187,7 +192,7 @@ class Tracker:
             mask[blind] = False
         return mask, p_d, blind
 
-    def _assign(self, pred, pairs, p_d, z, lik, gid, stamp, blind) -> tuple[Leaves, Hyps]:
+    def _assign(self, pred, pairs, p_d, z, lik, gid, stamp, blind, amp) -> tuple[Leaves, Hyps]:
         """Cluster, form each cluster's k best joint assignments (Murty), build the children.
 
         The common clusters take array paths: a lone detection starts a track, and a cluster of
@@ -221,11 +226,11 @@ class Tracker:
         nk0, nb0 = len(ch.parent), len(ch.birth_det)
         parent = np.concatenate([np.array(ch.parent, dtype=np.int64), fast.parent])
         det = np.concatenate([np.array(ch.det, dtype=np.int64), fast.det])
-        kids = branch(pred, parent, det, pairs, lik, gid, miss, stamp, self.config, blind)
+        kids = branch(pred, parent, det, pairs, lik, gid, miss, stamp, self.config, blind, amp)
         bd = np.concatenate([np.array(ch.birth_det, dtype=np.int64), fast.birth_det, lone])
         tids = self._next_tid + np.arange(len(bd))
         self._next_tid += len(bd)
-        born = births(z[bd], lik[bd], gid[bd], tids, stamp, self.motion, self.config)
+        born = births(z[bd], lik[bd], gid[bd], tids, stamp, self.motion, self.config, amp[bd])
         nk = len(kids)
         multi = [
             [(s, np.array(kid + [nk + b for b in bb], dtype=np.int64)) for s, kid, bb in c]

@@ -57,6 +57,10 @@ class Track:
     covariance: np.ndarray
     class_probs: dict[str, float]
     confidence: float
+    """sigmoid of the track's existence evidence: its LLR (capped at `lifecycle.score_cap`) plus
+    its detections' score log-odds, decayed each scan by `lifecycle.score_evidence_survival`
+    (IPDA's survival probability), so that it ranks tracks by recent, confident support. Not
+    yet a calibrated probability (issue 14)."""
     age: int
     hits: int
     misses: int

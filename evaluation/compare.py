@@ -430,6 +430,7 @@ def run(args: argparse.Namespace) -> int:
              n_frames=per_mode["single"].n_frames, headline_radius=cfg.headline_radius,
              region_applied=region_applied, bootstrap=args.bootstrap, logs=per_log,
              fusion_config=str(fusion_path), detector_precision=detector.precision,
+             tracker=tracker_cfg.model_dump(mode="json"),
              differences=bootstrap_differences(per_mode, "single", cfg.headline_radius,
                                                args.bootstrap),
              mot={mode: {f"{r:g}": mot_summary(runs, mode, r) for r in MOT_RADII}

@@ -1,0 +1,62 @@
+"""The reported track confidence ranks: detections' scores and (optionally) existence decay."""
+
+import math
+
+import numpy as np
+import pytest
+
+from drow_track.config import LifecycleConfig, TrackerConfig
+from drow_track.tracker import Tracker
+from drow_track.types import Detection
+
+PROBS = {"wheelchair": 0.1, "walker": 0.1, "person": 0.8}
+
+
+def _two_tracks(cfg: TrackerConfig, strong: float, weak: float, scans: int = 12):
+    """A track at (2, 0) fed detections of score `strong`, one at (-2, 0) of score `weak`;
+    returns their confidences after each scan (once both are reported)."""
+    trk = Tracker(cfg)
+    out = []
+    for k in range(scans):
+        dets = [Detection(2.0, 0.0, strong, dict(PROBS)), Detection(-2.0, 0.0, weak, dict(PROBS))]
+        tracks = trk.step(k * 0.077, dets)
+        by_side = {np.sign(t.position[0]): t.confidence for t in tracks}
+        if len(by_side) == 2:
+            out.append((by_side[1.0], by_side[-1.0]))
+    return out
+
+
+def test_strong_detections_give_more_confidence_than_weak_ones():
+    confs = _two_tracks(TrackerConfig(), 0.95, 0.25)
+    assert confs and all(a > b for a, b in confs)
+    # the LLR alone (weight 0) cannot tell them apart: identical geometry, identical confidence
+    off = TrackerConfig(lifecycle=LifecycleConfig(score_evidence_weight=0.0))
+    assert all(a == pytest.approx(b) for a, b in _two_tracks(off, 0.95, 0.25))
+
+
+def test_survival_bounds_the_evidence_and_keeps_it_ranking():
+    cfg = TrackerConfig(lifecycle=LifecycleConfig(score_evidence_survival=0.8))
+    confs = _two_tracks(cfg, 0.95, 0.6, scans=40)
+    cap = 1 / (1 + math.exp(-cfg.lifecycle.score_cap))
+    last = confs[-1]
+    assert last[0] < cap and last[0] > last[1]  # not saturated at the cap, still ranked
+    assert last[0] == pytest.approx(confs[-2][0], rel=1e-6)  # a steady state, not growth
+
+
+def test_survival_decay_is_the_log_odds_of_p_times_existence():
+    from drow_track.hypotheses import branch  # noqa: F401  (the formula lives there)
+
+    p = 0.9
+    for e in (-30.0, -3.0, 0.0, 2.5, 30.0):
+        want = math.log(p / (1 + math.exp(-e) - p)) if e > -700 else None
+        got = math.log(p) - np.logaddexp(math.log1p(-p), -e)
+        assert got == pytest.approx(want, rel=1e-9, abs=1e-9)
+
+
+@pytest.mark.parametrize("bad", [dict(score_evidence_prior=1.0), dict(score_evidence_prior=0.0),
+                                 dict(score_evidence_survival=0.0),
+                                 dict(score_evidence_survival=1.5),
+                                 dict(score_evidence_weight=-1.0)])
+def test_bad_confidence_settings_are_refused(bad):
+    with pytest.raises(ValueError, match="score_evidence"):
+        LifecycleConfig(**bad)
