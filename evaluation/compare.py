@@ -51,6 +51,7 @@ from drow_detect.data.sources import mcap_folder
 from drow_detect.outputs import check_output_folder, one_line, os_error
 from drow_detect.poses import Pose, relative
 from drow_track.types import Track
+from evaluation.calibrate import plot_reliability, reliability
 from evaluation.config import EvaluationConfig, load_evaluation_config
 from evaluation.frames import (AnnotatedFrame, DetArrays, EvalDataError, EvalFrames,
                                annotated_classes, is_mcap, mcap_frames, pooled, read_region,
@@ -299,6 +300,12 @@ def report_markdown(m: dict, radius: float, plots: Mapping[str, str]) -> str:
     for lg in m["logs"]:
         lines.append(f"| {lg['log']} | {lg['n_frames']} | " + " | ".join(
             _fmt(lg[mo]) for mo in MODES) + f" | {lg['missing']} |")
+    rel = m.get("reliability", {})
+    if rel:
+        lines += ["", f"Calibration at {radius:g} m (a detection or track is right when it "
+                  "matches a labelled object): expected calibration error " + ", ".join(
+                      f"`{mo}` {r['ece']:.3f}" for mo, r in rel.items()) + "; a track's "
+                  "confidence is not yet a calibrated probability."]
     mot = m.get("mot", {})
     if any(v is not None for per in mot.values() for v in per.values()):
         cols = ("mota", "motp", "idf1", "hota", "deta", "assa", "num_switches",
@@ -412,6 +419,7 @@ def run(args: argparse.Namespace) -> int:
     wanted = tuple(c for c in cfg.classes if c in detector.classes)
     classes = annotated_classes([f for r in runs for f in r.frames], wanted)
     per_mode: dict[str, EvaluationResult] = {}
+    pooled_frames: dict[str, EvalFrames] = {}
     per_log: list[dict] = [{"log": str(r.path), "n_frames": len(r.frames), "missing": r.missing,
                             "pipeline": r.counters} for r in runs]
     region_applied = False
@@ -423,7 +431,8 @@ def run(args: argparse.Namespace) -> int:
             parts.append(ef)
             res = evaluate(ef, cfg)
             row[mode] = average_precision(res.curves[AGNOSTIC][cfg.headline_radius])
-        per_mode[mode] = evaluate(pooled(parts), cfg)
+        pooled_frames[mode] = pooled(parts)
+        per_mode[mode] = evaluate(pooled_frames[mode], cfg)
     source = str(model) if model else "default model"
     m: dict = {mode: metrics(res, str(args.data), source) for mode, res in per_mode.items()}
     m.update(data=str(args.data), model=source, classes=list(classes),
@@ -434,12 +443,16 @@ def run(args: argparse.Namespace) -> int:
              differences=bootstrap_differences(per_mode, "single", cfg.headline_radius,
                                                args.bootstrap),
              mot={mode: {f"{r:g}": mot_summary(runs, mode, r) for r in MOT_RADII}
-                  for mode in MOT_MODES})
+                  for mode in MOT_MODES},
+             reliability={mode: reliability(f, cfg.headline_radius)
+                          for mode, f in pooled_frames.items()})
     args.out.mkdir(parents=True, exist_ok=True)
     plots = {}
     if not args.no_plots:
         plots["PR curves"] = plot_compare(per_mode, cfg.headline_radius,
                                           args.out / "pr_compare.png").name
+        plots["Reliability of the scores and track confidences"] = plot_reliability(
+            args.out / "reliability.png", m["reliability"]).name
     (args.out / "metrics.json").write_text(json.dumps(m, indent=2, allow_nan=False) + "\n")
     (args.out / "report.md").write_text(report_markdown(m, cfg.headline_radius, plots))
     if not args.quiet:

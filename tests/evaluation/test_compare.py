@@ -102,6 +102,11 @@ def test_compare_scores_three_modes_on_every_scan(sim_log, tmp_path):
         assert 0 < at5["motp"] <= 0.5 and at75["motp"] <= 0.75
         assert at75["mota"] >= at5["mota"] and at75["idf1"] >= at5["idf1"]  # looser radius
     assert "MOT (object identities" in (out / "report.md").read_text()
+    for mode in ("single", "tracked", "tracked_gnn"):
+        rel = m["reliability"][mode]
+        assert 0 <= rel["ece"] <= 1 and rel["n_detections"] == m[mode]["radius_0.5"][
+            "agnostic"]["n_det"]
+    assert (out / "reliability.png").is_file()
     # the DROW protocol's annotated share only
     ann = tmp_path / "ann"
     assert main(["--data", str(sim_log), "--out", str(ann), "--bootstrap", "0",

@@ -1,0 +1,44 @@
+"""drow-eval static-tracks: confirmed tracks that never move, per minute."""
+
+import json
+
+import pytest
+
+from evaluation.cli import main
+from evaluation.static_tracks import static_tracks
+
+
+def _rec(stamp, tracks):
+    return {"seq": 0, "stamp": stamp, "frame_id": "odom", "tracks": [
+        {"id": i, "x": x, "y": y, "status": st, "class": c} for i, x, y, st, c in tracks]}
+
+
+RECORDS = [  # 60 s: track 1 sits still (jitter 0.1 m), 2 walks away, 3 tentative only
+    _rec(0.0, [(1, 1.0, 1.0, "confirmed", "person"), (2, 0.0, 0.0, "confirmed", "person"),
+               (3, 5.0, 5.0, "tentative", "walker")]),
+    _rec(30.0, [(1, 1.1, 1.0, "coasting", "walker"), (2, 0.2, 0.0, "confirmed", "person")]),
+    _rec(60.0, [(1, 1.0, 0.9, "confirmed", "walker"), (2, 0.5, 0.0, "confirmed", "person")]),
+]
+
+
+def test_a_track_that_never_moves_is_static_and_counted_per_minute():
+    r = static_tracks(RECORDS, 0.3)
+    assert (r.tracks, r.static, r.duration_s) == (2, 1, 60.0)
+    assert r.static_per_min == pytest.approx(1.0)
+    assert r.by_class == {"walker": 1}            # its last reported class
+    assert static_tracks(RECORDS, 0.6).static == 2  # track 2 moved 0.5 m
+    with pytest.raises(ValueError, match="max_move_m"):
+        static_tracks(RECORDS, 0.0)
+
+
+def test_the_command_reads_a_tracks_file_and_writes_json(tmp_path, capsys):
+    f = tmp_path / "t.jsonl"
+    f.write_text("".join(json.dumps(r) + "\n" for r in RECORDS))
+    out = tmp_path / "s.json"
+    assert main(["static-tracks", "--tracks", str(f), "--out", str(out)]) == 0
+    assert json.loads(out.read_text())["static_tracks_per_min"] == pytest.approx(1.0)
+    assert "1 of 2 confirmed tracks" in capsys.readouterr().out
+    assert main(["static-tracks", "--tracks", str(f), "--out", str(f)]) == 2  # its input
+    f.write_text("{not json\n")
+    assert main(["static-tracks", "--tracks", str(f)]) == 2
+    assert "t.jsonl:1" in capsys.readouterr().err
