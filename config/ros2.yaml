@@ -1,0 +1,16 @@
+# drow-node (fusion/ros_node.py): drow-node --ros-args --params-file config/ros2.yaml
+# The defaults declared in fusion/ros_node.py (PARAMETERS) equal this file.
+drow_node:
+  ros__parameters:
+    use_sim_time: false            # true: the node's clock is /clock (drow-play --clock, a simulator)
+    fusion_config: ""              # pipeline YAML for the rest (footprint, deskew, object radii); "" = config/fusion.yaml
+    laser_topics: ["/scan"]        # sensor_msgs/LaserScan topics, one per laser (sensor-data QoS)
+    laser_mounts: [0.0, 0.0, 0.0]  # x, y (m), yaw (rad) of each laser in the base frame, 3 per laser (no TF: tf2_msgs has no wheel)
+    odometry_source: odometry      # odometry (nav_msgs/Odometry) | stationary (odom = base)
+    odometry_topic: /odom          # the nav_msgs/Odometry topic
+    odom_frame: odom               # the fixed frame of the tracks
+    model: ""                      # detector checkpoint; "" = the shipped default
+    tracker_config: ""             # tracker YAML; "" = config/tracker.yaml
+    precision: auto                # detector arithmetic: auto | float32 | bfloat16
+    reorder_window_s: 0.1          # hold scans this long (stamp time) so interleaved lasers reach the tracker in order
+    diagnostics_period_s: 1.0      # /diagnostics period (node clock)
