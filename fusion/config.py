@@ -96,9 +96,10 @@ class FusionConfig(FrozenConfig):
     (scan stamp + beam index * LaserScan.time_increment), not at the scan's stamp: a robot
     turning at 0.8 rad/s sweeps a 30 ms scan 1.4 degrees, 12 cm at 5 m."""
     reorder_window_s: float = Field(0.1, ge=0)
-    """Scans are held this long (in stamp time) so that interleaved lasers reach the tracker in
-    stamp order; a scan older than what was already tracked is dropped and counted. The wait
-    counts in the latency."""
+    """Scans are held at most this long (in stamp time) so that interleaved lasers reach the
+    tracker in stamp order; a held scan goes on at once when every other laser has delivered a
+    later one (one laser alone never waits). A scan older than what was already tracked is
+    dropped and counted. The wait counts in the latency."""
 
     @field_validator("object_radius_m")
     @classmethod

@@ -107,6 +107,10 @@ class Pipeline:
         self._pending: list[tuple[float, int, str, Scan, list[LaserDetection] | None]] = []
         self._order = itertools.count()
         self._newest = -math.inf
+        # per laser, its newest stamp so far (configured lasers not heard from yet: -inf): a held
+        # scan goes on as soon as every other laser is past it (each laser's own scans come in
+        # stamp order), else after `reorder_window_s`; one laser alone never waits
+        self._latest: dict[str, float] = {laser.topic: -math.inf for laser in self.config.lasers}
         self._tracks: list[Track] = []
 
     # -- inputs -----------------------------------------------------------------------------
@@ -133,6 +137,7 @@ class Pipeline:
         tracker over the same detector output); the detector is not run then."""
         self.counters["scans"] += 1
         heapq.heappush(self._pending, (scan.stamp, next(self._order), topic, scan, detections))
+        self._latest[topic] = max(self._latest.get(topic, -math.inf), scan.stamp)
         self._newest = max(self._newest, scan.stamp)
         return self._release(final=False)
 
@@ -158,10 +163,12 @@ class Pipeline:
         out = []
         window = self.config.reorder_window_s
         while self._pending:
-            stamp = self._pending[0][0]
+            stamp, _, held, _, _ = self._pending[0]
             if not final:
-                if stamp > self._newest - window:
-                    break  # interleaved lasers may still deliver an earlier scan
+                others = [t for t in self._latest if t != held]
+                caught_up = all(self._latest[t] >= stamp for t in others)
+                if not caught_up and stamp > self._newest - window:
+                    break  # another laser may still deliver an earlier scan
                 if (not self.stationary and not self.odom.ready_for(stamp)
                         and stamp > self._newest - window - self.config.odometry.max_gap_s):
                     break  # its odometry may still come (waits at most max_gap_s of scans)

@@ -159,3 +159,21 @@ def test_a_nan_odometry_message_is_counted_not_fatal(detector):
 def test_a_radius_for_every_tracked_class_is_needed(detector):
     with pytest.raises(ValueError, match=r"object_radius_m lacks .*'walker'"):
         Pipeline(_config(object_radius_m={"person": 0.3, "wheelchair": 0.6}), detector=detector)
+
+
+def test_one_laser_never_waits_and_two_wait_only_for_each_other(detector):
+    """The reorder window is a bound: a scan goes on as soon as no earlier one can come."""
+    cfg = FusionConfig(lasers=(LaserConfig(topic="/front", mount=FRONT),),
+                       odometry=OdometryConfig(source="stationary"), reorder_window_s=0.5)
+    one = Pipeline(cfg, detector=detector)
+    for k in range(3):  # processed by the call that gives it: no latency from the window
+        (res,) = one.scan("/front", laser_scan(k * PERIOD, FRONT, "front", k))
+        assert res.scan.seq == k
+    two = Pipeline(_config(reorder_window_s=0.5, odometry=OdometryConfig(source="stationary")),
+                   detector=detector)
+    assert two.scan("/front", laser_scan(0.00, FRONT, "front", 0)) == []  # /back unheard: waits
+    (r0,) = two.scan("/back", laser_scan(0.04, BACK, "back", 1))  # /back past 0.00: it goes on
+    assert r0.scan.stamp == 0.00
+    (r1,) = two.scan("/front", laser_scan(0.08, FRONT, "front", 2))  # /front past 0.04
+    assert r1.scan.stamp == 0.04
+    assert [r.scan.stamp for r in two.flush()] == [0.08]
