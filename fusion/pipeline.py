@@ -9,7 +9,8 @@ pose interpolated at the scan's stamp), and one tracker takes every laser's dete
 order, with the laser's position for occlusion-aware P_D, its field of view (a track another
 laser sees is not missed by this one) and its topic as the tracker's source.
 
-Nothing is guessed: a scan whose laser has no mount, whose frame changed, with no odometry at
+Nothing is guessed: a scan whose laser has no mount, whose frame or beam geometry changed
+(beam count, first angle, increment), with no odometry at
 its stamp (late, stopped, a gap), older than what was already tracked, repeating its laser's
 last stamp, or that the detector refuses (beam count, geometry) is dropped, counted in
 `counters` under a named key and logged (the first few of each kind as warnings). An
@@ -104,6 +105,7 @@ class Pipeline:
         self._histories: dict[str, ScanHistory] = {}
         self._frames: dict[str, str] = {}
         self._standing_ref: dict[str, Scan] = {}
+        self._geometry: dict[str, Scan] = {}  # per laser its first scan: the geometry it keeps
         self._pending: list[tuple[float, int, str, Scan, list[LaserDetection] | None]] = []
         self._order = itertools.count()
         self._newest = -math.inf
@@ -191,6 +193,15 @@ class Pipeline:
         if scan.frame_id != frame:
             self.drop("frame_changed", f"{where}: frame '{scan.frame_id}', this laser's scans "
                                         f"were in '{frame}'; dropped")
+            return None
+        first = self._geometry.setdefault(topic, scan)
+        if not first.same_geometry(scan):
+            kind = "beam_count_changed" if first.n_beams != scan.n_beams else "geometry_changed"
+            self.drop(kind, f"{where}: {scan.n_beams} beams from {scan.angle_min:.4f} rad by "
+                            f"{scan.angle_increment:.6f}, this laser's first scan had "
+                            f"{first.n_beams} from {first.angle_min:.4f} by "
+                            f"{first.angle_increment:.6f} (a reconfigured or faulty driver); "
+                            f"dropped")
             return None
         mount = self.mounts.get(topic)
         if mount is None:

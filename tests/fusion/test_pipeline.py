@@ -177,3 +177,17 @@ def test_one_laser_never_waits_and_two_wait_only_for_each_other(detector):
     (r1,) = two.scan("/front", laser_scan(0.08, FRONT, "front", 2))  # /front past 0.04
     assert r1.scan.stamp == 0.04
     assert [r.scan.stamp for r in two.flush()] == [0.08]
+
+
+def test_a_laser_whose_geometry_changes_is_refused_by_name(detector, caplog):
+    pipe = Pipeline(_config(odometry=OdometryConfig(source="stationary"), reorder_window_s=0.0),
+                    detector=detector)
+    first = laser_scan(0.1, FRONT, "front", 0)
+    assert len(pipe.scan("/front", first)) == 1
+    fewer = first.replace(ranges=first.ranges[:400], stamp=0.2)
+    turned = first.replace(angle_min=first.angle_min + 0.1, stamp=0.3)
+    with caplog.at_level(logging.WARNING):
+        assert pipe.scan("/front", fewer) == [] and pipe.scan("/front", turned) == []
+    assert pipe.counters["beam_count_changed"] == 1 and pipe.counters["geometry_changed"] == 1
+    assert "400 beams" in caplog.text and "first scan had 450" in caplog.text
+    assert len(pipe.scan("/front", first.replace(stamp=0.4))) == 1  # its own geometry goes on
