@@ -17,7 +17,8 @@ from tqdm import tqdm
 
 import numpy as np
 
-from drow_detect.cli_options import add_temporal_arguments, apply_temporal_arguments
+from drow_detect.cli_options import (add_temporal_arguments, apply_temporal_arguments,
+                                      at_least_one)
 from drow_detect.config import DetectorConfig
 from drow_detect.data.drow_dataset import CSV_SUFFIX, read_recording, read_split
 from drow_detect.data.ground_truth import Annotations
@@ -55,17 +56,6 @@ def iter_scans(path: Path, topic: str | None, config: DetectorConfig | None = No
             yield scan, rec.annotations.get(scan.seq), None  # type: ignore[arg-type]
 
 
-def _at_least_one(text: str) -> int:
-    """argparse type: an integer >= 1 (a count of scans)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
-
-
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="drow-detect", description=__doc__)
     p.add_argument("input", type=Path, help="DROW split folder, <stem>.bag.csv, or .mcap log")
@@ -74,11 +64,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--topic", help="LaserScan topic of an MCAP log (needed if it has several)")
     add_temporal_arguments(p)
     p.add_argument("--device", default="cpu", help="cpu (default) or cuda")
-    p.add_argument("--batch", type=_at_least_one, default=8, help="scans per network call")
+    p.add_argument("--batch", type=at_least_one, default=8, help="scans per network call")
     p.add_argument("--plot", type=Path, metavar="DIR", help="write PNGs of scans here")
-    p.add_argument("--plot-every", type=_at_least_one, default=100, metavar="N",
+    p.add_argument("--plot-every", type=at_least_one, default=100, metavar="N",
                    help="with --plot: draw every N-th scan and every annotated one (default 100)")
-    p.add_argument("--max-scans", type=_at_least_one, help="stop after this many scans")
+    p.add_argument("--max-scans", type=at_least_one, help="stop after this many scans")
     p.add_argument("--all", action="store_true",
                    help="write every detection, also those below their class's operating "
                         "threshold (calibration.thresholds); for PR curves and trackers")

@@ -113,6 +113,14 @@ def hypothesise(
     return PairUpdates(leaf, det, x, P, mu, gain, index)
 
 
+def survived(evidence: np.ndarray, p_survive: float) -> np.ndarray:
+    """Existence log-odds after one scan in which an existing object survives with probability
+    `p_survive` (IPDA's prediction r -> p r): logit(p * sigmoid(e)), computed stably."""
+    if p_survive >= 1.0:
+        return evidence
+    return math.log(p_survive) - np.logaddexp(math.log1p(-p_survive), -np.asarray(evidence))
+
+
 def branch(
     pred: Leaves,
     parent: np.ndarray,
@@ -146,10 +154,7 @@ def branch(
     if amp is not None:
         shown[hit] += amp[det[hit]]
     lc = cfg.lifecycle
-    ev = out.evidence
-    if lc.score_evidence_survival < 1.0:  # existence survives a scan with this probability
-        ev = (math.log(lc.score_evidence_survival)
-              - np.logaddexp(math.log1p(-lc.score_evidence_survival), -ev))
+    ev = survived(out.evidence, lc.score_evidence_survival)
     out.evidence = np.minimum(ev + shown, lc.score_cap)
     out.max_score = np.maximum(out.max_score, out.score)
     out.hits = out.hits + hit

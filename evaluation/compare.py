@@ -44,12 +44,12 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from drow_detect.data.ground_truth import Annotations, GtFrame
+from drow_detect.data.ground_truth import CLASSES, Annotations, GtFrame
 from drow_detect.data.mcap_io import McapLog
 from drow_detect.data.ros_convert import GT_OBJECTS_TOPIC
 from drow_detect.data.sources import mcap_folder
 from drow_detect.outputs import check_output_folder, one_line, os_error
-from drow_detect.poses import Pose, relative
+from drow_detect.poses import Pose
 from drow_track.types import Track
 from evaluation.calibrate import plot_reliability, reliability
 from evaluation.config import EvaluationConfig, load_evaluation_config
@@ -80,20 +80,26 @@ class LogRun:
     mot: dict[str, list[MotFrame]]  # per tracked mode: the scans with object identities
 
 
+def _in_laser(tracks: Sequence[Track], laser_pose: Pose) -> tuple[np.ndarray, np.ndarray]:
+    """Tracks' positions and velocities (N, 2) each, from odom into the laser frame at
+    `laser_pose` (velocities turned into the laser's axes)."""
+    pos = np.array([t.position for t in tracks], dtype=np.float64).reshape(-1, 2)
+    vel = np.array([t.velocity for t in tracks], dtype=np.float64).reshape(-1, 2)
+    c, s = math.cos(laser_pose[2]), math.sin(laser_pose[2])
+    rot = np.array([[c, s], [-s, c]])  # R(-phi)
+    return (pos - np.array(laser_pose[:2])) @ rot.T, vel @ rot.T
+
+
 def tracks_in_laser(tracks: Sequence[Track], laser_pose: Pose) -> DetArrays:
     """Tracks (odom) as detections in the laser frame at `laser_pose`: score = confidence,
-    class = most probable class, probs = the class belief (so a class's score is confidence
-    times belief, as `EvalFrames` forms it)."""
+    class = most probable class, probs = the class belief over `CLASSES` (so a class's score
+    is confidence times belief, as `EvalFrames` forms it)."""
     if not tracks:
         return DetArrays.empty()
-
-    class _AsDetection:  # the fields DetArrays.from_detections reads
-        def __init__(self, t: Track) -> None:
-            x, y, _ = relative(laser_pose, (float(t.position[0]), float(t.position[1]), 0.0))
-            self.x, self.y, self.score = x, y, float(t.confidence)
-            self.cls, self.probs = t.class_name, dict(t.class_probs)
-
-    return DetArrays.from_detections([_AsDetection(t) for t in tracks])
+    xy, _ = _in_laser(tracks, laser_pose)
+    probs = np.array([[float(t.class_probs.get(c, 0.0)) for c in CLASSES] for t in tracks])
+    return DetArrays(xy, np.array([float(t.confidence) for t in tracks]),
+                     tuple(t.class_name for t in tracks), probs)
 
 
 def _pipeline(log_path: Path, fusion_cfg, detector, tracker_cfg, known=None, progress=None):
@@ -139,8 +145,8 @@ def run_log(log_path: Path, fusion_cfg, detector, tracker_cfg, tolerance: float,
     """One log: the MHT pipeline run, the GNN run on the same detections, joined to the
     scored frames (`scored_frames`) by (laser frame, stamp within `tolerance`)."""
     frames, gts = scored_frames(log_path, annotated_only)
-    n_scans = sum(i.count or 0 for t, i in McapLog(log_path).topics().items()
-                  if t in McapLog(log_path).scan_topics())
+    mcap = McapLog(log_path)
+    n_scans = sum(mcap.topics()[t].count or 0 for t in mcap.scan_topics())
     runs, counters = {}, {}
     known: dict[tuple[str, float], list] = {}
     for mode, cfg in (("tracked", tracker_cfg), ("tracked_gnn", tracker_cfg.gnn())):
@@ -185,12 +191,9 @@ def mot_frame(stamp: float, gt: GtFrame, tracks: Sequence[Track], laser_pose: Po
     published tracks (velocities turned into the laser's axes, as the ground truth gives the
     objects' odom velocities), both restricted to the evaluation region where there is one."""
     objs = [TruthObject(o.id, o.x, o.y, o.vx, o.vy, o.cls) for o in gt.objects]
-    c, s = math.cos(laser_pose[2]), math.sin(laser_pose[2])
-    trks = []
-    for t in tracks:
-        x, y, _ = relative(laser_pose, (float(t.position[0]), float(t.position[1]), 0.0))
-        vx, vy = float(t.velocity[0]), float(t.velocity[1])
-        trks.append(ReportedTrack(t.id, x, y, c * vx + s * vy, -s * vx + c * vy, t.class_name))
+    xy, v = _in_laser(tracks, laser_pose)
+    trks = [ReportedTrack(t.id, float(p[0]), float(p[1]), float(w[0]), float(w[1]),
+                          t.class_name) for t, p, w in zip(tracks, xy, v)]
     if region is not None:
         keep_o = region_keep(region, np.array([[o.x, o.y] for o in objs]).reshape(-1, 2))
         keep_t = region_keep(region, np.array([[t.x, t.y] for t in trks]).reshape(-1, 2))

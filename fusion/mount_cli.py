@@ -27,36 +27,10 @@ from tqdm import tqdm
 
 from drow_detect.data.mcap_io import McapLog
 from drow_detect.outputs import one_line, os_error
+from drow_detect.cli_options import at_least_one, finite_number, positive_number
 from drow_detect.poses import Pose
 from fusion.mount_estimate import (MatchParams, MountEstimate, PairSelection, estimate_mount,
                                    pair_scans, read_log)
-
-
-def _at_least_one(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
-
-
-def _finite(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
-    return value
-
-
-def _positive(text: str) -> float:
-    value = _finite(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"must be positive, got {text!r}")
-    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -67,17 +41,17 @@ def build_parser() -> argparse.ArgumentParser:
                    help="LaserScan topic of the laser whose mount is known (or taken as base)")
     p.add_argument("--laser", required=True, metavar="TOPIC",
                    help="LaserScan topic of the laser whose mount is estimated")
-    p.add_argument("--reference-mount", type=_finite, nargs=3, metavar=("X", "Y", "YAW"),
+    p.add_argument("--reference-mount", type=finite_number, nargs=3, metavar=("X", "Y", "YAW"),
                    default=None, help="the reference laser in the base frame (m, m, rad); "
                                       "default 0 0 0: the base frame is the reference laser's")
-    p.add_argument("--guess", type=_finite, nargs=3, metavar=("X", "Y", "YAW"),
+    p.add_argument("--guess", type=finite_number, nargs=3, metavar=("X", "Y", "YAW"),
                    default=(0.0, 0.0, 0.0),
                    help="rough pose of the laser in the reference laser's frame (m, m, rad); "
                         "yaw is searched over 360 deg, translation within --search-radius "
                         "of it (default 0 0 0)")
-    p.add_argument("--pairs", type=_at_least_one, default=60, metavar="N",
+    p.add_argument("--pairs", type=at_least_one, default=60, metavar="N",
                    help="pairs of scans matched, spread over the log (default 60)")
-    p.add_argument("--search-radius", type=_positive, default=MatchParams.search_radius_m,
+    p.add_argument("--search-radius", type=positive_number, default=MatchParams.search_radius_m,
                    metavar="M", help="translations searched around the guess's (default "
                                      f"{MatchParams.search_radius_m:g} m)")
     p.add_argument("--odom-topic", default=None,

@@ -308,14 +308,16 @@ class Pipeline:
             return transform_points(pose, xy)
         frac = np.clip(scan.beam_index(np.arctan2(xy[:, 1], xy[:, 0])) / (scan.n_beams - 1),
                        0.0, 1.0)
-        turn = math.remainder(last[2] - first[2], 2 * math.pi)
-        mount = self.mounts[topic]
-        out = np.empty_like(xy)
-        for k, f in enumerate(frac):
-            base = (first[0] + f * (last[0] - first[0]), first[1] + f * (last[1] - first[1]),
-                    first[2] + f * turn)
-            out[k] = transform_points(compose(base, mount), xy[k])[0]
-        return out
+        # per detection the base pose at its beam's time, then base <- laser <- detection
+        bx = first[0] + frac * (last[0] - first[0])
+        by = first[1] + frac * (last[1] - first[1])
+        bphi = first[2] + frac * math.remainder(last[2] - first[2], 2 * math.pi)
+        mx, my, myaw = self.mounts[topic]
+        c, s = np.cos(bphi), np.sin(bphi)
+        lx, ly = bx + c * mx - s * my, by + s * mx + c * my
+        cl, sl = np.cos(bphi + myaw), np.sin(bphi + myaw)
+        return np.stack([lx + cl * xy[:, 0] - sl * xy[:, 1],
+                         ly + sl * xy[:, 0] + cl * xy[:, 1]], axis=1)
 
     def _detect(self, topic: str, scan: Scan, pose: Pose) -> list[LaserDetection]:
         det = self.detector

@@ -44,13 +44,14 @@ def test_survival_bounds_the_evidence_and_keeps_it_ranking():
 
 
 def test_survival_decay_is_the_log_odds_of_p_times_existence():
-    from drow_track.hypotheses import branch  # noqa: F401  (the formula lives there)
+    from drow_track.hypotheses import survived
 
     p = 0.9
-    for e in (-30.0, -3.0, 0.0, 2.5, 30.0):
-        want = math.log(p / (1 + math.exp(-e) - p)) if e > -700 else None
-        got = math.log(p) - np.logaddexp(math.log1p(-p), -e)
-        assert got == pytest.approx(want, rel=1e-9, abs=1e-9)
+    e = np.array([-30.0, -3.0, 0.0, 2.5, 30.0])
+    r = 1 / (1 + np.exp(-e))                       # existence probability, then p * r
+    np.testing.assert_allclose(survived(e, p), np.log(p * r / (1 - p * r)), rtol=1e-9)
+    assert survived(np.array([800.0]), p)[0] == pytest.approx(math.log(p / (1 - p)))  # no overflow
+    np.testing.assert_array_equal(survived(e, 1.0), e)
 
 
 @pytest.mark.parametrize("bad", [dict(score_evidence_prior=1.0), dict(score_evidence_prior=0.0),

@@ -123,7 +123,9 @@ def test_compare_refuses_what_it_cannot_replay(sim_log, tmp_path, capsys):
     assert main(["--data", str(drow), "--out", str(tmp_path / "o")]) == 2
     assert "no MCAP logs" in capsys.readouterr().err
     assert main(["--data", str(sim_log), "--out", str(sim_log.parent)]) == 2
-    assert "error" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "drow-eval compare: error:" in err and str(sim_log.parent) in err
+    assert sim_log.is_file()  # the input is left as it was
 
 
 def test_mot_frames_hold_laser_frame_positions_velocities_and_the_region():
