@@ -17,12 +17,20 @@
 # and the lasers' geometry; a track-level false-positive check needs odometry this log lacks.
 # Keep this file out of training and tuning.
 #
+# Each laser sees the robot's own body at the ends of its fan (returns 0.12-0.53 m away that never
+# move while the walls do); the masks below are what `drow-self-mask` finds in this log:
+#   drow-self-mask ../shared/realdata/leigh_empty_room.mcap
+#     /left_scan 14 beams, /rear_scan 47, /right_scan 18 (2.5 / 8.1 / 2.8 % of their returns)
+# On /rear_scan that body was a third of the detector's false persons (0.77 of 2.46 per scan).
+#
 #   drow-run ../shared/realdata/leigh_empty_room.mcap --out out/empty.mcap \
 #            --config config/fusion_empty_room.yaml --plot out/empty.png
 
 lasers:
-  - {topic: /left_scan, mount: [0.0, 0.0, 0.0]}
-  - {topic: /right_scan, mount: [-0.3193, -0.3606, -1.523340]}
-  - {topic: /rear_scan, mount: [-0.9231, 0.5537, 2.350039]}
+  - {topic: /left_scan, mount: [0.0, 0.0, 0.0], mask_deg: [[-135.176, -130.254]]}
+  - {topic: /right_scan, mount: [-0.3193, -0.3606, -1.523340],
+     mask_deg: [[-135.176, -131.309], [132.363, 134.824]]}
+  - {topic: /rear_scan, mount: [-0.9231, 0.5537, 2.350039],
+     mask_deg: [[-135.176, -125.684], [127.793, 134.824]]}
 odometry:
   source: stationary

@@ -8,6 +8,11 @@ real than not") and at the model's operating thresholds (`calibration.thresholds
 where they were on top of the scans.
 
     drow-eval negatives --data LOG.mcap --out DIR [--model CKPT] [--topics T ...] [--threshold S]
+                        [--fusion-config config/fusion_X.yaml]
+
+With `--fusion-config`, each laser's returns of the robot's own body (its `mask_deg`, the
+config's `footprint`) are read as no return first, as `drow-run` and `drow-node` do with that
+config; the counts then say what the pipeline's detector sees. Without it: the raw scans.
 """
 
 from __future__ import annotations
@@ -26,17 +31,22 @@ from drow_detect.outputs import check_output_folder
 from drow_detect.data.mcap_io import McapLog
 from drow_detect.detection import Detection
 from drow_detect.detector import Detector
+from drow_detect.poses import Pose
+from fusion.config import load_fusion_config
+from fusion.self_mask import SelfMask
 
 log = logging.getLogger(__name__)
 
 
 def count_detections(detector: Detector, log_path: Path, topic: str, threshold: float,
-                     batch: int = 32, progress: bool = False
+                     batch: int = 32, progress: bool = False, self_mask: SelfMask | None = None,
+                     mount: Pose | None = None
                      ) -> tuple[dict, np.ndarray, list[tuple[float, float, str]]]:
     """(counts, points of the last scan, detections >= threshold as (x, y, class)) of one topic.
 
     counts: scans, and per class detections per scan at `threshold` and at the operating
-    thresholds, plus the score distribution's upper quantiles.
+    thresholds, plus the score distribution's upper quantiles, and the returns `self_mask`
+    (the robot's own body; `mount`: this laser's, for a footprint) read as no return.
     """
     if detector.temporal:
         raise ValueError("negatives counts single-scan models (a temporal model needs odometry)")
@@ -60,8 +70,12 @@ def count_detections(detector: Detector, log_path: Path, topic: str, threshold: 
         pending.clear()
 
     total = mlog.topics()[topic].count
+    masked = 0
     for scan in tqdm(mlog.scans(topic), total=total, desc=topic, unit="scan",
                      disable=not progress, leave=False):
+        if self_mask:
+            scan, n = self_mask.apply(topic, scan, mount)
+            masked += n
         pending.append(scan)
         last_points = scan.points()
         if len(pending) >= batch:
@@ -75,7 +89,8 @@ def count_detections(detector: Detector, log_path: Path, topic: str, threshold: 
               "per_scan_at_threshold": {c: at_t[c] / n_scans for c in detector.classes},
               "per_scan_at_operating": {c: at_op[c] / n_scans for c in detector.classes},
               "operating_thresholds": dict(detector.config.calibration.thresholds),
-              "score_quantiles_50_90_99": q}
+              "score_quantiles_50_90_99": q,
+              "self_masked_returns": masked}
     return counts, last_points, where
 
 
@@ -123,23 +138,32 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--topics", nargs="+", default=None,
                    help="LaserScan topics (default: every LaserScan topic of the log)")
     p.add_argument("--threshold", type=float, default=0.5, help="score threshold (default 0.5)")
+    p.add_argument("--fusion-config", type=Path, default=None, metavar="YAML",
+                   help="read the robot's own body (this pipeline config's mask_deg and "
+                        "footprint) as no return first, as drow-run does")
     p.add_argument("-q", "--quiet", action="store_true")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
                         format="%(name)s: %(message)s")
     try:
-        check_output_folder(args.out, [args.data, args.model])
+        check_output_folder(args.out, [args.data, args.model, args.fusion_config])
         detector = Detector.load(args.model)
+        fusion = load_fusion_config(args.fusion_config) if args.fusion_config else None
+        self_mask = SelfMask.from_config(fusion) if fusion else None
+        mounts = {laser.topic: laser.mount for laser in fusion.lasers} if fusion else {}
         topics = args.topics or McapLog(args.data).scan_topics()
         result, panels = {}, []
         for t in topics:
             counts, pts, where = count_detections(detector, args.data, t, args.threshold,
-                                                  progress=not args.quiet)
+                                                  progress=not args.quiet, self_mask=self_mask,
+                                                  mount=mounts.get(t))
             result[t] = counts
             panels.append((t, pts, where))
         args.out.mkdir(parents=True, exist_ok=True)
         summary = {"data": str(args.data), "model": str(args.model or "default model"),
-                   "threshold": args.threshold, "topics": result}
+                   "threshold": args.threshold,
+                   "fusion_config": str(args.fusion_config) if args.fusion_config else None,
+                   "topics": result}
         (args.out / "negatives.json").write_text(json.dumps(summary, indent=1))
         plot_negatives(args.out / "negatives.png", panels, args.threshold)
     except (ValueError, OSError, RuntimeError) as exc:

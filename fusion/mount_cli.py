@@ -61,7 +61,7 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _topic(name: str) -> str:
+def yaml_topic(name: str) -> str:
     """A topic as a YAML scalar: plain where that is safe, else double-quoted."""
     return name if re.fullmatch(r"[A-Za-z0-9_/][A-Za-z0-9_/.\-]*", name) else json.dumps(name)
 
@@ -92,9 +92,9 @@ def snippet(args: argparse.Namespace, argv: Sequence[str], est: MountEstimate,
         lines.append("# no --reference-mount: the base frame below is the reference laser's own")
     lines += [
         "# paste under `lasers:` (mount: x, y m; yaw rad, in the base frame)",
-        f"  - {{topic: {_topic(args.reference)}, mount: {_mount(est.reference_mount)}}}"
+        f"  - {{topic: {yaml_topic(args.reference)}, mount: {_mount(est.reference_mount)}}}"
         f"  # reference, as given",
-        f"  - {{topic: {_topic(args.laser)}, mount: {_mount(est.mount)}}}"
+        f"  - {{topic: {yaml_topic(args.laser)}, mount: {_mount(est.mount)}}}"
         f"  # estimated by drow-mount",
     ]
     return "\n".join(lines) + "\n"

@@ -29,7 +29,6 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
-from matplotlib.path import Path as MplPath
 
 from drow_detect.detection import Detection as LaserDetection
 from drow_detect.detector import Detector
@@ -43,6 +42,7 @@ from drow_track.tracker import Tracker
 from drow_track.types import Detection, FieldOfView, Track
 from fusion.config import FusionConfig
 from fusion.odometry_buffer import OdometryBuffer
+from fusion.self_mask import SelfMask
 
 log = logging.getLogger(__name__)
 
@@ -94,8 +94,7 @@ class Pipeline:
         for laser in self.config.lasers:
             if laser.mount is not None:
                 self.mounts[laser.topic] = laser.mount
-        self._masks = {laser.topic: laser.mask_deg for laser in self.config.lasers}
-        self._footprint = MplPath(self.config.footprint) if self.config.footprint else None
+        self.self_mask = SelfMask.from_config(self.config)
         self.stationary = (self.config.odometry.source == "stationary" if stationary is None
                            else stationary)
         o = self.config.odometry  # keep what a held scan may still need
@@ -270,25 +269,11 @@ class Pipeline:
                       f"give the log's odometry")
 
     def _self_masked(self, topic: str, scan: Scan) -> Scan:
-        """`scan` with the returns of the robot's own body read as no return: the laser's
-        `mask_deg` beams and the returns inside the `footprint` (counted)."""
-        intervals = self._masks.get(topic, ())
-        if not intervals and self._footprint is None:
-            return scan
-        valid = scan.valid
-        drop = np.zeros(scan.n_beams, dtype=bool)
-        if intervals:
-            deg = np.degrees(scan.angles)
-            for lo, hi in intervals:  # any angle convention: measured from `lo`, mod 360
-                drop |= np.mod(deg - lo, 360.0) <= hi - lo
-        if self._footprint is not None:
-            base = transform_points(self.mounts[topic], scan.points(only_valid=False))
-            drop |= self._footprint.contains_points(np.nan_to_num(base, nan=1e9))
-        drop &= valid
-        if not drop.any():
-            return scan
-        self.counters["self_masked_returns"] += int(drop.sum())
-        return scan.replace(ranges=np.where(drop, np.nan, scan.ranges))
+        """`scan` with the returns of the robot's own body read as no return (counted)."""
+        scan, n = self.self_mask.apply(topic, scan, self.mounts.get(topic))
+        if n:
+            self.counters["self_masked_returns"] += n
+        return scan
 
     def _to_odom(self, topic: str, scan: Scan, dets: list[LaserDetection], pose: Pose
                  ) -> np.ndarray:
