@@ -22,9 +22,18 @@ Where the log gives object identities (`/ground_truth/objects`), `mot` holds CLE
 HOTA and the rates of `evaluation.mot` for both trackers at 0.5 and 0.75 m, per contiguous
 segment (a gap over 1 s starts a new one) and pooled.
 
+Don't care: the objects a simulated log lists as in view but unlabelled (too few returns:
+occluded, far; `GtFrame.unlabelled`) take, each, one detection or track that no labelled object
+could have (`evaluation.dont_care`): neither right nor wrong. `strict` scores them as objects to
+find; both are reported, for PR and MOT. `by_kind` scores the objects a tracker should help
+with apart (`just_born`, `after_gap`, `sparse`, `other`: `evaluation.dont_care.object_kinds`),
+each with the others' objects as don't care.
+
 metrics.json holds the three blocks (each as `drow-eval` writes one) and the differences of
-AP, with a paired bootstrap over annotated scans (the same resample for both sides) giving a
-95 % interval for each difference. Why a scan may be missing on the pipeline side (its laser
+AP, with a paired block bootstrap over the scored scans (the same resample for both sides;
+blocks of `--block-scans` consecutive scans, as scans in a row are not independent) giving a
+95 % interval for each difference; `mot_differences` gives MOTA, IDF1 and ID switches of the
+MHT minus the one-hypothesis tracker with intervals from pieces of the logs resampled alike. Why a scan may be missing on the pipeline side (its laser
 has no mount, no odometry at its stamp) is counted: such scans are scored with no detections
 on every side alike.
 """
@@ -38,7 +47,7 @@ import math
 import sys
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -56,6 +65,7 @@ from evaluation.config import EvaluationConfig, load_evaluation_config
 from evaluation.frames import (AnnotatedFrame, DetArrays, EvalDataError, EvalFrames,
                                annotated_classes, is_mcap, mcap_frames, pooled, read_region,
                                region_keep)
+from evaluation.dont_care import KINDS, object_kinds, without_dont_care
 from evaluation.mot import MotFrame, ReportedTrack, TruthObject, pool, score_recording
 from evaluation.pr import AGNOSTIC, ModeMatches, average_precision, pr_curve
 from evaluation.report import EvaluationResult, evaluate, metrics, radius_key
@@ -78,6 +88,28 @@ class LogRun:
     counters: dict[str, dict[str, int]]  # per tracker run: the pipeline's counters
     missing: int  # annotated scans the pipeline did not process
     mot: dict[str, list[MotFrame]]  # per tracked mode: the scans with object identities
+    truth: list[GtFrame | None]  # per frame its full ground truth (None: annotations only)
+    kinds: list[dict[int, str]]  # per frame the kind of each labelled object (`object_kinds`)
+
+    def view(self, mode: str, radius: float, kind: str | None = None, strict: bool = False
+             ) -> tuple[list[AnnotatedFrame], list[DetArrays]]:
+        """Frames and `mode`'s detections as scored: with the unlabelled objects as don't care
+        (unless `strict`); with `kind`, only that kind's objects labelled, the others don't care
+        too."""
+        if strict and kind is None:
+            return self.frames, self.dets[mode]
+        frames, dets = [], []
+        for fr, det, gt, kinds in zip(self.frames, self.dets[mode], self.truth, self.kinds):
+            if gt is None:
+                frames.append(fr)
+                dets.append(det)
+                continue
+            labelled = [o for o in gt.objects if kind is None or kinds.get(o.id) == kind]
+            other = [o for o in gt.objects if kind is not None and kinds.get(o.id) != kind]
+            frames.append(fr if kind is None else
+                          replace(fr, annotations=Annotations.from_objects(fr.seq or 0, labelled)))
+            dets.append(without_dont_care(det, labelled, [*other, *gt.unlabelled], radius))
+        return frames, dets
 
 
 def _in_laser(tracks: Sequence[Track], laser_pose: Pose) -> tuple[np.ndarray, np.ndarray]:
@@ -182,15 +214,23 @@ def run_log(log_path: Path, fusion_cfg, detector, tracker_cfg, tolerance: float,
                            else tracks_in_laser(st.tracks, st.laser_pose))
             if gt is not None and st is not None:
                 mot[m].append(mot_frame(fr.stamp, gt, st.tracks, st.laser_pose, region))
-    return LogRun(log_path, frames, dets, counters, missing, mot)
+    kinds: list[dict[int, str]] = [{} for _ in frames]
+    for fid in {fr.frame_id for fr in frames}:  # one laser's scans at a time, in stamp order
+        idx = sorted((i for i, fr in enumerate(frames) if fr.frame_id == fid),
+                     key=lambda i: frames[i].stamp or 0.0)
+        for i, k in zip(idx, object_kinds([(frames[i].stamp or 0.0, gts[i]) for i in idx])):
+            kinds[i] = k
+    return LogRun(log_path, frames, dets, counters, missing, mot, gts, kinds)
 
 
 def mot_frame(stamp: float, gt: GtFrame, tracks: Sequence[Track], laser_pose: Pose,
               region=None) -> MotFrame:
     """One scan for MOT, in its laser frame: the labelled objects (ids, velocities) and the
     published tracks (velocities turned into the laser's axes, as the ground truth gives the
-    objects' odom velocities), both restricted to the evaluation region where there is one."""
-    objs = [TruthObject(o.id, o.x, o.y, o.vx, o.vy, o.cls) for o in gt.objects]
+    objects' odom velocities), both restricted to the evaluation region where there is one; the
+    unlabelled objects in view are don't care."""
+    objs = [TruthObject(o.id, o.x, o.y, o.vx, o.vy, o.cls) for o in gt.objects] + [
+        TruthObject(o.id, o.x, o.y, o.vx, o.vy, o.cls, dont_care=True) for o in gt.unlabelled]
     xy, v = _in_laser(tracks, laser_pose)
     trks = [ReportedTrack(t.id, float(p[0]), float(p[1]), float(w[0]), float(w[1]),
                           t.class_name) for t, p, w in zip(tracks, xy, v)]
@@ -202,13 +242,77 @@ def mot_frame(stamp: float, gt: GtFrame, tracks: Sequence[Track], laser_pose: Po
     return MotFrame(stamp, tuple(objs), tuple(trks))
 
 
-def mot_summary(runs: Sequence[LogRun], mode: str, radius: float) -> dict | None:
+def mot_summary(runs: Sequence[LogRun], mode: str, radius: float, strict: bool = False
+                ) -> dict | None:
     """MOT of `mode` at `radius` over every log with object identities, per contiguous segment
-    (a gap over 1 s starts a new one) and pooled; None where no log has identities."""
-    results = [score_recording(r.mot[mode], radius) for r in runs if r.mot.get(mode)]
+    (a gap over 1 s starts a new one) and pooled; None where no log has identities. `strict`:
+    the unlabelled objects count as objects to track."""
+    results = [score_recording(r.mot[mode], radius, strict=strict)
+               for r in runs if r.mot.get(mode)]
     if not results:
         return None
     return {k: (v if math.isfinite(v) else None) for k, v in pool(results).summary().items()}
+
+
+def mot_chunks(frames: Sequence[MotFrame], chunk_s: float) -> dict[int, list[MotFrame]]:
+    """`frames` cut into consecutive `chunk_s`-second pieces (key: the piece's index)."""
+    if not frames:
+        return {}
+    t0 = frames[0].stamp
+    out: dict[int, list[MotFrame]] = {}
+    for f in frames:
+        out.setdefault(int((f.stamp - t0) // chunk_s), []).append(f)
+    return out
+
+
+MOT_COUNTS = ("num_objects", "num_misses", "num_false_positives", "num_switches", "idtp",
+              "idfp", "idfn")
+
+
+def _mot_stats(c: np.ndarray) -> dict[str, float]:
+    """MOTA, IDF1 and switches from summed counts (rows as MOT_COUNTS)."""
+    gt, fn, fp, sw, idtp, idfp, idfn = c
+    return {"mota": 1.0 - (fn + fp + sw) / gt if gt else math.nan,
+            "idf1": 2 * idtp / (2 * idtp + idfp + idfn) if idtp + idfp + idfn else math.nan,
+            "num_switches": float(sw)}
+
+
+def mot_differences(runs: Sequence[LogRun], radius: float, n: int, chunk_s: float = 10.0,
+                    seed: int = 0, a: str = "tracked", b: str = "tracked_gnn") -> dict | None:
+    """MOTA, IDF1 and ID switches of `a` minus `b` at `radius`, with a 95 % interval from `n`
+    paired resamples of `chunk_s`-second pieces of the logs (the same pieces for both; each
+    piece scored on its own, so a piece is a block of correlated scans). `difference` is that of
+    the pieces pooled (the statistic the interval is about: identities and switches do not
+    carry across pieces), `difference_whole_logs` that of the MOT table. None without object
+    identities."""
+    keys, counts = [], {a: [], b: []}
+    for i, r in enumerate(runs):
+        ca, cb = mot_chunks(r.mot.get(a, []), chunk_s), mot_chunks(r.mot.get(b, []), chunk_s)
+        for k in sorted(ca.keys() & cb.keys()):
+            keys.append((i, k))
+            for mode, chunk in ((a, ca[k]), (b, cb[k])):
+                res = score_recording(chunk, radius)
+                counts[mode].append([getattr(res, c) for c in MOT_COUNTS])
+    if not keys:
+        return None
+    ma, mb = np.array(counts[a], dtype=np.float64), np.array(counts[b], dtype=np.float64)
+    full_a, full_b = (mot_summary(runs, m, radius) or {} for m in (a, b))
+    rng = np.random.default_rng(seed)
+    samples = [rng.integers(0, len(keys), len(keys)) for _ in range(n)]
+    out = {"chunk_s": chunk_s, "chunks": len(keys), "bootstrap_samples": n}
+    pieces_a, pieces_b = _mot_stats(ma.sum(0)), _mot_stats(mb.sum(0))
+    for name in ("mota", "idf1", "num_switches"):
+        diffs = [_mot_stats(ma[s].sum(0))[name] - _mot_stats(mb[s].sum(0))[name]
+                 for s in samples]
+        diffs = [d for d in diffs if math.isfinite(d)]
+        va, vb = full_a.get(name), full_b.get(name)
+        d = pieces_a[name] - pieces_b[name]
+        out[name] = {a: va, b: vb,
+                     "difference": d if math.isfinite(d) else None,
+                     "difference_whole_logs": None if va is None or vb is None else va - vb,
+                     "ci95": [float(x) for x in np.percentile(diffs, [2.5, 97.5])]
+                     if diffs else None}
+    return out
 
 
 # -- paired bootstrap of AP differences -----------------------------------------------------
@@ -231,19 +335,30 @@ def resampled_ap(mm: ModeMatches, radius: float, frames: np.ndarray) -> float | 
     return average_precision(pr_curve(mm.scores[rows], mm.gains[k][rows], n_gt))
 
 
+def block_resample(n_frames: int, block: int, rng: np.random.Generator) -> np.ndarray:
+    """A moving-block bootstrap resample of `n_frames` frame indices: blocks of `block`
+    consecutive frames (scans in a row are not independent: one missed person is missed on many
+    of them), from uniform starts, end to end, cut to `n_frames`."""
+    block = max(1, min(block, n_frames))
+    starts = rng.integers(0, n_frames - block + 1, -(-n_frames // block))
+    return (starts[:, None] + np.arange(block)).ravel()[:n_frames]
+
+
 def bootstrap_differences(results: Mapping[str, EvaluationResult], base: str, radius: float,
-                          n: int, seed: int = 0) -> dict[str, dict[str, dict]]:
-    """Per other mode and class (agnostic first): AP(mode) - AP(base) with a 95 % interval
-    from `n` paired resamples of the annotated frames (the same frames for both sides)."""
+                          n: int, seed: int = 0, block: int = 1,
+                          names: Sequence[str] | None = None) -> dict[str, dict[str, dict]]:
+    """Per other mode and class (agnostic first, or `names`): AP(mode) - AP(base) with a 95 %
+    interval from `n` paired block resamples (`block_resample`) of the scored frames (the same
+    frames for both sides)."""
     rng = np.random.default_rng(seed)
     n_frames = results[base].n_frames
-    samples = [rng.integers(0, n_frames, n_frames) for _ in range(n)]
+    samples = [block_resample(n_frames, block, rng) for _ in range(n)]
     out: dict[str, dict[str, dict]] = {}
     for mode, res in results.items():
         if mode == base:
             continue
         out[mode] = {}
-        for name in (AGNOSTIC, *res.classes):
+        for name in (names or (AGNOSTIC, *res.classes)):
             a, b = results[base].matches[name], res.matches[name]
             full_a = average_precision(a.curve(radius))
             full_b = average_precision(b.curve(radius))
@@ -287,17 +402,34 @@ def report_markdown(m: dict, radius: float, plots: Mapping[str, str]) -> str:
             r = m[mo][key][n]
             cells.append(f"{_fmt(r['ap'])} / {_fmt(r['peak_f1'])} / {_fmt(r['eer'])}")
         lines.append(f"| {n} | " + " | ".join(cells) + " |")
-    lines += ["", "AP differences against `single` (95 % paired bootstrap interval over "
-              f"annotated scans, {m['bootstrap']} resamples):", "",
+    lines += ["", "AP differences against `single` (95 % paired bootstrap interval, "
+              f"{m['bootstrap']} resamples of blocks of {m.get('block_scans', 1)} consecutive "
+              "scored scans):", "",
               "| class | tracked - single | tracked_gnn - single |", "|---|---|---|"]
     for n in names:
         cells = []
         for mo in ("tracked", "tracked_gnn"):
-            d = m["differences"][mo][n]
-            ci = d["ci95"]
-            cells.append(f"{_fmt(d['difference'])}" + (
-                f" [{ci[0]:+.3f}, {ci[1]:+.3f}]" if ci else ""))
+            cells.append(_diff(m["differences"][mo][n]))
         lines.append(f"| {n} | " + " | ".join(cells) + " |")
+    if m.get("strict"):
+        lines += ["", f"Unlabelled objects in view (too few returns to label: occluded, far) are "
+                  f"don't care above ({m.get('dont_care', 0)} object-scans): a detection or "
+                  "track on one is neither right nor wrong. Strict, they count as objects to "
+                  "find (AP):", "",
+                  "| class | " + " | ".join(MODES) + " |", "|---|" + "---|" * len(MODES)]
+        for n in names:
+            lines.append(f"| {n} | " + " | ".join(
+                _fmt(m["strict"][mo]["ap"].get(n)) for mo in MODES) + " |")
+    if m.get("by_kind"):
+        lines += ["", "By object (agnostic AP; each kind scored with the other kinds' objects "
+                  "as don't care; `just_born`: first labelled < 1 s ago, `after_gap`: labelled "
+                  "again < 1 s after scans where it was not, `sparse`: < 10 returns):", "",
+                  "| kind | objects | single | tracked | tracked - single | tracked_gnn - "
+                  "single |", "|---|---|---|---|---|---|"]
+        for kind, k in m["by_kind"].items():
+            t, g = k["tracked"][AGNOSTIC], k["tracked_gnn"][AGNOSTIC]
+            lines.append(f"| {kind} | {k['n_objects']} | {_fmt(t['ap_single'])} | "
+                         f"{_fmt(t['ap_tracked'])} | {_diff(t)} | {_diff(g)} |")
     lines += ["", "Per log (agnostic AP):", "", "| log | scans | single | tracked | tracked_gnn "
               "| annotated scans the pipeline dropped |", "|---|---|---|---|---|---|"]
     for lg in m["logs"]:
@@ -323,9 +455,39 @@ def report_markdown(m: dict, radius: float, plots: Mapping[str, str]) -> str:
                 if summ is not None:
                     lines.append(f"| {mode} | {rad} m | " + " | ".join(
                         _fmt(summ[c]) for c in cols) + " |")
+    strict_mot = m.get("mot_strict", {})
+    if any(v is not None for per in strict_mot.values() for v in per.values()):
+        lines += ["", "MOT strict (unlabelled objects as objects to track):", "",
+                  "| tracker | radius | mota | idf1 | num_switches |", "|---|---|---|---|---|"]
+        for mode, per in strict_mot.items():
+            for rad, summ in per.items():
+                if summ is not None:
+                    lines.append(f"| {mode} | {rad} m | {_fmt(summ['mota'])} | "
+                                 f"{_fmt(summ['idf1'])} | {_fmt(summ['num_switches'])} |")
+    diffs = {r: d for r, d in m.get("mot_differences", {}).items() if d}
+    if diffs:
+        some = next(iter(diffs.values()))
+        lines += ["", f"MHT against one hypothesis (`tracked` - `tracked_gnn`, each of "
+                  f"{some['chunks']} pieces of {some['chunk_s']:.0f} s scored on its own and "
+                  f"pooled, with the 95 % interval of {some['bootstrap_samples']} paired "
+                  "resamples of the pieces; in brackets after it the difference over the whole "
+                  "logs, as in the MOT table):", "",
+                  "| radius | MOTA | IDF1 | ID switches |", "|---|---|---|---|"]
+        for rad, d in diffs.items():
+            lines.append(f"| {rad} m | " + " | ".join(
+                f"{_diff(d[c])} ({_fmt(d[c]['difference_whole_logs'])})"
+                for c in ("mota", "idf1", "num_switches")) + " |")
     for name, path in plots.items():
         lines += ["", f"![{name}]({path})"]
     return "\n".join(lines) + "\n"
+
+
+def _diff(d: Mapping) -> str:
+    """A difference with its interval: '+0.043 [+0.035, +0.048]'."""
+    v, ci = d.get("difference"), d.get("ci95")
+    if v is None:
+        return "-"
+    return f"{v:+.3f}" + (f" [{ci[0]:+.3f}, {ci[1]:+.3f}]" if ci else "")
 
 
 def plot_compare(results: Mapping[str, EvaluationResult], radius: float, path: Path) -> Path:
@@ -376,7 +538,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="score only the annotated scans (the DROW protocol's 5 %%), not every "
                         "scan of a simulated log's full ground truth")
     p.add_argument("--bootstrap", type=int, default=200, metavar="N",
-                   help="paired bootstrap resamples for the AP differences (default 200)")
+                   help="paired bootstrap resamples for the AP, MOTA and IDF1 differences "
+                        "(default 200)")
+    p.add_argument("--block-scans", type=int, default=130, metavar="B",
+                   help="bootstrap blocks of B consecutive scored scans (default 130: 10 s at "
+                        "13 Hz; the MOT differences resample pieces of B / 13 seconds)")
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("-q", "--quiet", action="store_true")
     return p
@@ -408,6 +574,8 @@ def run(args: argparse.Namespace) -> int:
     logs = _logs(args.data)
     if args.bootstrap < 0:
         raise ValueError(f"--bootstrap must be >= 0, got {args.bootstrap}")
+    if args.block_scans < 1:
+        raise ValueError(f"--block-scans must be >= 1, got {args.block_scans}")
     cfg: EvaluationConfig = load_evaluation_config(args.config)
     fusion_cfg = load_fusion_config(args.fusion_config)
     model = args.model or fusion_cfg.model
@@ -421,34 +589,61 @@ def run(args: argparse.Namespace) -> int:
                     whole_scan=args.whole_scan) for p in logs]
     wanted = tuple(c for c in cfg.classes if c in detector.classes)
     classes = annotated_classes([f for r in runs for f in r.frames], wanted)
-    per_mode: dict[str, EvaluationResult] = {}
-    pooled_frames: dict[str, EvalFrames] = {}
+    radius = cfg.headline_radius
     per_log: list[dict] = [{"log": str(r.path), "n_frames": len(r.frames), "missing": r.missing,
                             "pipeline": r.counters} for r in runs]
     region_applied = False
-    for mode in MODES:
+
+    def scored(mode: str, kind: str | None = None, strict: bool = False,
+               rows: list[dict] | None = None) -> tuple[EvaluationResult, EvalFrames]:
+        nonlocal region_applied
         parts: list[EvalFrames] = []
-        for r, row in zip(runs, per_log):
-            ef = build_frames(r.path, r.frames, r.dets[mode], classes, args.whole_scan)
+        for i, r in enumerate(runs):
+            frames, dets = r.view(mode, radius, kind, strict)
+            ef = build_frames(r.path, frames, dets, classes, args.whole_scan)
             region_applied |= ef.region is not None and ef.region.applied
             parts.append(ef)
-            res = evaluate(ef, cfg)
-            row[mode] = average_precision(res.curves[AGNOSTIC][cfg.headline_radius])
-        pooled_frames[mode] = pooled(parts)
-        per_mode[mode] = evaluate(pooled_frames[mode], cfg)
+            if rows is not None:
+                rows[i][mode] = average_precision(evaluate(ef, cfg).curves[AGNOSTIC][radius])
+        frames = pooled(parts)
+        return evaluate(frames, cfg), frames
+
+    per_mode: dict[str, EvaluationResult] = {}
+    pooled_frames: dict[str, EvalFrames] = {}
+    strict: dict[str, EvaluationResult] = {}
+    for mode in MODES:
+        per_mode[mode], pooled_frames[mode] = scored(mode, rows=per_log)
+        strict[mode] = scored(mode, strict=True)[0]
+    has_truth = any(g is not None for r in runs for g in r.truth)
+    by_kind: dict[str, dict] = {}
+    for kind in (KINDS if has_truth else ()):
+        res = {mode: scored(mode, kind)[0] for mode in MODES}
+        n_gt = res["single"].curves[AGNOSTIC][radius].n_gt
+        by_kind[kind] = {"n_objects": n_gt, **bootstrap_differences(
+            res, "single", radius, args.bootstrap, block=args.block_scans, names=(AGNOSTIC,))}
     source = str(model) if model else "default model"
     m: dict = {mode: metrics(res, str(args.data), source) for mode, res in per_mode.items()}
     m.update(data=str(args.data), model=source, classes=list(classes),
-             n_frames=per_mode["single"].n_frames, headline_radius=cfg.headline_radius,
-             region_applied=region_applied, bootstrap=args.bootstrap, logs=per_log,
+             n_frames=per_mode["single"].n_frames, headline_radius=radius,
+             region_applied=region_applied, bootstrap=args.bootstrap,
+             block_scans=args.block_scans, logs=per_log,
              fusion_config=str(fusion_path), detector_precision=detector.precision,
              tracker=tracker_cfg.model_dump(mode="json"),
-             differences=bootstrap_differences(per_mode, "single", cfg.headline_radius,
-                                               args.bootstrap),
+             dont_care=sum(len(g.unlabelled) for r in runs for g in r.truth if g is not None),
+             differences=bootstrap_differences(per_mode, "single", radius, args.bootstrap,
+                                               block=args.block_scans),
+             strict={mode: {"ap": {n: average_precision(res.curves[n][radius])
+                                   for n in (AGNOSTIC, *res.classes)}}
+                     for mode, res in strict.items()},
+             by_kind=by_kind,
              mot={mode: {f"{r:g}": mot_summary(runs, mode, r) for r in MOT_RADII}
                   for mode in MOT_MODES},
-             reliability={mode: reliability(f, cfg.headline_radius)
-                          for mode, f in pooled_frames.items()})
+             mot_strict={mode: {f"{r:g}": mot_summary(runs, mode, r, strict=True)
+                                for r in MOT_RADII} for mode in MOT_MODES},
+             mot_differences={f"{r:g}": mot_differences(runs, r, args.bootstrap,
+                                                        args.block_scans / 13.0)
+                              for r in MOT_RADII},
+             reliability={mode: reliability(f, radius) for mode, f in pooled_frames.items()})
     args.out.mkdir(parents=True, exist_ok=True)
     plots = {}
     if not args.no_plots:

@@ -337,14 +337,16 @@ def _prepare(
     ignored = [o for o in frame.objects if o.dont_care]
     if not ignored or not trks:
         return labelled, trks, []
-    gone = set(_absorbed(_xy(trks), _xy(labelled), _xy(ignored), max_dist).tolist())
+    gone = set(absorbed(_xy(trks), _xy(labelled), _xy(ignored), max_dist).tolist())
     return (labelled, [t for i, t in enumerate(trks) if i not in gone],
             [t for i, t in enumerate(trks) if i in gone])
 
 
-def _absorbed(trk: np.ndarray, lab: np.ndarray, ign: np.ndarray, r: float) -> np.ndarray:
-    """Track indices a don't-care object takes in the lexicographic optimum: most labelled
-    matches, then most don't-care matches, then least distance."""
+def absorbed(trk: np.ndarray, lab: np.ndarray, ign: np.ndarray, r: float) -> np.ndarray:
+    """Indices of the points `trk` (tracks or detections, (n, 2)) that the don't-care objects
+    `ign` take in the lexicographic optimum of one assignment to labelled objects `lab` and
+    `ign` within `r`: most labelled matches, then most don't-care matches, then least distance
+    (the one rule of MOT and of `drow-eval compare`'s precision/recall)."""
     d = distances(trk, np.vstack([lab, ign]))
     ok = within(d, r)
     w_ign = (r + 1.0) * (len(trk) + 1)  # above any sum of distances

@@ -26,7 +26,8 @@ def check_class(name: str, where: str = "") -> str:
 
 @dataclass(frozen=True)
 class GtObject:
-    """One ground-truth object on one scan: identity, class, position and velocity (laser frame)."""
+    """One ground-truth object on one scan: identity, class, position and velocity (laser frame),
+    and where the source knows it (the simulator) how many beams returned from it."""
 
     id: int
     cls: str
@@ -34,6 +35,7 @@ class GtObject:
     y: float
     vx: float = 0.0
     vy: float = 0.0
+    returns: int | None = None
 
     def __post_init__(self) -> None:
         check_class(self.cls)
@@ -47,30 +49,44 @@ class GtObject:
         return math.hypot(self.x, self.y), math.atan2(self.y, self.x)
 
     def to_json(self) -> dict:
-        return {"id": self.id, "class": self.cls, "x": self.x, "y": self.y,
-                "vx": self.vx, "vy": self.vy}
+        d = {"id": self.id, "class": self.cls, "x": self.x, "y": self.y,
+             "vx": self.vx, "vy": self.vy}
+        if self.returns is not None:
+            d["returns"] = self.returns
+        return d
 
     @classmethod
     def from_json(cls, d: dict) -> "GtObject":
+        n = d.get("returns")
         return cls(int(d["id"]), str(d["class"]), float(d["x"]), float(d["y"]),
-                   float(d.get("vx", 0.0)), float(d.get("vy", 0.0)))
+                   float(d.get("vx", 0.0)), float(d.get("vy", 0.0)),
+                   None if n is None else int(n))
 
 
 @dataclass(frozen=True)
 class GtFrame:
-    """The full ground truth of one scan (every object, annotated scan or not)."""
+    """The full ground truth of one scan (every object, annotated scan or not).
+
+    `objects` are the labelled ones; `unlabelled` are objects that exist in the laser's view but
+    are not labelled (fewer returns than the labelling needs: occluded, far): "don't care" for
+    scoring, neither a miss nor a false positive where something is reported on them."""
 
     seq: int
     t: float
     objects: tuple[GtObject, ...] = ()
+    unlabelled: tuple[GtObject, ...] = ()
 
     def to_json(self) -> dict:
-        return {"seq": self.seq, "t": self.t, "objects": [o.to_json() for o in self.objects]}
+        d = {"seq": self.seq, "t": self.t, "objects": [o.to_json() for o in self.objects]}
+        if self.unlabelled:
+            d["unlabelled"] = [o.to_json() for o in self.unlabelled]
+        return d
 
     @classmethod
     def from_json(cls, d: dict) -> "GtFrame":
         return cls(int(d["seq"]), float(d["t"]),
-                   tuple(GtObject.from_json(o) for o in d.get("objects", [])))
+                   tuple(GtObject.from_json(o) for o in d.get("objects", [])),
+                   tuple(GtObject.from_json(o) for o in d.get("unlabelled", [])))
 
 
 @dataclass(frozen=True)

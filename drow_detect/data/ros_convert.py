@@ -8,7 +8,10 @@ Ground-truth layout on MCAP topics (documented in the README):
   DELETEALL marker whose header carries the scan's stamp and laser frame and whose ``id`` is the
   scan's seq; then one ARROW marker per object: ``ns`` = class name, ``id`` = object id,
   ``pose.position`` = (x, y, 0) in the laser frame, ``points`` = [(0, 0, 0), (vx, vy, 0)], i.e.
-  the arrow is one second of motion.
+  the arrow is one second of motion; ``text`` = ``"returns N"`` where the source knows the beams
+  that returned from the object (the simulator), else empty. Objects that exist in view but are
+  not labelled (too few returns: "don't care") follow as the same markers with ``text`` =
+  ``"unlabelled"`` or ``"unlabelled returns N"``, drawn faint.
 - ``/ground_truth/annotations/<class>``: ``geometry_msgs/PoseArray`` on annotated scans only, one
   per class; header = scan stamp and laser frame; one pose per annotated centre (x, y, 0).
 """
@@ -25,6 +28,8 @@ from drow_detect.data.ground_truth import Annotations, GtFrame, GtObject
 GT_OBJECTS_TOPIC = "/ground_truth/objects"
 ANNOTATION_TOPIC_PREFIX = "/ground_truth/annotations/"
 MARKER_ARROW, MARKER_DELETEALL = 0, 3
+UNLABELLED = "unlabelled"
+"""First word of a ground-truth marker's text for an object in view that is not labelled."""
 CLASS_COLOURS = {"wheelchair": (0.12, 0.47, 0.71), "walker": (1.0, 0.5, 0.05),
                  "person": (0.17, 0.63, 0.17)}
 
@@ -62,15 +67,20 @@ def encode_ground_truth(stamp: float, frame_id: str, frame: GtFrame) -> dict:
     """A GtFrame as a MarkerArray dict (layout in the module docstring)."""
     hdr = header(stamp, frame_id)
     markers = [{"header": hdr, "ns": "", "id": int(frame.seq), "action": MARKER_DELETEALL}]
-    for o in frame.objects:
-        r, g, b = CLASS_COLOURS.get(o.cls, (0.5, 0.5, 0.5))
-        markers.append({
-            "header": hdr, "ns": o.cls, "id": int(o.id), "type": MARKER_ARROW, "action": 0,
-            "pose": {"position": {"x": o.x, "y": o.y, "z": 0.0},
-                     "orientation": quaternion_from_yaw(0.0)},
-            "scale": {"x": 0.05, "y": 0.1, "z": 0.1}, "color": {"r": r, "g": g, "b": b, "a": 1.0},
-            "points": [{"x": 0.0, "y": 0.0, "z": 0.0}, {"x": o.vx, "y": o.vy, "z": 0.0}],
-        })
+    for unlabelled, objects in ((False, frame.objects), (True, frame.unlabelled)):
+        for o in objects:
+            r, g, b = CLASS_COLOURS.get(o.cls, (0.5, 0.5, 0.5))
+            text = " ".join(([UNLABELLED] if unlabelled else [])
+                            + ([] if o.returns is None else [f"returns {int(o.returns)}"]))
+            markers.append({
+                "header": hdr, "ns": o.cls, "id": int(o.id), "type": MARKER_ARROW, "action": 0,
+                "pose": {"position": {"x": o.x, "y": o.y, "z": 0.0},
+                         "orientation": quaternion_from_yaw(0.0)},
+                "scale": {"x": 0.05, "y": 0.1, "z": 0.1},
+                "color": {"r": r, "g": g, "b": b, "a": 0.3 if unlabelled else 1.0},
+                "points": [{"x": 0.0, "y": 0.0, "z": 0.0}, {"x": o.vx, "y": o.vy, "z": 0.0}],
+                "text": text,
+            })
     return {"markers": markers}
 
 
@@ -81,16 +91,27 @@ def decode_ground_truth(msg: Any) -> tuple[float, str, GtFrame]:
         raise ValueError("ground-truth MarkerArray must start with a DELETEALL marker "
                          "carrying the stamp and seq")
     head = markers[0]
-    objects = []
+    objects: list[GtObject] = []
+    unlabelled: list[GtObject] = []
     for m in markers[1:]:
         if len(m.points) != 2:
             raise ValueError(f"ground-truth marker {m.ns}/{m.id}: expected 2 points, "
                              f"got {len(m.points)}")
-        objects.append(GtObject(int(m.id), str(m.ns), float(m.pose.position.x),
-                                float(m.pose.position.y), float(m.points[1].x - m.points[0].x),
-                                float(m.points[1].y - m.points[0].y)))
+        words = str(getattr(m, "text", "") or "").split()
+        dont_care = bool(words) and words[0] == UNLABELLED
+        words = words[1:] if dont_care else words
+        returns = None
+        if words:
+            if len(words) != 2 or words[0] != "returns" or not words[1].isdigit():
+                raise ValueError(f"ground-truth marker {m.ns}/{m.id}: text {m.text!r} is not "
+                                 f"'[unlabelled] [returns N]'")
+            returns = int(words[1])
+        (unlabelled if dont_care else objects).append(GtObject(
+            int(m.id), str(m.ns), float(m.pose.position.x), float(m.pose.position.y),
+            float(m.points[1].x - m.points[0].x), float(m.points[1].y - m.points[0].y), returns))
     stamp = stamp_from_ros(head.header.stamp)
-    return stamp, str(head.header.frame_id), GtFrame(int(head.id), stamp, tuple(objects))
+    return stamp, str(head.header.frame_id), GtFrame(int(head.id), stamp, tuple(objects),
+                                                     tuple(unlabelled))
 
 
 def encode_annotations(stamp: float, frame_id: str, annotations: Annotations) -> dict[str, dict]:

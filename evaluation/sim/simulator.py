@@ -6,6 +6,8 @@ recorded scan return from its surface (not counting mixed pixels; what an annota
 at that scan (true pose); velocities are the object's world (odom-frame) velocity expressed in
 the laser frame's axes, not relative to the moving robot. The same criterion gives the DROW
 annotations of the annotated scans, so annotations are the ground truth of those scans.
+Each object carries its returns; the agents in view and in range with fewer returns (occluded,
+too sparse to label) are the frame's `unlabelled` objects: "don't care" for scoring.
 `SimFrame.truth` lists every agent in the same frame, unfiltered (no field of view, range or
 visibility test): the agents' true states, which do not depend on the sensor model.
 
@@ -39,7 +41,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -221,13 +223,19 @@ class Recording:
             vx = c * agents.vel[:, 0] + si * agents.vel[:, 1]
             vy = -si * agents.vel[:, 0] + c * agents.vel[:, 1]
             rel = (np.arctan2(gy, gx) - fov_centre + math.pi) % (2 * math.pi) - math.pi
-            listed = ((np.abs(rel) <= half_fov) & (np.hypot(gx, gy) <= gtc.max_range)
-                      & (counts >= gtc.min_returns))
+            in_view = (np.abs(rel) <= half_fov) & (np.hypot(gx, gy) <= gtc.max_range)
+            listed = in_view & (counts >= gtc.min_returns)
             everyone = tuple(GtObject(int(agents.ids[j]), str(agents.cls[j]), float(gx[j]),
                                       float(gy[j]), float(vx[j]), float(vy[j]))
                              for j in range(agents.n))
-            objects = tuple(everyone[j] for j in np.flatnonzero(listed))
-            gt = GtFrame(seq, stamp, objects)
+
+            def seen_by_this_laser(keep: np.ndarray) -> tuple[GtObject, ...]:
+                return tuple(replace(everyone[j], returns=int(counts[j]))
+                             for j in np.flatnonzero(keep))
+
+            gt = GtFrame(seq, stamp, seen_by_this_laser(listed),
+                         seen_by_this_laser(in_view & ~listed))
+            objects = gt.objects
             annotated = is_annotated(idx, cfg.protocol)
             ann = Annotations.from_objects(seq, objects) if annotated else None
             returns = {int(agents.ids[j]): int(counts[j]) for j in np.flatnonzero(counts)}

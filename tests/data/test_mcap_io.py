@@ -26,7 +26,8 @@ def _write_log(path, n=40, chunk_size=4096):
             w.write_odometry("/odom", s.stamp, 0.1 * i, -0.05 * i, 0.02 * i, vx=0.5, wz=0.1)
             w.write_tf(s.stamp, "odom", "base_link", 0.1 * i, -0.05 * i, 0.02 * i)
             objs = (GtObject(4, "walker", 1.0 + i, 2.0, 0.4, -0.1), GtObject(9, "person", -1, 0))
-            gt = GtFrame(i, s.stamp, objs if i % 3 else ())
+            hidden = (GtObject(5, "person", 3.0, -1.0, 0.2, 0.0, returns=i % 5),) if i % 2 else ()
+            gt = GtFrame(i, s.stamp, objs if i % 3 else (), hidden)
             w.write_ground_truth(s.stamp, "laser", gt)
             gts.append(gt)
             if i % 5 == 0:
@@ -169,3 +170,29 @@ def test_records_decode_only_what_is_asked_and_copy_is_byte_for_byte(tmp_path):
     assert b[:-1] == a and b[-1][0] == "/extra"
     assert [t for t, _, _ in McapLog(copy).messages(["/scan"])] == ["/scan"] * len(
         [r for r in recs if r.topic == "/scan"])
+
+
+def test_ground_truth_keeps_returns_and_unlabelled_objects_and_refuses_bad_text(tmp_path):
+    from types import SimpleNamespace
+
+    from drow_detect.data import ros_convert as rc
+
+    gt = GtFrame(7, 12.5, (GtObject(1, "person", 1.0, 2.0, returns=12), GtObject(2, "walker", 3, 4)),
+                 (GtObject(3, "wheelchair", -1.0, 0.5, returns=0), GtObject(4, "person", 5, 6)))
+    msg = rc.encode_ground_truth(12.5, "laser", gt)
+    assert [m["text"] for m in msg["markers"][1:]] == ["returns 12", "", "unlabelled returns 0",
+                                                       "unlabelled"]
+    path = tmp_path / "gt.mcap"
+    with McapLogWriter(path) as w:
+        w.write_ground_truth(12.5, "laser", gt)
+    (_, frame_id, back), = McapLog(path).ground_truth()
+    assert back == gt and frame_id == "laser"
+
+    def marker(text):
+        pt = SimpleNamespace(x=0.0, y=0.0, z=0.0)
+        return SimpleNamespace(ns="person", id=1, text=text, points=[pt, pt],
+                               pose=SimpleNamespace(position=pt), action=0)
+    head = SimpleNamespace(action=rc.MARKER_DELETEALL, id=7,
+                           header=SimpleNamespace(stamp=SimpleNamespace(sec=1, nanosec=0)))
+    with pytest.raises(ValueError, match="person/1: text 'returns many'"):
+        rc.decode_ground_truth(SimpleNamespace(markers=[head, marker("returns many")]))

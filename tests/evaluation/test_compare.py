@@ -107,6 +107,23 @@ def test_compare_scores_three_modes_on_every_scan(sim_log, tmp_path):
         assert 0 <= rel["ece"] <= 1 and rel["n_detections"] == m[mode]["radius_0.5"][
             "agnostic"]["n_det"]
     assert (out / "reliability.png").is_file()
+    # the simulator's unlabelled objects in view are don't care; strict numbers beside them
+    assert m["dont_care"] > 0 and m["block_scans"] == 130
+    for mode in ("single", "tracked", "tracked_gnn"):
+        assert 0 <= m["strict"][mode]["ap"]["agnostic"] <= 1
+    # by kind: every labelled object-scan is of exactly one kind
+    assert set(m["by_kind"]) == {"just_born", "after_gap", "sparse", "other"}
+    assert sum(k["n_objects"] for k in m["by_kind"].values()) == m["single"]["radius_0.5"][
+        "agnostic"]["n_gt"]
+    assert m["by_kind"]["just_born"]["n_objects"] > 0 and m["by_kind"]["other"]["n_objects"] > 0
+    # MHT against GNN on MOTA / IDF1 / switches, the point values those of the MOT table
+    md = m["mot_differences"]["0.5"]
+    assert md["mota"]["difference_whole_logs"] == pytest.approx(
+        m["mot"]["tracked"]["0.5"]["mota"] - m["mot"]["tracked_gnn"]["0.5"]["mota"])
+    assert md["chunks"] >= 1 and len(md["idf1"]["ci95"]) == 2
+    assert m["mot_strict"]["tracked"]["0.5"]["mota"] is not None
+    report = (out / "report.md").read_text()
+    assert "By object" in report and "MHT against one hypothesis" in report
     # the DROW protocol's annotated share only
     ann = tmp_path / "ann"
     assert main(["--data", str(sim_log), "--out", str(ann), "--bootstrap", "0",

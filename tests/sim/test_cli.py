@@ -34,9 +34,14 @@ def test_drow_format_layout(tmp_path, capsys):
             assert 0 < r < 30 and abs(phi) <= np.radians(112.5)
     gt = [json.loads(x) for x in (split / f"{stem}.bag.gt.jsonl").read_text().splitlines()]
     assert len(gt) == 130 and [g["seq"] for g in gt] == seqs
-    assert set(gt[0]) == {"seq", "t", "objects"}
+    assert all(set(g) in ({"seq", "t", "objects"}, {"seq", "t", "objects", "unlabelled"})
+               for g in gt)
     objs = [o for g in gt for o in g["objects"]]
-    assert objs and set(objs[0]) == {"id", "class", "x", "y", "vx", "vy"}
+    assert objs and set(objs[0]) == {"id", "class", "x", "y", "vx", "vy", "returns"}
+    # labelled objects have at least min_returns (5) returns, unlabelled ones in view fewer
+    assert min(o["returns"] for o in objs) >= 5
+    hidden = [o for g in gt for o in g.get("unlabelled", [])]
+    assert hidden and max(o["returns"] for o in hidden) < 5
     # annotated scans: the annotation files list exactly the ground-truth objects
     by_seq = {g["seq"]: g for g in gt}
     for a, b, c in zip(wc, wa, wp):

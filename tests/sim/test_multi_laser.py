@@ -26,8 +26,10 @@ from evaluation.sim.simulator import Recording
 
 REPO = Path(__file__).resolve().parents[2]
 TWO = REPO / "config" / "sim_two_lasers.yaml"
-# `drow-sim --split val --seed 3 --scans 40 --format mcap` with config/sim.yaml, before `lasers`
-SINGLE_LASER_DIGEST = "1f1228255a40d7d4f62fc9686ad2f5e033f3415ca3c355dcc316c8263ac8f87a"
+# `drow-sim --split val --seed 3 --scans 40 --format mcap` with config/sim.yaml, before `lasers`;
+# taken again when /ground_truth/objects gained the objects' returns and the unlabelled objects
+# in view (every other topic's messages unchanged, checked against the previous commit)
+SINGLE_LASER_DIGEST = "4ad543fa97abc05b32ad825989897501e87072924503b0133d420a2afb546388"
 
 
 def _sim(tmp_path: Path, cfg: Path, scans: int, split: str = "val", seed: int = 3) -> Path:

@@ -10,6 +10,8 @@ variants we only check that every listed object is exactly its `truth` entry.
 
 import math
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -35,8 +37,8 @@ def _assert_same_scenario(fa, fb):
     assert fa.truth == fb.truth  # every agent's id, class, position and velocity; seq and stamp
     assert fa.base_pose == fb.base_pose and fa.laser_pose == fb.laser_pose
     truth = {o.id: o for o in fa.truth.objects}
-    for o in fb.gt.objects + fa.gt.objects:  # what each sensor lists is the true state
-        assert truth[o.id] == o
+    for o in fb.gt.objects + fa.gt.objects:  # what each sensor lists is the true state (with
+        assert truth[o.id] == replace(o, returns=None)  # the returns this sensor got on it)
 
 
 @pytest.mark.parametrize("cfg_b", [MIRRORED, COARSE, NOISY], ids=["mirrored", "226beams", "noisy"])

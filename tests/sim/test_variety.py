@@ -17,6 +17,7 @@ from evaluation.sim.agents import Population, leg_scale, person_body, vary_body,
 from evaluation.sim.config import ObjectVarietyConfig, SimConfig
 from evaluation.sim.furniture import chair
 from evaluation.sim.raycast import BeamGeometry, cast
+from drow_detect.data.ground_truth import GtFrame
 from evaluation.sim.simulator import Recording
 from evaluation.sim.variety import beam_layout, fov_deg
 
@@ -36,12 +37,23 @@ def _with(cfg: SimConfig, **sections) -> SimConfig:
     return SimConfig.model_validate_json(json.dumps(data))
 
 
+def _repr_before_returns(gt: GtFrame) -> str:
+    """repr(gt) as GtFrame and GtObject wrote it before they had `returns` and `unlabelled`."""
+    objs = ", ".join(f"GtObject(id={o.id!r}, cls={o.cls!r}, x={o.x!r}, y={o.y!r}, vx={o.vx!r}, "
+                     f"vy={o.vy!r})" for o in gt.objects)
+    objs = f"({objs},)" if len(gt.objects) == 1 else f"({objs})"
+    return f"GtFrame(seq={gt.seq!r}, t={gt.t!r}, objects={objs})"
+
+
 def test_defaults_reproduce_todays_recording():
     h = hashlib.sha256()
     rec = Recording(load_config(SimConfig, REPO / "config" / "sim.yaml"), "test", 5, 0)
     for f in rec.frames(40):
         h.update(np.asarray(f.scan.ranges).tobytes())
-        h.update(repr((f.scan.stamp, f.scan.seq, f.gt, f.odom)).encode())
+        # the ground truth as it was when the hash was taken: before objects carried their
+        # returns and frames their unlabelled objects (which add to it, change nothing else)
+        h.update(f"({f.scan.stamp!r}, {f.scan.seq!r}, {_repr_before_returns(f.gt)}, "
+                 f"{f.odom!r})".encode())
     assert h.hexdigest() == TODAY_HASH
 
 
