@@ -98,8 +98,9 @@ class FusionConfig(FrozenConfig):
     reorder_window_s: float = Field(0.1, ge=0)
     """Scans are held at most this long (in stamp time) so that interleaved lasers reach the
     tracker in stamp order; a held scan goes on at once when every other laser has delivered a
-    later one (one laser alone never waits). A scan older than what was already tracked is
-    dropped and counted. The wait counts in the latency."""
+    later one or its next scan is due after it (its last stamp plus three quarters of its
+    period: steadily interleaved lasers never wait; one laser alone never waits). A scan older
+    than what was already tracked is dropped and counted. The wait counts in the latency."""
 
     @field_validator("object_radius_m")
     @classmethod

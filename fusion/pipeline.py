@@ -24,7 +24,7 @@ import heapq
 import itertools
 import logging
 import math
-from collections import Counter
+from collections import Counter, deque
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -52,6 +52,12 @@ STANDING_MIN_RETURNS = 20
 """Stationary mode's check (`Pipeline._check_standing`): over this share of a scan's returns
 lying more than this beyond its laser's first scan's means the robot moved."""
 LOGGED_PER_KIND = 3
+PERIOD_STEPS = 9
+"""A laser's period is the median of its last this many stamp steps."""
+PERIOD_MARGIN = 0.25
+"""A laser's next scan is taken as due no earlier than its last stamp plus (1 - this) periods:
+a quarter period of stamp jitter (19 ms at 13 Hz, ten times the simulator's) before a scan
+could come too late (dropped and counted `late`)."""
 """Warnings logged per kind of dropped input; later ones go to the debug level (counted)."""
 
 
@@ -108,13 +114,21 @@ class Pipeline:
         self._pending: list[tuple[float, int, str, Scan, list[LaserDetection] | None]] = []
         self._order = itertools.count()
         self._newest = -math.inf
-        # per laser, its newest stamp so far (configured lasers not heard from yet: -inf): a held
-        # scan goes on as soon as every other laser is past it (each laser's own scans come in
-        # stamp order), else after `reorder_window_s`; one laser alone never waits
+        # per laser, its newest stamp so far (configured lasers not heard from yet: -inf) and its
+        # recent stamp steps: a held scan goes on as soon as every other laser is past it or
+        # cannot deliver an earlier scan any more (its next scan is due after it), else after
+        # `reorder_window_s`; one laser alone never waits
         self._latest: dict[str, float] = {laser.topic: -math.inf for laser in self.config.lasers}
+        self._steps: dict[str, deque[float]] = {}
         self._tracks: list[Track] = []
 
     # -- inputs -----------------------------------------------------------------------------
+
+    def set_mount(self, topic: str, mount: Pose) -> None:
+        """Give (or change) a laser's mount in the base frame at run time: a ROS node reading
+        /tf_static learns it after it starts. Until then that laser's scans are dropped
+        (`no_mount`)."""
+        self.mounts[topic] = check_pose(mount, f"mount of {topic}")
 
     def odometry(self, stamp: float, pose: Pose) -> list[StepResult]:
         """The robot base's pose in odom at `stamp`; returns the scans it lets through."""
@@ -138,7 +152,10 @@ class Pipeline:
         tracker over the same detector output); the detector is not run then."""
         self.counters["scans"] += 1
         heapq.heappush(self._pending, (scan.stamp, next(self._order), topic, scan, detections))
-        self._latest[topic] = max(self._latest.get(topic, -math.inf), scan.stamp)
+        last = self._latest.get(topic, -math.inf)
+        if math.isfinite(last) and scan.stamp > last:
+            self._steps.setdefault(topic, deque(maxlen=PERIOD_STEPS)).append(scan.stamp - last)
+        self._latest[topic] = max(last, scan.stamp)
         self._newest = max(self._newest, scan.stamp)
         return self._release(final=False)
 
@@ -166,8 +183,8 @@ class Pipeline:
         while self._pending:
             stamp, _, held, _, _ = self._pending[0]
             if not final:
-                others = [t for t in self._latest if t != held]
-                caught_up = all(self._latest[t] >= stamp for t in others)
+                caught_up = all(self._no_earlier_scan(t, stamp) for t in self._latest
+                                if t != held)
                 if not caught_up and stamp > self._newest - window:
                     break  # another laser may still deliver an earlier scan
                 if (not self.stationary and not self.odom.ready_for(stamp)
@@ -178,6 +195,19 @@ class Pipeline:
             if result is not None:
                 out.append(result)
         return out
+
+    def _no_earlier_scan(self, topic: str, stamp: float) -> bool:
+        """Whether laser `topic` can no longer give a scan stamped before `stamp`: it already
+        gave a later one, or its next one is due after it (its last stamp plus its period, the
+        median of its recent steps, less PERIOD_MARGIN of it; a laser that skips scans only
+        comes later). So steadily interleaved lasers never wait for each other."""
+        last = self._latest[topic]
+        if last >= stamp:
+            return True
+        steps = self._steps.get(topic)
+        if not steps or len(steps) < 2:
+            return False
+        return last + (1.0 - PERIOD_MARGIN) * float(np.median(steps)) > stamp
 
     def drop(self, kind: str, message: str) -> None:
         """Count one refused input (or one warning) under `kind` and log why (warnings for the

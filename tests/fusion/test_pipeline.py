@@ -179,6 +179,40 @@ def test_one_laser_never_waits_and_two_wait_only_for_each_other(detector):
     assert [r.scan.stamp for r in two.flush()] == [0.08]
 
 
+def test_steadily_interleaved_lasers_stop_waiting_once_their_periods_are_known(detector):
+    """Two lasers at 12.7 Hz, 39 ms apart (the MiR): once each has given a few scans, a scan is
+    processed by the call that gives it, since the other laser's next scan is due after it."""
+    two = Pipeline(_config(reorder_window_s=0.5, odometry=OdometryConfig(source="stationary")),
+                   detector=detector)
+    period, offset = 0.0788, 0.0394
+    rng = np.random.default_rng(0)
+    at_once, n = [], 0
+    for k in range(20):
+        for topic, mount, frame, t0 in (("/front", FRONT, "front", 0.0),
+                                        ("/back", BACK, "back", offset)):
+            t = 1.0 + t0 + k * period + rng.normal(0, 0.002)  # the simulator's stamp jitter
+            got = two.scan(topic, laser_scan(t, mount, frame, n))
+            n += 1
+            at_once.append([r.scan.stamp for r in got] == [t])
+    rest = two.flush()
+    assert all(at_once[6:]) and not all(at_once[:3])  # waits only while periods are unknown
+    assert rest == [] and two.counters["late"] == 0 and two.counters["tracked"] == 40
+
+
+def test_a_laser_that_comes_early_after_all_is_dropped_as_late_not_reordered(detector):
+    two = Pipeline(_config(reorder_window_s=0.5, odometry=OdometryConfig(source="stationary")),
+                   detector=detector)
+    for k in range(4):
+        two.scan("/back", laser_scan(0.04 + 0.08 * k, BACK, "back", 2 * k))
+        two.scan("/front", laser_scan(0.08 * k + 0.08, FRONT, "front", 2 * k + 1))
+    # /back's last was 0.28 and its next is due about 0.36: a /front scan at 0.33 goes on...
+    (r,) = two.scan("/front", laser_scan(0.33, FRONT, "front", 9))
+    assert r.scan.stamp == 0.33
+    # ... and a /back scan stamped 0.30 (three quarters of a period early) comes too late
+    assert two.scan("/back", laser_scan(0.30, BACK, "back", 10)) == []
+    assert two.counters["late"] == 1
+
+
 def test_a_laser_whose_geometry_changes_is_refused_by_name(detector, caplog):
     pipe = Pipeline(_config(odometry=OdometryConfig(source="stationary"), reorder_window_s=0.0),
                     detector=detector)
