@@ -205,7 +205,8 @@ class MotResult:
 
     def summary(self) -> dict[str, float]:
         """The headline numbers, for reports."""
-        names = ("mota", "motp", "num_switches", "num_fragmentations", "mostly_tracked",
+        names = ("mota", "motp", "num_objects", "num_misses", "num_false_positives",
+                 "num_switches", "num_fragmentations", "mostly_tracked",
                  "partially_tracked", "mostly_lost", "idf1", "idp", "idr", "hota", "deta",
                  "assa", "velocity_rmse", "class_accuracy", "time_to_confirm_median_s",
                  "false_tracks", "false_tracks_per_min", "switches_per_min")
