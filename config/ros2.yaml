@@ -5,8 +5,10 @@ drow_node:
     use_sim_time: false            # true: the node's clock is /clock (drow-play --clock, a simulator)
     fusion_config: ""              # pipeline YAML for the rest (footprint, deskew, object radii); "" = config/fusion.yaml
     laser_topics: ["/scan"]        # sensor_msgs/LaserScan topics, one per laser (sensor-data QoS)
-    laser_mounts: [0.0, 0.0, 0.0]  # x, y (m), yaw (rad) of each laser in the base frame, 3 per laser (no TF: tf2_msgs has no wheel)
-    odometry_source: odometry      # odometry (nav_msgs/Odometry) | stationary (odom = base)
+    mounts_from: parameters        # parameters (laser_mounts) | tf (each scan's frame in base_frame, from /tf_static and /tf)
+    laser_mounts: [0.0, 0.0, 0.0]  # x, y (m), yaw (rad) of each laser in the base frame, 3 per laser (mounts_from parameters)
+    base_frame: base_link          # the robot base frame in TF (mounts_from tf, odometry_source tf)
+    odometry_source: odometry      # odometry (nav_msgs/Odometry) | tf (odom_frame -> base_frame on /tf) | stationary (odom = base)
     odometry_topic: /odom          # the nav_msgs/Odometry topic
     odom_frame: odom               # the fixed frame of the tracks
     model: ""                      # detector checkpoint; "" = the shipped default

@@ -13,7 +13,7 @@ drow_track never moves anything between frames (its detections come in odom).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -75,3 +75,18 @@ def interpolate(stamps: np.ndarray, poses: np.ndarray, stamp: float) -> Pose:
     y = float(np.interp(stamp, stamps, poses[:, 1]))
     phi = float(np.interp(stamp, stamps, poses[:, 2]))
     return (x, y, wrap_angle(phi))
+
+
+def pose_in_tree(tree: Mapping[str, tuple[str, Pose]], base: str, frame: str) -> Pose | None:
+    """The pose of `frame` in `base` through a transform tree (child -> (parent, pose of the
+    child in the parent), as /tf_static gives it); None where `frame` does not hang under
+    `base` (or the tree loops)."""
+    pose: Pose = (0.0, 0.0, 0.0)
+    node, hops = frame, 0
+    while node != base:
+        if node not in tree or hops > 32:
+            return None
+        parent, p = tree[node]
+        pose = compose(p, pose)
+        node, hops = parent, hops + 1
+    return pose

@@ -1,14 +1,24 @@
 """`drow-play`: publish a recorded MCAP log's topics over ROS 2 at their recorded timing.
 
-    drow-play LOG.mcap [--rate R] [--clock] [--loop] [--topics T ...] [-q]
+    drow-play LOG.mcap [--rate R] [--clock] [--loop] [--restamp] [--topics T ...] [-q]
 
-Every topic whose message type has an installed rclpy class is published (the others, e.g.
-`tf2_msgs` which has no wheel, are named once and skipped), each message at its log time
+Every topic whose message type has an installed rclpy class is published (the others are named
+once and skipped; `tf2_msgs`, for /tf and /tf_static, has no wheel: `python
+tools/build_tf2_msgs.py` builds it), each message at its log time
 relative to the first, divided by `--rate`. `--clock` also publishes `/clock`
 (rosgraph_msgs/Clock) with each message's log time, for nodes with `use_sim_time`. `--loop`
-starts again at the end. Messages are decoded with `McapLog` and filled into rclpy objects by
+starts again at the end.
+
+Headers keep the log's recorded stamps, unless `--restamp`: then every message with a
+`std_msgs/Header` (its top-level `header`: LaserScan, Odometry, PoseArray, ...) gets
+`header.stamp` = its publish time on the wall clock (as a live driver stamps it), so a node's
+latency is measured from the stamp (`benchmarks/node.py`). The messages of one recorded instant
+(a scan and the odometry logged with it) share one stamp, the wall time of the first of them,
+so a node pairs them as in the log; `--clock` then publishes that time too, and `--loop` never
+goes back in time. Messages are decoded with `McapLog` and filled into rclpy objects by
 `fusion.ros_messages` (no ROS install needed); `ros2 bag play` of the same file works too.
-QoS: reliable, depth 100 (any subscriber matches, best effort included).
+QoS: reliable, depth 100 (any subscriber matches, best effort included); /tf_static also
+transient local, as tf2's static broadcaster (a node started later still gets the mounts).
 """
 
 from __future__ import annotations
@@ -21,7 +31,7 @@ from pathlib import Path
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 
@@ -31,6 +41,8 @@ from drow_detect.outputs import one_line
 from fusion.ros_messages import message_class, to_ros
 
 PLAY_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+STATIC_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -40,6 +52,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rate", type=float, default=1.0, help="speed factor (default 1: real time)")
     p.add_argument("--clock", action="store_true", help="publish /clock (for use_sim_time)")
     p.add_argument("--loop", action="store_true", help="start again at the end")
+    p.add_argument("--restamp", action="store_true",
+                   help="header.stamp = the publish time (wall clock) instead of the log's "
+                        "stamp (messages of one recorded instant share one); /clock too")
     p.add_argument("--topics", nargs="+", help="publish only these topics")
     p.add_argument("--wait-s", type=float, default=0.0, metavar="S",
                    help="wait this long after creating the publishers (discovery) before playing")
@@ -66,10 +81,14 @@ def playable_topics(mcap: McapLog, wanted: Sequence[str] | None = None
     return play, skip
 
 
-def play(mcap: McapLog, types: dict[str, str], pubs: dict, clock_pub, rate: float) -> int:
+def play(mcap: McapLog, types: dict[str, str], pubs: dict, clock_pub, rate: float,
+         restamp: bool = False) -> int:
     """One pass over the log: each message of `types` published by `pubs[topic]` at its log
-    time / rate after the first (and /clock by `clock_pub`, if given). Returns the count."""
+    time / rate after the first (and /clock by `clock_pub`, if given). With `restamp`, a
+    message's top-level header.stamp (and /clock) is the wall time it is published at, one
+    stamp per recorded instant (see the module doc). Returns the count."""
     start_wall, start_log, n = None, None, 0
+    instant, wall_stamp = None, 0.0  # the log time last restamped, and its wall stamp
     for record in mcap.records(topics=list(types)):
         log_ns = record.message.log_time
         if start_wall is None:
@@ -80,10 +99,20 @@ def play(mcap: McapLog, types: dict[str, str], pubs: dict, clock_pub, rate: floa
             time.sleep(delay)
         if not rclpy.ok():
             break
+        msg = to_ros(types[record.topic], rc.message_dict(record.decoded))
+        stamp_s = log_ns * 1e-9
+        if restamp:  # taken after the conversion: the stamp is the publish time
+            if log_ns != instant:  # never behind the last one (a loop, a clock step)
+                instant, wall_stamp = log_ns, max(time.time(), wall_stamp)
+            stamp_s = wall_stamp
+            stamp = getattr(getattr(msg, "header", None), "stamp", None)
+            if stamp is not None:
+                t = rc.stamp_to_ros(wall_stamp)
+                stamp.sec, stamp.nanosec = t["sec"], t["nanosec"]
         if clock_pub is not None:
-            stamp = rc.stamp_to_ros(log_ns * 1e-9)
-            clock_pub.publish(to_ros("rosgraph_msgs/msg/Clock", {"clock": stamp}))
-        pubs[record.topic].publish(to_ros(types[record.topic], rc.message_dict(record.decoded)))
+            clock_pub.publish(to_ros("rosgraph_msgs/msg/Clock",
+                                     {"clock": rc.stamp_to_ros(stamp_s)}))
+        pubs[record.topic].publish(msg)
         n += 1
     return n
 
@@ -109,13 +138,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     rclpy.init(args=argv)
     node = rclpy.create_node("drow_play")
     total, passes = 0, 0
-    pubs = {t: node.create_publisher(message_class(ty), t, PLAY_QOS) for t, ty in types.items()}
+    pubs = {t: node.create_publisher(message_class(ty), t,
+                                     STATIC_QOS if t == "/tf_static" else PLAY_QOS)
+            for t, ty in types.items()}
     clock_pub = node.create_publisher(Clock, "/clock", PLAY_QOS) if args.clock else None
     try:
         if args.wait_s > 0:
             time.sleep(args.wait_s)
         while True:
-            total += play(mcap, types, pubs, clock_pub, args.rate)
+            total += play(mcap, types, pubs, clock_pub, args.rate, args.restamp)
             passes += 1
             if not args.loop or not rclpy.ok():
                 break

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from drow_detect.data import ros_convert as rc
 from drow_detect.data.mcap_io import (LASER_SCAN, ODOMETRY, TF_MESSAGE, McapLog, McapLogWriter,
                                       McapReadError, odometry_pose, transform_poses)
-from drow_detect.poses import Pose, compose
+from drow_detect.poses import Pose, pose_in_tree
 from drow_detect.scan import Scan
 from drow_track.io_jsonl import track_record, write_jsonl
 from fusion import messages as msgs
@@ -68,19 +68,6 @@ def _static_tree(mcap: McapLog) -> dict[str, tuple[str, Pose]]:
     return {child: next(iter(v)) for child, v in seen.items() if len(v) == 1}
 
 
-def _chain(tree: dict[str, tuple[str, Pose]], base: str, frame: str) -> Pose | None:
-    """The pose of `frame` in `base` through the static tree (None: not connected)."""
-    pose: Pose = (0.0, 0.0, 0.0)
-    node, hops = frame, 0
-    while node != base:
-        if node not in tree or hops > 32:
-            return None
-        parent, p = tree[node]
-        pose = compose(p, pose)
-        node, hops = parent, hops + 1
-    return pose
-
-
 def plan_log(mcap: McapLog, config: FusionConfig) -> LogPlan:
     """The lasers, mounts and odometry source of `mcap` under `config` (errors name the log)."""
     topics = mcap.topics()
@@ -102,7 +89,7 @@ def plan_log(mcap: McapLog, config: FusionConfig) -> LogPlan:
         if topic in given:
             mounts[topic] = given[topic]
             continue
-        pose = _chain(tree, base, frame) if base else None
+        pose = pose_in_tree(tree, base, frame) if base else None
         if pose is not None:
             mounts[topic] = pose
         else:

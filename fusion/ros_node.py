@@ -19,8 +19,12 @@ logged (throttled per kind), counted in `/diagnostics` and skipped; the node goe
 going back by more than RESTART_BACK_S (a log replayed in a loop, a simulator restarted) starts
 a fresh pipeline with the loaded model (counted `time_jumped_back`).
 
-Mounts come from the parameters (`laser_mounts`): `tf2_msgs` has no Python wheel, so this step
-reads no /tf or /tf_static.
+Mounts come from the parameters (`laser_mounts`) or, with `mounts_from: tf`, from /tf_static
+and /tf as on a real robot: each laser's pose is its scans' frame in `base_frame` through the
+static transforms (until it is known that laser's scans are dropped and counted `no_mount`).
+`odometry_source: tf` takes the odometry from /tf's `odom_frame` -> `base_frame`. Both need the
+`tf2_msgs` message package, which has no wheel: `python tools/build_tf2_msgs.py` generates and
+builds it into the virtualenv (the README's set-up does).
 """
 
 from __future__ import annotations
@@ -42,13 +46,14 @@ from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.lifecycle import LifecycleState, Node, TransitionCallbackReturn
-from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import LaserScan, PointCloud2
 from geometry_msgs.msg import PoseArray
 from visualization_msgs.msg import MarkerArray
 
-from drow_detect.data.mcap_io import odometry_pose
+from drow_detect.data.mcap_io import odometry_pose, transform_poses
+from drow_detect.poses import Pose, pose_in_tree
 from drow_detect.scan import Scan
 from fusion import messages as msgs
 from fusion.config import FusionConfig, LaserConfig, load_fusion_config
@@ -69,6 +74,12 @@ LOG_EVERY_S = 5.0
 TRACKS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 ODOMETRY_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
 """Best effort matches any Odometry publisher; a lost message is interpolated over."""
+TF_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+TF_STATIC_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""As tf2's listeners: /tf_static is latched (a node started later still gets the mounts)."""
+TF2_MISSING = ("needs the tf2_msgs message package, which has no wheel: run "
+               "`python tools/build_tf2_msgs.py` in this virtualenv (the README's set-up)")
 
 _DEFAULTS = FusionConfig()
 
@@ -91,7 +102,12 @@ PARAMETERS: dict[str, Param] = {
     "laser_topics": Param(["/scan"], "the sensor_msgs/LaserScan topics, one per laser"),
     "laser_mounts": Param([0.0, 0.0, 0.0], "each laser's mount in the base frame, 3 numbers "
                                            "per laser in laser_topics order: x, y (m), yaw (rad)"),
-    "odometry_source": Param("odometry", "'odometry' (nav_msgs/Odometry on odometry_topic) or "
+    "mounts_from": Param("parameters", "'parameters' (laser_mounts) or 'tf' (each laser's scan "
+                                       "frame in base_frame, from /tf_static and /tf)"),
+    "base_frame": Param("base_link", "the robot base frame in TF (mounts_from or "
+                                     "odometry_source tf)"),
+    "odometry_source": Param("odometry", "'odometry' (nav_msgs/Odometry on odometry_topic), "
+                                         "'tf' (odom_frame -> base_frame on /tf) or "
                                          "'stationary' (the robot stands still: odom = base)"),
     "odometry_topic": Param("/odom", "the nav_msgs/Odometry topic (odometry_source odometry)"),
     "odom_frame": Param(_DEFAULTS.odometry.odom_frame, "the fixed frame of the tracks"),
@@ -124,17 +140,23 @@ def fusion_config(values: dict[str, Any]) -> FusionConfig:
     mounts = [float(v) for v in values["laser_mounts"]]
     if not topics or any(not t.startswith("/") for t in topics):
         raise ValueError(f"parameter laser_topics must list absolute topics, got {topics}")
-    if len(mounts) != 3 * len(topics):
+    from_tf = values["mounts_from"] == "tf"
+    if values["mounts_from"] not in ("parameters", "tf"):
+        raise ValueError(f"parameter mounts_from must be 'parameters' or 'tf', got "
+                         f"'{values['mounts_from']}'")
+    if not from_tf and len(mounts) != 3 * len(topics):
         raise ValueError(f"parameter laser_mounts must hold 3 numbers (x, y, yaw) per laser of "
                          f"laser_topics ({len(topics)} lasers: {3 * len(topics)} numbers), "
                          f"got {len(mounts)}")
     source = values["odometry_source"]
-    if source not in ("odometry", "stationary"):
-        raise ValueError(f"parameter odometry_source must be 'odometry' or 'stationary', got "
-                         f"'{source}' (tf needs tf2_msgs, which has no wheel)")
+    if source not in ("odometry", "tf", "stationary"):
+        raise ValueError(f"parameter odometry_source must be 'odometry', 'tf' or 'stationary', "
+                         f"got '{source}'")
+    if (from_tf or source == "tf") and not values["base_frame"]:
+        raise ValueError("parameter base_frame must name the robot's base frame in TF")
     base = load_fusion_config(values["fusion_config"] or None)
     try:
-        lasers = tuple(LaserConfig(topic=t, mount=tuple(mounts[3 * i:3 * i + 3]),
+        lasers = tuple(LaserConfig(topic=t, mount=None if from_tf else tuple(mounts[3 * i:3 * i + 3]),
                                    mask_deg=next((x.mask_deg for x in base.lasers
                                                   if x.topic == t), ()))
                        for i, t in enumerate(topics))
@@ -144,6 +166,7 @@ def fusion_config(values: dict[str, Any]) -> FusionConfig:
     except ValueError as exc:
         raise ValueError(f"parameters laser_topics/laser_mounts/odometry_*: {exc}") from None
     fields = {"lasers": lasers, "odometry": odometry, "model": values["model"] or None,
+              "base_frame": values["base_frame"] or None,
               "tracker_config": values["tracker_config"] or None,
               "precision": values["precision"],
               "reorder_window_s": float(values["reorder_window_s"])}
@@ -171,6 +194,10 @@ class DrowNode(Node):
         self._latest: dict[str, tuple[Scan, float]] = {}  # laser -> newest unprocessed scan
         self._odom: deque[tuple[float, tuple[float, float, float]]] = deque()
         self._geometry: dict[str, tuple[int, float, float]] = {}
+        self._tree: dict[str, tuple[str, Pose]] = {}  # TF: child -> (parent, pose), no odometry
+        self._frames: dict[str, str] = {}  # laser topic -> its scans' frame
+        self._mounts: dict[str, Pose] = {}  # laser topic -> its mount found in TF
+        self._mount_updates: list[tuple[str, Pose]] = []
         self.counts: Counter[str] = Counter()  # the node's own counters (bad messages, drops)
         self._pipe_counts: dict[str, int] = {}  # a snapshot of the pipeline's, after each step
         self._newest_input = float("-inf")
@@ -214,7 +241,18 @@ class DrowNode(Node):
             self._subs.append(self.create_subscription(
                 LaserScan, laser.topic, lambda m, t=laser.topic: self._on_scan(t, m),
                 qos_profile_sensor_data))
-        if not self.pipe.stationary:
+        if self._uses_tf():
+            try:
+                from tf2_msgs.msg import TFMessage
+            except ImportError:
+                self.get_logger().error(f"mounts_from/odometry_source 'tf' {TF2_MISSING}")
+                self._teardown()
+                return TransitionCallbackReturn.FAILURE
+            self._subs.append(self.create_subscription(
+                TFMessage, "/tf_static", lambda m: self._on_tf(m), TF_STATIC_QOS))
+            self._subs.append(self.create_subscription(
+                TFMessage, "/tf", lambda m: self._on_tf(m), TF_QOS))
+        if cfg.odometry.source == "odometry":
             self._subs.append(self.create_subscription(Odometry, cfg.odometry.topic,
                                                        self._on_odometry, ODOMETRY_QOS))
         self._stop.clear()
@@ -235,6 +273,7 @@ class DrowNode(Node):
         self.pipe, self.config = None, None
         self.counts.clear()
         self._pipe_counts, self._geometry = {}, {}
+        self._tree, self._frames, self._mounts = {}, {}, {}
         self._newest_input = float("-inf")
         return TransitionCallbackReturn.SUCCESS
 
@@ -262,6 +301,11 @@ class DrowNode(Node):
         with self._cv:
             self._latest.clear()
             self._odom.clear()
+            self._mount_updates.clear()
+
+    def _uses_tf(self) -> bool:
+        return bool(self.config) and (self.get_parameter("mounts_from").value == "tf"
+                                      or self.config.odometry.source == "tf")
 
     # -- intake (executor thread): convert, check, put in the slot ---------------------------
 
@@ -299,6 +343,12 @@ class DrowNode(Node):
             return
         if not self._check_time(scan.stamp, where):
             return
+        if self._frames.setdefault(topic, scan.frame_id) != scan.frame_id:
+            self.bad("frame_changed", f"{where}: frame '{scan.frame_id}', this laser's was "
+                                      f"'{self._frames[topic]}'; dropped")
+            return
+        if topic not in self._mounts and self.get_parameter("mounts_from").value == "tf":
+            self._look_up_mounts()
         with self._cv:
             self.counts[f"received{topic}"] += 1
             if topic in self._latest:
@@ -317,6 +367,49 @@ class DrowNode(Node):
         with self._cv:
             self._odom.append((p.stamp, (p.x, p.y, p.phi)))
             self._cv.notify()
+
+    def _on_tf(self, msg: Any) -> None:
+        """/tf and /tf_static: the odometry edge (odometry_source tf) goes to the pipeline as
+        odometry; every other edge joins the tree the lasers' mounts are looked up in."""
+        cfg = self.config
+        odom_edge = (cfg.odometry.odom_frame, cfg.base_frame) if cfg.odometry.source == "tf" \
+            else None
+        try:
+            poses = transform_poses(msg)
+        except (AttributeError, ValueError) as exc:
+            self.bad("tf_refused", f"TF message refused: {exc}")
+            return
+        changed = False
+        for p in poses:
+            if (p.parent, p.child) == odom_edge:
+                if self._check_time(p.stamp, f"odometry (/tf) at stamp {p.stamp:.6f}"):
+                    with self._cv:
+                        self._odom.append((p.stamp, (p.x, p.y, p.phi)))
+                        self._cv.notify()
+            elif p.child != cfg.base_frame or p.parent != cfg.odometry.odom_frame:
+                edge = (p.parent, (p.x, p.y, p.phi))
+                changed |= self._tree.get(p.child) != edge
+                self._tree[p.child] = edge
+        if changed and self.get_parameter("mounts_from").value == "tf":
+            self._look_up_mounts()
+
+    def _look_up_mounts(self) -> None:
+        """Each laser whose frame is known: its pose in base_frame through the TF tree; a new
+        or changed one goes to the worker."""
+        base = self.config.base_frame
+        for topic, frame in self._frames.items():
+            pose = pose_in_tree(self._tree, base, frame)
+            if pose is None or self._mounts.get(topic) == pose:
+                continue
+            if topic in self._mounts:
+                self.get_logger().warning(f"{topic}: its mount in TF changed from "
+                                          f"{self._mounts[topic]} to {pose}")
+            else:
+                self.get_logger().info(f"{topic}: mount from TF ({frame} in {base}): x "
+                                       f"{pose[0]:.3f} m, y {pose[1]:.3f} m, yaw {pose[2]:.4f} rad")
+            self._mounts[topic] = pose
+            with self._cv:
+                self._mount_updates.append((topic, pose))
 
     def _check_time(self, stamp: float, where: str) -> bool:
         """False for a stamp that is not finite; a clock that went back by RESTART_BACK_S
@@ -347,24 +440,28 @@ class DrowNode(Node):
                     return
                 odoms = list(self._odom)
                 self._odom.clear()
+                mounts, self._mount_updates = self._mount_updates, []
                 item = None
                 if self._latest:
                     topic = min(self._latest, key=lambda t: self._latest[t][0].stamp)
                     item = (topic, *self._latest.pop(topic))
             try:
-                self._step(odoms, item)
+                self._step(odoms, item, mounts)
             except Exception as exc:  # noqa: BLE001 - one bad step must not stop the node
                 self.bad("step_failed", f"processing failed: {type(exc).__name__}: {exc}")
 
-    def _step(self, odoms: list, item: tuple[str, Scan, float] | None) -> None:
+    def _step(self, odoms: list, item: tuple[str, Scan, float] | None,
+              mounts: Sequence[tuple[str, Pose]] = ()) -> None:
         pipe = self.pipe
+        for topic, pose in mounts:
+            pipe.set_mount(topic, pose)
         results = []
         for stamp, pose in odoms:
             if stamp != stamp:  # the restart marker
                 from fusion.pipeline import Pipeline
 
                 self.pipe = pipe = Pipeline(self.config, detector=pipe.detector,
-                                            stationary=pipe.stationary)
+                                            stationary=pipe.stationary, mounts=pipe.mounts)
                 results = []
                 continue
             results += pipe.odometry(stamp, pose)

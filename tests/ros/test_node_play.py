@@ -1,26 +1,33 @@
 """drow-play replays a simulated log at its real rate; drow-node tracks it; a third process
-checks that tracks arrive in odom with the documented fields and stable ids."""
+checks that tracks arrive in odom with the documented fields and stable ids. Once with the
+mount and odometry from the parameters and /odom, once from /tf_static and /tf as on a robot."""
 
 from __future__ import annotations
 
+import importlib.util
 import math
+
+import pytest
 
 from fusion.messages import tracks_dtype
 from tests.ros.conftest import BIN
 
 MOUNT = "laser_mounts:=[0.25, 0.0, 0.0]"  # the simulator's laser in base_link
+HAVE_TF2 = importlib.util.find_spec("tf2_msgs") is not None
 
 
-def test_play_node_listener(ros, sim_log) -> None:
-    node = ros.node(MOUNT)
+def _play_and_listen(ros, sim_log, *params: str) -> tuple[list[dict], str, str]:
+    node = ros.node(*params)
     listener = ros.side("listen", 26.0)
     play = ros.start(str(BIN / "drow-play"), str(sim_log), "--wait-s", "6")
-    out, err = play.communicate(timeout=40)
-    assert play.returncode == 0, err
-    assert "not published" in err and "tf2_msgs" in err  # /tf and /tf_static: no wheel
+    _, play_err = play.communicate(timeout=40)
+    assert play.returncode == 0, play_err
     seen = ros.result(listener, timeout=40)
-    node_out, node_err = ros.stop(node)
-    clouds = seen["clouds"]
+    _, node_err = ros.stop(node)
+    return seen["clouds"], play_err, node_err
+
+
+def _check_tracks(clouds: list[dict], node_err: str) -> None:
     assert len(clouds) >= 60, f"only {len(clouds)} track clouds arrived; node log:\n{node_err}"
     assert {c["frame"] for c in clouds} == {"odom"}
     assert clouds[0]["fields"] == list(tracks_dtype(["wheelchair", "walker", "person"]).names)
@@ -39,3 +46,20 @@ def test_play_node_listener(ros, sim_log) -> None:
         last = now
     assert kept >= 100, f"only {kept} id continuations"
     assert max(len(c["tracks"]) for c in clouds) >= 2
+
+
+def test_play_node_listener(ros, sim_log) -> None:
+    clouds, play_err, node_err = _play_and_listen(ros, sim_log, MOUNT)
+    if HAVE_TF2:
+        assert "not published" not in play_err  # /tf and /tf_static too
+    else:
+        assert "not published" in play_err and "tf2_msgs" in play_err
+    _check_tracks(clouds, node_err)
+
+
+@pytest.mark.skipif(not HAVE_TF2, reason="tf2_msgs is not built: python tools/build_tf2_msgs.py")
+def test_mounts_and_odometry_from_tf(ros, sim_log) -> None:
+    clouds, _, node_err = _play_and_listen(ros, sim_log, "mounts_from:=tf",
+                                           "odometry_source:=tf", "base_frame:=base_link")
+    assert "/scan: mount from TF (laser in base_link): x 0.250 m, y 0.000 m" in node_err
+    _check_tracks(clouds, node_err)

@@ -30,7 +30,20 @@ def test_bad_parameter_is_named() -> None:
     with pytest.raises(ValueError, match="laser_mounts"):
         fusion_config({**values, "laser_mounts": [0.0, 0.0]})
     with pytest.raises(ValueError, match="odometry_source"):
-        fusion_config({**values, "odometry_source": "tf"})
+        fusion_config({**values, "odometry_source": "gps"})
+    with pytest.raises(ValueError, match="mounts_from"):
+        fusion_config({**values, "mounts_from": "urdf"})
+    with pytest.raises(ValueError, match="base_frame"):
+        fusion_config({**values, "mounts_from": "tf", "base_frame": ""})
+
+
+def test_mounts_and_odometry_from_tf_leave_the_mounts_to_tf() -> None:
+    values = {name: p.default for name, p in PARAMETERS.items()}
+    cfg = fusion_config({**values, "mounts_from": "tf", "odometry_source": "tf",
+                         "laser_topics": ["/front", "/back"], "laser_mounts": [0.0],
+                         "base_frame": "base_footprint"})
+    assert [x.mount for x in cfg.lasers] == [None, None]  # laser_mounts is not read
+    assert cfg.odometry.source == "tf" and cfg.base_frame == "base_footprint"
 
 
 def _round_trip(type_name: str, fields: dict) -> object:
@@ -56,5 +69,5 @@ def test_scan_and_outputs_round_trip() -> None:
 def test_wrong_field_is_named() -> None:
     with pytest.raises(ValueError, match="header.stamp.nanoseconds"):
         to_ros(msgs.POSE_ARRAY, {"header": {"stamp": {"sec": 1, "nanoseconds": 0}}})
-    with pytest.raises(ImportError, match="tf2_msgs"):
-        message_class("tf2_msgs/msg/TFMessage")
+    with pytest.raises(ImportError, match="no_such_msgs"):
+        message_class("no_such_msgs/msg/Nothing")
