@@ -95,14 +95,16 @@ class LogRun:
              ) -> tuple[list[AnnotatedFrame], list[DetArrays]]:
         """Frames and `mode`'s detections as scored: with the unlabelled objects as don't care
         (unless `strict`); with `kind`, only that kind's objects labelled, the others don't care
-        too."""
+        too (a frame without full ground truth then scores nothing). What a don't-care object
+        takes is decided at `radius` (the headline radius) for every radius scored."""
         if strict and kind is None:
             return self.frames, self.dets[mode]
         frames, dets = [], []
         for fr, det, gt, kinds in zip(self.frames, self.dets[mode], self.truth, self.kinds):
-            if gt is None:
-                frames.append(fr)
-                dets.append(det)
+            if gt is None:  # annotations only: no unlabelled objects, no kinds to score apart
+                frames.append(fr if kind is None else
+                              replace(fr, annotations=Annotations.from_objects(fr.seq or 0, [])))
+                dets.append(det if kind is None else DetArrays.empty())
                 continue
             labelled = [o for o in gt.objects if kind is None or kinds.get(o.id) == kind]
             other = [o for o in gt.objects if kind is not None and kinds.get(o.id) != kind]
@@ -254,15 +256,24 @@ def mot_summary(runs: Sequence[LogRun], mode: str, radius: float, strict: bool =
     return {k: (v if math.isfinite(v) else None) for k, v in pool(results).summary().items()}
 
 
-def mot_chunks(frames: Sequence[MotFrame], chunk_s: float) -> dict[int, list[MotFrame]]:
-    """`frames` cut into consecutive `chunk_s`-second pieces (key: the piece's index)."""
+def mot_chunks(frames: Sequence[MotFrame], chunk_s: float, t0: float | None = None
+               ) -> dict[int, list[MotFrame]]:
+    """`frames` cut into consecutive `chunk_s`-second pieces from `t0` (default: the first
+    frame's stamp; key: the piece's index)."""
     if not frames:
         return {}
-    t0 = frames[0].stamp
+    t0 = frames[0].stamp if t0 is None else t0
     out: dict[int, list[MotFrame]] = {}
     for f in frames:
         out.setdefault(int((f.stamp - t0) // chunk_s), []).append(f)
     return out
+
+
+def scan_period(runs: Sequence[LogRun]) -> float:
+    """The median step between consecutive scored scans (s; 1/13 s where there is none)."""
+    steps = [b.stamp - a.stamp for r in runs for a, b in zip(r.frames, r.frames[1:])
+             if a.stamp is not None and b.stamp is not None and b.stamp > a.stamp]
+    return float(np.median(steps)) if steps else 1.0 / 13.0
 
 
 MOT_COUNTS = ("num_objects", "num_misses", "num_false_positives", "num_switches", "idtp",
@@ -287,7 +298,9 @@ def mot_differences(runs: Sequence[LogRun], radius: float, n: int, chunk_s: floa
     identities."""
     keys, counts = [], {a: [], b: []}
     for i, r in enumerate(runs):
-        ca, cb = mot_chunks(r.mot.get(a, []), chunk_s), mot_chunks(r.mot.get(b, []), chunk_s)
+        fa, fb = r.mot.get(a, []), r.mot.get(b, [])
+        t0 = min((f[0].stamp for f in (fa, fb) if f), default=0.0)  # the same pieces for both
+        ca, cb = mot_chunks(fa, chunk_s, t0), mot_chunks(fb, chunk_s, t0)
         for k in sorted(ca.keys() & cb.keys()):
             keys.append((i, k))
             for mode, chunk in ((a, ca[k]), (b, cb[k])):
@@ -542,7 +555,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default 200)")
     p.add_argument("--block-scans", type=int, default=130, metavar="B",
                    help="bootstrap blocks of B consecutive scored scans (default 130: 10 s at "
-                        "13 Hz; the MOT differences resample pieces of B / 13 seconds)")
+                        "13 Hz; the MOT differences resample pieces of B scan periods)")
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("-q", "--quiet", action="store_true")
     return p
@@ -641,7 +654,7 @@ def run(args: argparse.Namespace) -> int:
              mot_strict={mode: {f"{r:g}": mot_summary(runs, mode, r, strict=True)
                                 for r in MOT_RADII} for mode in MOT_MODES},
              mot_differences={f"{r:g}": mot_differences(runs, r, args.bootstrap,
-                                                        args.block_scans / 13.0)
+                                                        args.block_scans * scan_period(runs))
                               for r in MOT_RADII},
              reliability={mode: reliability(f, radius) for mode, f in pooled_frames.items()})
     args.out.mkdir(parents=True, exist_ok=True)

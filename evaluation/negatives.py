@@ -33,6 +33,7 @@ from drow_detect.detection import Detection
 from drow_detect.detector import Detector
 from drow_detect.poses import Pose
 from fusion.config import load_fusion_config
+from fusion.replay import plan_log
 from fusion.self_mask import SelfMask
 
 log = logging.getLogger(__name__)
@@ -150,7 +151,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         detector = Detector.load(args.model)
         fusion = load_fusion_config(args.fusion_config) if args.fusion_config else None
         self_mask = SelfMask.from_config(fusion) if fusion else None
-        mounts = {laser.topic: laser.mount for laser in fusion.lasers} if fusion else {}
+        mounts = plan_log(McapLog(args.data), fusion).mounts if fusion else {}  # config or /tf_static
         topics = args.topics or McapLog(args.data).scan_topics()
         result, panels = {}, []
         for t in topics:

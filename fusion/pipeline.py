@@ -52,13 +52,13 @@ STANDING_MIN_RETURNS = 20
 """Stationary mode's check (`Pipeline._check_standing`): over this share of a scan's returns
 lying more than this beyond its laser's first scan's means the robot moved."""
 LOGGED_PER_KIND = 3
+"""Warnings logged per kind of dropped input; later ones go to the debug level (counted)."""
 PERIOD_STEPS = 9
 """A laser's period is the median of its last this many stamp steps."""
 PERIOD_MARGIN = 0.25
 """A laser's next scan is taken as due no earlier than its last stamp plus (1 - this) periods:
 a quarter period of stamp jitter (19 ms at 13 Hz, ten times the simulator's) before a scan
 could come too late (dropped and counted `late`)."""
-"""Warnings logged per kind of dropped input; later ones go to the debug level (counted)."""
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,8 @@ relative to the first, divided by `--rate`. `--clock` also publishes `/clock`
 starts again at the end.
 
 Headers keep the log's recorded stamps, unless `--restamp`: then every message with a
-`std_msgs/Header` (its top-level `header`: LaserScan, Odometry, PoseArray, ...) gets
+`std_msgs/Header` (its top-level `header`: LaserScan, Odometry, PoseArray, ...; each transform's
+of a TFMessage) gets
 `header.stamp` = its publish time on the wall clock (as a live driver stamps it), so a node's
 latency is measured from the stamp (`benchmarks/node.py`). The messages of one recorded instant
 (a scan and the odometry logged with it) share one stamp, the wall time of the first of them,
@@ -105,10 +106,12 @@ def play(mcap: McapLog, types: dict[str, str], pubs: dict, clock_pub, rate: floa
             if log_ns != instant:  # never behind the last one (a loop, a clock step)
                 instant, wall_stamp = log_ns, max(time.time(), wall_stamp)
             stamp_s = wall_stamp
-            stamp = getattr(getattr(msg, "header", None), "stamp", None)
-            if stamp is not None:
-                t = rc.stamp_to_ros(wall_stamp)
-                stamp.sec, stamp.nanosec = t["sec"], t["nanosec"]
+            t = rc.stamp_to_ros(wall_stamp)
+            headers = [getattr(msg, "header", None)]  # a TFMessage: each transform's header
+            headers += [getattr(tr, "header", None) for tr in getattr(msg, "transforms", ())]
+            for h in headers:
+                if h is not None:
+                    h.stamp.sec, h.stamp.nanosec = t["sec"], t["nanosec"]
         if clock_pub is not None:
             clock_pub.publish(to_ros("rosgraph_msgs/msg/Clock",
                                      {"clock": rc.stamp_to_ros(stamp_s)}))

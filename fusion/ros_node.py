@@ -21,7 +21,9 @@ a fresh pipeline with the loaded model (counted `time_jumped_back`).
 
 Mounts come from the parameters (`laser_mounts`) or, with `mounts_from: tf`, from /tf_static
 and /tf as on a real robot: each laser's pose is its scans' frame in `base_frame` through the
-static transforms (until it is known that laser's scans are dropped and counted `no_mount`).
+transforms received (every edge but the odometry one; until it is known that laser's scans are
+dropped and counted `no_mount`; a mount that changes, a laser on a moving joint, is counted
+`mount_changed` and followed).
 `odometry_source: tf` takes the odometry from /tf's `odom_frame` -> `base_frame`. Both need the
 `tf2_msgs` message package, which has no wheel: `python tools/build_tf2_msgs.py` generates and
 builds it into the virtualenv (the README's set-up does).
@@ -31,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import statistics
 import sys
 import threading
@@ -302,6 +305,7 @@ class DrowNode(Node):
             self._latest.clear()
             self._odom.clear()
             self._mount_updates.clear()
+        self._mounts.clear()  # sent again to the pipeline once active (the tree stays)
 
     def _uses_tf(self) -> bool:
         return bool(self.config) and (self.get_parameter("mounts_from").value == "tf"
@@ -381,6 +385,10 @@ class DrowNode(Node):
             return
         changed = False
         for p in poses:
+            if not all(math.isfinite(v) for v in (p.x, p.y, p.phi)):
+                self.bad("tf_refused", f"TF {p.parent} -> {p.child} at stamp {p.stamp:.6f}: "
+                                       f"not finite; refused")
+                continue
             if (p.parent, p.child) == odom_edge:
                 if self._check_time(p.stamp, f"odometry (/tf) at stamp {p.stamp:.6f}"):
                     with self._cv:
@@ -401,8 +409,8 @@ class DrowNode(Node):
             pose = pose_in_tree(self._tree, base, frame)
             if pose is None or self._mounts.get(topic) == pose:
                 continue
-            if topic in self._mounts:
-                self.get_logger().warning(f"{topic}: its mount in TF changed from "
+            if topic in self._mounts:  # a laser on a moving joint: counted, logged throttled
+                self.bad("mount_changed", f"{topic}: its mount in TF changed from "
                                           f"{self._mounts[topic]} to {pose}")
             else:
                 self.get_logger().info(f"{topic}: mount from TF ({frame} in {base}): x "
@@ -454,7 +462,10 @@ class DrowNode(Node):
               mounts: Sequence[tuple[str, Pose]] = ()) -> None:
         pipe = self.pipe
         for topic, pose in mounts:
-            pipe.set_mount(topic, pose)
+            try:
+                pipe.set_mount(topic, pose)
+            except ValueError as exc:  # never a step lost to one bad mount
+                self.bad("mount_refused", f"{topic}: {exc}")
         results = []
         for stamp, pose in odoms:
             if stamp != stamp:  # the restart marker

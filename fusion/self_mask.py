@@ -76,25 +76,28 @@ class SelfMask:
 
 
 def find_self_mask(scans: Iterable[Scan], max_range_m: float = 0.6, min_share: float = 0.95,
-                   max_spread_m: float = 0.03, margin_beams: int = 1
+                   max_spread_m: float = 0.03, margin_beams: int = 1, where: str = "scans"
                    ) -> tuple[list[Interval], dict[str, float]]:
     """(`mask_deg` intervals, evidence) of the beams that see the robot itself in `scans` (one
     laser, one beam geometry): a return within `max_range_m` in at least `min_share` of the scans,
     with a spread (inter-quartile range) of at most `max_spread_m`. Each run of such beams is
     widened by `margin_beams` on both sides (the edge beams of a body part go near and far as
     the part's edge mixes with what is behind it). Evidence: scans, beams masked, share of the
-    scans' valid returns they held."""
+    scans' valid returns they held. `where` names the scans in errors (log and topic)."""
     ranges: list[np.ndarray] = []
     first: Scan | None = None
     for scan in scans:
         if first is None:
             first = scan
-        elif scan.n_beams != first.n_beams:
-            raise ValueError(f"scan at stamp {scan.stamp:.6f} has {scan.n_beams} beams, the "
-                             f"first had {first.n_beams}: one laser's scans, one geometry")
+        elif (scan.n_beams, scan.angle_min, scan.angle_increment) != (
+                first.n_beams, first.angle_min, first.angle_increment):
+            raise ValueError(f"{where}: the scan at stamp {scan.stamp:.6f} has {scan.n_beams} "
+                             f"beams from {scan.angle_min:.6f} rad by {scan.angle_increment:.6f}, "
+                             f"the first {first.n_beams} from {first.angle_min:.6f} by "
+                             f"{first.angle_increment:.6f}: one laser's scans, one geometry")
         ranges.append(np.where(scan.valid, scan.ranges, np.nan))
     if first is None:
-        raise ValueError("no scans")
+        raise ValueError(f"{where}: no scans")
     r = np.vstack(ranges)
     near = np.isfinite(r) & (r <= max_range_m)
     body = near.mean(axis=0) >= min_share

@@ -71,7 +71,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             if args.max_scans:
                 scans = (s for i, s in zip(range(args.max_scans), scans))
             intervals, ev = find_self_mask(scans, args.max_range, args.min_share,
-                                           args.max_spread, args.margin)
+                                           args.max_spread, args.margin,
+                                           where=f"{args.log}: topic {topic}")
             lines.append(f"  # {topic}: {int(ev['beams'])} beams near and steady in "
                          f"{int(ev['scans'])} scans ({100 * ev['share_of_returns']:.1f} % of "
                          f"its returns)")

@@ -299,8 +299,13 @@ class McapLog:
 
     def ground_truth(self) -> Iterator[tuple[float, str, GtFrame]]:
         """(stamp, laser frame, GtFrame) from `/ground_truth/objects`."""
-        for _, _, m in self.messages([rc.GT_OBJECTS_TOPIC]):
-            yield rc.decode_ground_truth(m)
+        for i, (_, _, m) in enumerate(self.messages([rc.GT_OBJECTS_TOPIC])):
+            try:
+                frame = rc.decode_ground_truth(m)
+            except ValueError as exc:
+                raise ValueError(f"{self.path}: topic {rc.GT_OBJECTS_TOPIC}, message {i}: "
+                                 f"{exc}") from None
+            yield frame
 
     def region(self) -> Region | None:
         """The labelling region (`/ground_truth/region`, laser frame) or None if the log has none.

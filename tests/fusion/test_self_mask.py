@@ -57,7 +57,7 @@ def test_find_self_mask_of_a_standing_robot_names_a_near_wall_too():
 def test_find_self_mask_refuses_a_changed_geometry():
     scans = _moving_robot(3)
     scans.append(Scan(np.ones(100), A0, INC, 0.05, 20.0, stamp=9.0))
-    with pytest.raises(ValueError, match="100 beams, the first had 541"):
+    with pytest.raises(ValueError, match="scans: the scan at stamp 9.000000 has 100 beams"):
         find_self_mask(scans)
 
 
@@ -136,3 +136,21 @@ def test_negatives_with_a_fusion_config_detect_on_the_masked_scans(tmp_path):
         want = sum(d.cls == c for ds in dets for d in ds) / len(back)
         assert got["per_scan_at_threshold"][c] == pytest.approx(want)
     assert res["fusion_config"] == str(cfg)
+
+
+def test_negatives_take_a_footprints_mounts_from_the_logs_tf_static(tmp_path):
+    scans = _moving_robot(4)
+    log = tmp_path / "empty.mcap"
+    with McapLogWriter(log) as w:
+        w.write_tf(0.5, "base_link", "laser", 0.1, 0.0, 0.0, static=True)
+        for s in scans:
+            w.write_scan("/front", s)
+    ckpt = save_checkpoint(tmp_path / "m.pt", random_net(3), DetectorConfig())
+    cfg = tmp_path / "fusion.yaml"  # no lasers listed: mounts from /tf_static, as drow-run
+    cfg.write_text("footprint: [[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]]\n")
+    out = tmp_path / "o"
+    assert eval_main(["negatives", "--data", str(log), "--model", str(ckpt), "--out", str(out),
+                      "--fusion-config", str(cfg), "-q"]) == 0
+    got = json.loads((out / "negatives.json").read_text())["topics"]["/front"]
+    # the body at 0.2 m (beams 0-9) lies inside the square seen from 0.1 m ahead of the base
+    assert got["self_masked_returns"] >= 10 * len(scans)

@@ -17,6 +17,12 @@ HAVE_TF2 = importlib.util.find_spec("tf2_msgs") is not None
 
 
 def _play_and_listen(ros, sim_log, *params: str) -> tuple[list[dict], str, str]:
+    clouds, _, play_err, node_err = _play_and_listen_all(ros, sim_log, *params)
+    return clouds, play_err, node_err
+
+
+def _play_and_listen_all(ros, sim_log, *params: str) -> tuple[list[dict], list[dict], str, str]:
+    """(track clouds, diagnostics, drow-play's stderr, the node's stderr)."""
     node = ros.node(*params)
     listener = ros.side("listen", 26.0)
     play = ros.start(str(BIN / "drow-play"), str(sim_log), "--wait-s", "6")
@@ -24,7 +30,7 @@ def _play_and_listen(ros, sim_log, *params: str) -> tuple[list[dict], str, str]:
     assert play.returncode == 0, play_err
     seen = ros.result(listener, timeout=40)
     _, node_err = ros.stop(node)
-    return seen["clouds"], play_err, node_err
+    return seen["clouds"], seen["diagnostics"], play_err, node_err
 
 
 def _check_tracks(clouds: list[dict], node_err: str) -> None:
@@ -62,4 +68,32 @@ def test_mounts_and_odometry_from_tf(ros, sim_log) -> None:
     clouds, _, node_err = _play_and_listen(ros, sim_log, "mounts_from:=tf",
                                            "odometry_source:=tf", "base_frame:=base_link")
     assert "/scan: mount from TF (laser in base_link): x 0.250 m, y 0.000 m" in node_err
+    _check_tracks(clouds, node_err)
+
+
+@pytest.mark.skipif(not HAVE_TF2, reason="tf2_msgs is not built: python tools/build_tf2_msgs.py")
+def test_two_lasers_live_with_their_mounts_from_tf(ros, tmp_path) -> None:
+    """The simulator's two-laser robot (config/sim_two_lasers.yaml: a front-left and a back-right
+    scanner, each mount on /tf_static): both lasers' scans reach the one tracker."""
+    import subprocess
+
+    from tests.conftest import REPO
+
+    subprocess.run([str(BIN / "drow-sim"), "--out", str(tmp_path), "--split", "test", "--scans",
+                    "120", "--seed", "3", "--format", "mcap", "--config",
+                    str(REPO / "config" / "sim_two_lasers.yaml")], check=True, capture_output=True,
+                   cwd=REPO)
+    (log,) = sorted(tmp_path.rglob("*.mcap"))
+    clouds, diags, _, node_err = _play_and_listen_all(
+        ros, log, "mounts_from:=tf", "odometry_source:=tf", "laser_topics:=[/scan, /scan_back]",
+        "diagnostics_period_s:=0.5")
+    assert "/scan: mount from TF (laser in base_link): x 0.430 m, y 0.240 m" in node_err
+    assert "/scan_back: mount from TF (back_laser in base_link): x -0.350 m, y -0.240 m" in node_err
+    last = diags[-1]
+    # both lasers' scans reach the one tracker: it tracked more scans than either laser gave
+    # (a busy machine loses or supersedes some: best-effort sensor QoS, newest wins)
+    front, back = int(last["received/scan"]), int(last["received/scan_back"])
+    assert front >= 40 and back >= 40, last
+    assert int(last["tracked"]) > max(front, back), last
+    assert int(last.get("no_mount", 0)) == 0 and int(last.get("late", 0)) <= 2
     _check_tracks(clouds, node_err)
