@@ -19,7 +19,8 @@ association:
   occluder_half_width: 0.35     # w: half-width of an occluding object (m); it hides bearings within asin(w / r)
   clutter_density: 0.02         # lambda_FA: false alarms per m^2 per scan
   birth_density: 0.005          # lambda_B: new objects per m^2 per scan; new track score ln(lambda_B / lambda_FA)
-  min_detection_score: 0.0      # detections with a lower detector score are ignored
+  min_detection_score: 0.25     # detections with a lower detector score are ignored (tuned on the simulator's validation logs: MOTA 0.02 -> 0.44, tracked AP +0.013; 0.4 loses AP)
+  score_llr_weight: 0.0         # w_s: each hit's track score also gains w_s * clip(logit(score) - logit(prior), +-clip) (lifecycle.score_evidence_prior/clip): a detection is evidence in proportion to its score
   k_best: 4                     # k: Murty assignments per parent hypothesis (1 = global nearest neighbour)
   max_hypotheses: 8             # cap on global hypotheses per cluster
   prune_log_ratio: 7.0          # drop hypotheses whose score is this far below the cluster's best

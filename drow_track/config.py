@@ -52,7 +52,8 @@ class AssociationConfig(_Frozen):
     occluder_half_width: float = Field(0.35, gt=0)  # w, m
     clutter_density: float = Field(0.02, gt=0)  # lambda_FA, 1/m^2 per scan
     birth_density: float = Field(0.005, gt=0)  # lambda_B, 1/m^2 per scan
-    min_detection_score: float = Field(0.0, ge=0, le=1)
+    min_detection_score: float = Field(0.25, ge=0, le=1)  # tuned on simulated validation logs
+    score_llr_weight: float = Field(0.0, ge=0)  # w_s: each hit adds w_s clip(logit s - logit prior)
     k_best: int = Field(4, ge=1)  # k
     max_hypotheses: int = Field(8, ge=1)
     prune_log_ratio: float = Field(7.0, gt=0)

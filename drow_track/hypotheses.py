@@ -103,13 +103,18 @@ def hypothesise(
     p_d: np.ndarray,
     motion: MotionModel,
     cfg: TrackerConfig,
+    score_llr: np.ndarray | None = None,
 ) -> PairUpdates:
-    """Update every gated pair at once: posterior state and Delta L = ln(P_D/lambda_FA) + ln N(z)."""
+    """Update every gated pair at once: posterior state and Delta L = ln(P_D/lambda_FA) + ln N(z)
+    (+ `score_llr` of the detection: its score's log-likelihood ratio of object against clutter,
+    `association.score_llr_weight`; a detection is then evidence in proportion to its score)."""
     leaf, det = np.nonzero(mask)
     x, P, mu, loglik = motion.update(pred.x[leaf], pred.P[leaf], pred.mu[leaf], z[det])
     index = np.full(mask.shape, -1, dtype=np.int64)
     index[leaf, det] = np.arange(len(leaf))
     gain = scoring.hit_increment(loglik, cfg.association, p_d[leaf])
+    if score_llr is not None and len(det):
+        gain = gain + score_llr[det]
     return PairUpdates(leaf, det, x, P, mu, gain, index)
 
 

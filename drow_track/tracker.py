@@ -103,13 +103,13 @@ class Tracker:
         if self._refuse(stamp, source):
             return self._select(include_tentative)
         dt = 0.0 if self.stamp is None else stamp - self.stamp
-        z, lik, gid, amp = self._measurements(detections)
+        z, lik, gid, amp, llr = self._measurements(detections)
         cfg = self.config
         self._age_out(stamp, dt)
 
         pred = predict_leaves(self.leaves, self.motion, dt)
         mask, p_d, blind = self._gate(pred, z, sensor, field_of_view)
-        pairs = hypothesise(pred, z, mask, p_d, self.motion, cfg)
+        pairs = hypothesise(pred, z, mask, p_d, self.motion, cfg, llr)
         children, hyps = self._assign(pred, pairs, p_d, z, lik, gid, stamp, blind, amp)
         hyps = n_scan_prune(children, hyps)
         leaves, hyps = self._lifecycle(children, hyps, stamp)
@@ -156,9 +156,10 @@ class Tracker:
         lc = cfg.lifecycle
         s = np.clip(np.array([d.score for d in dets], dtype=float), 1e-6, 1 - 1e-6)
         prior = math.log(lc.score_evidence_prior / (1 - lc.score_evidence_prior))
-        amp = lc.score_evidence_weight * np.clip(np.log(s / (1 - s)) - prior,
-                                                 -lc.score_evidence_clip, lc.score_evidence_clip)
-        return z, lik, gid, amp
+        log_odds = np.clip(np.log(s / (1 - s)) - prior, -lc.score_evidence_clip,
+                           lc.score_evidence_clip)
+        return (z, lik, gid, lc.score_evidence_weight * log_odds,
+                cfg.association.score_llr_weight * log_odds)
 
     def _gate(self, pred: Leaves, z: np.ndarray, sensor, field_of_view: FieldOfView | None
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

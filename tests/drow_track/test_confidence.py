@@ -27,11 +27,11 @@ def _two_tracks(cfg: TrackerConfig, strong: float, weak: float, scans: int = 12)
 
 
 def test_strong_detections_give_more_confidence_than_weak_ones():
-    confs = _two_tracks(TrackerConfig(), 0.95, 0.25)
+    confs = _two_tracks(TrackerConfig(), 0.95, 0.35)  # both above min_detection_score (0.3)
     assert confs and all(a > b for a, b in confs)
     # the LLR alone (weight 0) cannot tell them apart: identical geometry, identical confidence
     off = TrackerConfig(lifecycle=LifecycleConfig(score_evidence_weight=0.0))
-    assert all(a == pytest.approx(b) for a, b in _two_tracks(off, 0.95, 0.25))
+    assert all(a == pytest.approx(b) for a, b in _two_tracks(off, 0.95, 0.35))
 
 
 def test_survival_bounds_the_evidence_and_keeps_it_ranking():
