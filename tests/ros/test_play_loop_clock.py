@@ -23,10 +23,11 @@ def test_looped_log_with_sim_time_restarts_the_pipeline_and_goes_on(ros, sim_log
     stamps = [c["stamp"] for c in seen["clouds"]]
     backs = [i for i in range(1, len(stamps)) if stamps[i] < stamps[i - 1]]
     assert len(backs) >= 2, f"stamps never went back: {len(stamps)} clouds; node log:\n{node_err}"
-    # after the last restart the tracks go on, in stamp order
-    tail = stamps[backs[-1]:]
-    assert len(tail) >= 20 and tail == sorted(tail)
-    assert any(c["tracks"] for c in seen["clouds"][backs[-1]:])
+    # between two restarts a whole pass is tracked again, in stamp order (the pass the player
+    # was stopped in may have just begun)
+    whole = stamps[backs[-2]:backs[-1]]
+    assert len(whole) >= 30 and whole == sorted(whole), len(whole)
+    assert any(c["tracks"] for c in seen["clouds"][backs[-2]:backs[-1]])
     jumped = [int(d.get("time_jumped_back", 0)) for d in seen["diagnostics"]]
     assert jumped and max(jumped) >= 2, f"diagnostics: {seen['diagnostics'][-1:]}"
     assert "the clock went back" in node_err
