@@ -13,15 +13,19 @@ where they were on top of the scans.
 With `--fusion-config`, each laser's returns of the robot's own body (its `mask_deg`, the
 config's `footprint`) are read as no return first, as `drow-run` and `drow-node` do with that
 config; the counts then say what the pipeline's detector sees. Without it: the raw scans.
+`negatives_worst.png` shows the highest-scoring false positives one by one, each with the scan
+points around it (what the detector took for an object).
 """
 
 from __future__ import annotations
 
 import argparse
+import heapq
 import json
 import logging
 import sys
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -38,16 +42,42 @@ from fusion.self_mask import SelfMask
 
 log = logging.getLogger(__name__)
 
+CROP_M = 1.2
+"""Half-width of the square of scan points kept around each of the worst false positives."""
+
+
+@dataclass(order=True)
+class FalsePositive:
+    """One detection on a scene without objects, with the scan points around it (laser frame)."""
+
+    score: float
+    topic: str = field(compare=False)
+    scan_index: int = field(compare=False)
+    x: float = field(compare=False)
+    y: float = field(compare=False)
+    cls: str = field(compare=False)
+    points: np.ndarray = field(compare=False, repr=False)
+
+
+def keep_worst(worst: list[FalsePositive], candidate: FalsePositive, k: int) -> None:
+    """Keep the `k` highest-scoring false positives in the min-heap `worst`."""
+    if len(worst) < k:
+        heapq.heappush(worst, candidate)
+    elif k and candidate.score > worst[0].score:
+        heapq.heapreplace(worst, candidate)
+
 
 def count_detections(detector: Detector, log_path: Path, topic: str, threshold: float,
                      batch: int = 32, progress: bool = False, self_mask: SelfMask | None = None,
-                     mount: Pose | None = None
+                     mount: Pose | None = None, worst: list[FalsePositive] | None = None,
+                     keep: int = 24
                      ) -> tuple[dict, np.ndarray, list[tuple[float, float, str]]]:
     """(counts, points of the last scan, detections >= threshold as (x, y, class)) of one topic.
 
     counts: scans, and per class detections per scan at `threshold` and at the operating
     thresholds, plus the score distribution's upper quantiles, and the returns `self_mask`
-    (the robot's own body; `mount`: this laser's, for a footprint) read as no return.
+    (the robot's own body; `mount`: this laser's, for a footprint) read as no return. `worst`:
+    a heap that keeps the `keep` highest-scoring detections of every topic passed it.
     """
     if detector.temporal:
         raise ValueError("negatives counts single-scan models (a temporal model needs odometry)")
@@ -62,7 +92,12 @@ def count_detections(detector: Detector, log_path: Path, topic: str, threshold: 
 
     def flush() -> None:
         nonlocal n_scans
-        for dets in detector.detect_batch(pending):
+        for scan, dets in zip(pending, detector.detect_batch(pending)):
+            if worst is not None:
+                for d in dets:
+                    if len(worst) < keep or d.score > worst[0].score:
+                        keep_worst(worst, FalsePositive(d.score, topic, n_scans, d.x, d.y, d.cls,
+                                                        _crop(scan, d.x, d.y)), keep)
             n_scans += 1
             _tally(dets, threshold, at_t, where)
             for d in detector.published(dets):
@@ -93,6 +128,42 @@ def count_detections(detector: Detector, log_path: Path, topic: str, threshold: 
               "score_quantiles_50_90_99": q,
               "self_masked_returns": masked}
     return counts, last_points, where
+
+
+def _crop(scan, x: float, y: float) -> np.ndarray:
+    pts = scan.points()
+    return pts[(np.abs(pts[:, 0] - x) <= CROP_M) & (np.abs(pts[:, 1] - y) <= CROP_M)]
+
+
+def plot_worst(path: Path, worst: Sequence[FalsePositive], cols: int = 6) -> Path:
+    """The worst false positives, highest score first: each with its scan points, a 0.35 m
+    circle and an arrow towards the laser."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    items = sorted(worst, reverse=True)
+    rows = max(1, -(-len(items) // cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(3 * cols, 3 * rows), squeeze=False)
+    for ax in axes.flat:
+        ax.set_axis_off()
+    for ax, fp in zip(axes.flat, items):
+        ax.set_axis_on()
+        ax.scatter(fp.points[:, 0], fp.points[:, 1], s=3, c="k")
+        ax.add_patch(plt.Circle((fp.x, fp.y), 0.35, fill=False, color="r"))
+        r = float(np.hypot(fp.x, fp.y))
+        if r > 0:
+            ax.arrow(fp.x, fp.y, -0.5 * fp.x / r, -0.5 * fp.y / r, color="b", head_width=0.05)
+        ax.set_xlim(fp.x - CROP_M, fp.x + CROP_M)
+        ax.set_ylim(fp.y - CROP_M, fp.y + CROP_M)
+        ax.set_aspect("equal")
+        ax.set_title(f"{fp.topic} #{fp.scan_index}: {fp.cls} {fp.score:.2f}, {r:.1f} m",
+                     fontsize=7)
+    fig.suptitle("Highest-scoring false positives (blue: towards the laser)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return path
 
 
 def _tally(dets: Sequence[Detection], threshold: float, counts: dict[str, int],
@@ -153,11 +224,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         self_mask = SelfMask.from_config(fusion) if fusion else None
         mounts = plan_log(McapLog(args.data), fusion).mounts if fusion else {}  # config or /tf_static
         topics = args.topics or McapLog(args.data).scan_topics()
-        result, panels = {}, []
+        result, panels, worst = {}, [], []
         for t in topics:
             counts, pts, where = count_detections(detector, args.data, t, args.threshold,
                                                   progress=not args.quiet, self_mask=self_mask,
-                                                  mount=mounts.get(t))
+                                                  mount=mounts.get(t), worst=worst)
             result[t] = counts
             panels.append((t, pts, where))
         args.out.mkdir(parents=True, exist_ok=True)
@@ -167,6 +238,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                    "topics": result}
         (args.out / "negatives.json").write_text(json.dumps(summary, indent=1))
         plot_negatives(args.out / "negatives.png", panels, args.threshold)
+        if worst:
+            plot_worst(args.out / "negatives_worst.png", worst)
     except (ValueError, OSError, RuntimeError) as exc:
         print(f"drow-eval negatives: error: {exc}", file=sys.stderr)
         return 2

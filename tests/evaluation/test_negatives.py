@@ -53,3 +53,32 @@ def test_counts_equal_the_detectors_own_per_topic(tmp_path):
                           for ds in dets for d in ds) / len(ss)
             assert got["per_scan_at_operating"][c] == want_op
     assert sum(sum(v["per_scan_at_threshold"].values()) for v in res["topics"].values()) > 0
+
+
+def test_the_worst_false_positives_are_the_highest_scores_with_their_scan_points(tmp_path):
+    from evaluation.negatives import FalsePositive, count_detections, keep_worst
+
+    det = Detector.load(save_checkpoint(tmp_path / "m.pt", random_net(3), DetectorConfig()))
+    log = tmp_path / "empty.mcap"
+    with McapLogWriter(log) as w:
+        for s in _scans(6, 2):
+            w.write_scan("/a", s)
+    worst: list = []
+    count_detections(det, log, "/a", 0.5, worst=worst, keep=5)
+    from drow_detect.data.mcap_io import McapLog
+    scans = list(McapLog(log).scans("/a"))
+    everything = sorted((d.score for ds in det.detect_batch(scans) for d in ds), reverse=True)
+    assert len(everything) > 5
+    assert sorted((fp.score for fp in worst), reverse=True) == everything[:5]
+    for fp in worst:  # each crop: its own scan's points within 1.2 m (x and y) of it
+        pts = scans[fp.scan_index].points()
+        want = pts[np.all(np.abs(pts - [fp.x, fp.y]) <= 1.2, axis=1)]
+        np.testing.assert_array_equal(fp.points, want)
+    heap: list = []
+    for s in (0.3, 0.9, 0.1, 0.7):  # keep_worst by hand
+        keep_worst(heap, FalsePositive(s, "/a", 0, 0.0, 0.0, "person", np.zeros((0, 2))), 2)
+    assert sorted(fp.score for fp in heap) == [0.7, 0.9]
+    # the command draws them
+    assert main(["negatives", "--data", str(log), "--model", str(tmp_path / "m.pt"), "--out",
+                 str(tmp_path / "o"), "-q"]) == 0
+    assert (tmp_path / "o" / "negatives_worst.png").stat().st_size > 10_000
