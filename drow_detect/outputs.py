@@ -22,7 +22,8 @@ from __future__ import annotations
 import os
 import secrets
 import stat
-from collections.abc import Iterable, Iterator
+import sys
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import IO
@@ -165,3 +166,16 @@ def os_error(exc: OSError, path: Path | str | None = None) -> str:
     if exc.strerror and name is not None:
         return f"{name}: {exc.strerror}"
     return one_line(exc)
+
+
+def report_errors(prog: str, body: Callable[[], int], path: Path | str | None = None) -> int:
+    """Run a command's `body`; bad input (ValueError, RuntimeError: a format, config, data or
+    output error) or an OSError (named by its file, else `path`) becomes one line
+    'PROG: error: ...' on stderr and exit status 2, the same for every command."""
+    try:
+        return body()
+    except (ValueError, RuntimeError) as exc:
+        print(f"{prog}: error: {one_line(exc)}", file=sys.stderr)
+    except OSError as exc:
+        print(f"{prog}: error: {os_error(exc, path)}", file=sys.stderr)
+    return 2

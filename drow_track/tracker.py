@@ -25,7 +25,7 @@ from .hypotheses import Leaves, births, branch, hypothesise, predict_leaves
 from .motion import MotionModel
 from .occlusion import detection_probability
 from .pruning import Hyps, collect, drop_leaves, n_scan_prune
-from .types import Detection, FieldOfView, Track, TrackStatus
+from .types import Detection, FieldOfView, Track
 
 log = logging.getLogger(__name__)
 

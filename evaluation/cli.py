@@ -25,7 +25,7 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from drow_detect.outputs import check_output_folder, os_error
+from drow_detect.outputs import check_output_folder, report_errors
 from drow_detect.cli_options import add_temporal_arguments, apply_temporal_arguments
 from drow_detect.data.sources import mcap_folder
 from drow_detect.yaml_config import config_from_mapping
@@ -225,14 +225,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
                         format="%(name)s: %(message)s")
-    try:
-        return run(args)
-    except (ValueError, RuntimeError) as exc:  # format, config, data and output errors
-        print(f"drow-eval: error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:
-        print(f"drow-eval: error: {os_error(exc, args.out)}", file=sys.stderr)
-        return 2
+    return report_errors("drow-eval", lambda: run(args), args.out)
 
 
 if __name__ == "__main__":

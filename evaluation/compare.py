@@ -57,7 +57,7 @@ from drow_detect.data.ground_truth import CLASSES, Annotations, GtFrame
 from drow_detect.data.mcap_io import McapLog
 from drow_detect.data.ros_convert import GT_OBJECTS_TOPIC
 from drow_detect.data.sources import mcap_folder
-from drow_detect.outputs import check_output_folder, one_line, os_error
+from drow_detect.outputs import check_output_folder, report_errors
 from drow_detect.poses import Pose
 from drow_track.types import Track
 from evaluation.calibrate import plot_reliability, reliability
@@ -289,13 +289,14 @@ def _mot_stats(c: np.ndarray) -> dict[str, float]:
 
 
 def mot_differences(runs: Sequence[LogRun], radius: float, n: int, chunk_s: float = 10.0,
-                    seed: int = 0, a: str = "tracked", b: str = "tracked_gnn") -> dict | None:
+                    seed: int = 0, a: str = "tracked", b: str = "tracked_gnn",
+                    whole: Mapping[str, dict | None] | None = None) -> dict | None:
     """MOTA, IDF1 and ID switches of `a` minus `b` at `radius`, with a 95 % interval from `n`
     paired resamples of `chunk_s`-second pieces of the logs (the same pieces for both; each
     piece scored on its own, so a piece is a block of correlated scans). `difference` is that of
     the pieces pooled (the statistic the interval is about: identities and switches do not
     carry across pieces), `difference_whole_logs` that of the MOT table. None without object
-    identities."""
+    identities. `whole`: the whole-log summaries per mode, where already scored."""
     keys, counts = [], {a: [], b: []}
     for i, r in enumerate(runs):
         fa, fb = r.mot.get(a, []), r.mot.get(b, [])
@@ -309,7 +310,8 @@ def mot_differences(runs: Sequence[LogRun], radius: float, n: int, chunk_s: floa
     if not keys:
         return None
     ma, mb = np.array(counts[a], dtype=np.float64), np.array(counts[b], dtype=np.float64)
-    full_a, full_b = (mot_summary(runs, m, radius) or {} for m in (a, b))
+    whole = whole or {m: mot_summary(runs, m, radius) for m in (a, b)}  # the MOT table's
+    full_a, full_b = (whole.get(m) or {} for m in (a, b))
     rng = np.random.default_rng(seed)
     samples = [rng.integers(0, len(keys), len(keys)) for _ in range(n)]
     out = {"chunk_s": chunk_s, "chunks": len(keys), "bootstrap_samples": n}
@@ -635,6 +637,7 @@ def run(args: argparse.Namespace) -> int:
         by_kind[kind] = {"n_objects": n_gt, **bootstrap_differences(
             res, "single", radius, args.bootstrap, block=args.block_scans, names=(AGNOSTIC,))}
     source = str(model) if model else "default model"
+    mot = {mode: {f"{r:g}": mot_summary(runs, mode, r) for r in MOT_RADII} for mode in MOT_MODES}
     m: dict = {mode: metrics(res, str(args.data), source) for mode, res in per_mode.items()}
     m.update(data=str(args.data), model=source, classes=list(classes),
              n_frames=per_mode["single"].n_frames, headline_radius=radius,
@@ -649,13 +652,12 @@ def run(args: argparse.Namespace) -> int:
                                    for n in (AGNOSTIC, *res.classes)}}
                      for mode, res in strict.items()},
              by_kind=by_kind,
-             mot={mode: {f"{r:g}": mot_summary(runs, mode, r) for r in MOT_RADII}
-                  for mode in MOT_MODES},
+             mot=mot,
              mot_strict={mode: {f"{r:g}": mot_summary(runs, mode, r, strict=True)
                                 for r in MOT_RADII} for mode in MOT_MODES},
-             mot_differences={f"{r:g}": mot_differences(runs, r, args.bootstrap,
-                                                        args.block_scans * scan_period(runs))
-                              for r in MOT_RADII},
+             mot_differences={f"{r:g}": mot_differences(
+                 runs, r, args.bootstrap, args.block_scans * scan_period(runs),
+                 whole={mode: mot[mode][f"{r:g}"] for mode in MOT_MODES}) for r in MOT_RADII},
              reliability={mode: reliability(f, radius) for mode, f in pooled_frames.items()})
     args.out.mkdir(parents=True, exist_ok=True)
     plots = {}
@@ -679,14 +681,7 @@ def run(args: argparse.Namespace) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(name)s: %(message)s")
-    try:
-        return run(args)
-    except (ValueError, RuntimeError) as exc:
-        print(f"drow-eval compare: error: {one_line(exc)}", file=sys.stderr)
-        return 2
-    except OSError as exc:
-        print(f"drow-eval compare: error: {os_error(exc, args.out)}", file=sys.stderr)
-        return 2
+    return report_errors("drow-eval compare", lambda: run(args), args.out)
 
 
 if __name__ == "__main__":

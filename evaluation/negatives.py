@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from drow_detect.outputs import check_output_folder
+from drow_detect.outputs import check_output_folder, report_errors
 from drow_detect.data.mcap_io import McapLog
 from drow_detect.detection import Detection
 from drow_detect.detector import Detector
@@ -217,32 +217,32 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
                         format="%(name)s: %(message)s")
-    try:
-        check_output_folder(args.out, [args.data, args.model, args.fusion_config])
-        detector = Detector.load(args.model)
-        fusion = load_fusion_config(args.fusion_config) if args.fusion_config else None
-        self_mask = SelfMask.from_config(fusion) if fusion else None
-        mounts = plan_log(McapLog(args.data), fusion).mounts if fusion else {}  # config or /tf_static
-        topics = args.topics or McapLog(args.data).scan_topics()
-        result, panels, worst = {}, [], []
-        for t in topics:
-            counts, pts, where = count_detections(detector, args.data, t, args.threshold,
-                                                  progress=not args.quiet, self_mask=self_mask,
-                                                  mount=mounts.get(t), worst=worst)
-            result[t] = counts
-            panels.append((t, pts, where))
-        args.out.mkdir(parents=True, exist_ok=True)
-        summary = {"data": str(args.data), "model": str(args.model or "default model"),
-                   "threshold": args.threshold,
-                   "fusion_config": str(args.fusion_config) if args.fusion_config else None,
-                   "topics": result}
-        (args.out / "negatives.json").write_text(json.dumps(summary, indent=1))
-        plot_negatives(args.out / "negatives.png", panels, args.threshold)
-        if worst:
-            plot_worst(args.out / "negatives_worst.png", worst)
-    except (ValueError, OSError, RuntimeError) as exc:
-        print(f"drow-eval negatives: error: {exc}", file=sys.stderr)
-        return 2
+    return report_errors("drow-eval negatives", lambda: _run(args), args.out)
+
+
+def _run(args: argparse.Namespace) -> int:
+    check_output_folder(args.out, [args.data, args.model, args.fusion_config])
+    detector = Detector.load(args.model)
+    fusion = load_fusion_config(args.fusion_config) if args.fusion_config else None
+    self_mask = SelfMask.from_config(fusion) if fusion else None
+    mounts = plan_log(McapLog(args.data), fusion).mounts if fusion else {}  # config or /tf_static
+    topics = args.topics or McapLog(args.data).scan_topics()
+    result, panels, worst = {}, [], []
+    for t in topics:
+        counts, pts, where = count_detections(detector, args.data, t, args.threshold,
+                                              progress=not args.quiet, self_mask=self_mask,
+                                              mount=mounts.get(t), worst=worst)
+        result[t] = counts
+        panels.append((t, pts, where))
+    args.out.mkdir(parents=True, exist_ok=True)
+    summary = {"data": str(args.data), "model": str(args.model or "default model"),
+               "threshold": args.threshold,
+               "fusion_config": str(args.fusion_config) if args.fusion_config else None,
+               "topics": result}
+    (args.out / "negatives.json").write_text(json.dumps(summary, indent=1))
+    plot_negatives(args.out / "negatives.png", panels, args.threshold)
+    if worst:
+        plot_worst(args.out / "negatives_worst.png", worst)
     for t, c in result.items():
         at_t = ", ".join(f"{k} {v:.3f}" for k, v in c["per_scan_at_threshold"].items())
         at_op = ", ".join(f"{k} {v:.3f}" for k, v in c["per_scan_at_operating"].items())

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drow_detect.outputs import atomic_output, check_output_file, one_line, os_error
+from drow_detect.outputs import atomic_output, check_output_file, report_errors
 from drow_track.io_jsonl import read_tracks
 
 REPORTED = ("confirmed", "coasting")
@@ -81,23 +81,20 @@ def main(argv: Sequence[str] | None = None) -> int:
                    help="a track that never moves more than this (m) is static (default 0.3)")
     p.add_argument("--out", type=Path, help="also write the numbers as JSON here")
     args = p.parse_args(argv)
-    try:
+
+    def body() -> int:
         if args.out is not None:
             check_output_file(args.out, [args.tracks])
         result = static_tracks(read_tracks(args.tracks), args.max_move)
         if args.out is not None:
             with atomic_output(args.out, [args.tracks]) as fp:
                 fp.write(json.dumps(result.to_json(), indent=2, allow_nan=False) + "\n")
-    except (ValueError, RuntimeError) as exc:
-        print(f"drow-eval static-tracks: error: {one_line(exc)}", file=sys.stderr)
-        return 2
-    except OSError as exc:
-        print(f"drow-eval static-tracks: error: {os_error(exc, args.out)}", file=sys.stderr)
-        return 2
-    print(f"drow-eval static-tracks: {result.static} of {result.tracks} confirmed tracks never "
-          f"moved more than {result.max_move_m:g} m over {result.duration_s:.0f} s: "
-          f"{result.static_per_min:.1f} per minute {result.by_class}")
-    return 0
+        print(f"drow-eval static-tracks: {result.static} of {result.tracks} confirmed tracks "
+              f"never moved more than {result.max_move_m:g} m over {result.duration_s:.0f} s: "
+              f"{result.static_per_min:.1f} per minute {result.by_class}")
+        return 0
+
+    return report_errors("drow-eval static-tracks", body, args.out)
 
 
 if __name__ == "__main__":

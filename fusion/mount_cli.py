@@ -26,7 +26,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from drow_detect.data.mcap_io import McapLog
-from drow_detect.outputs import one_line, os_error
+from drow_detect.outputs import report_errors
 from drow_detect.cli_options import at_least_one, finite_number, positive_number
 from drow_detect.poses import Pose
 from fusion.mount_estimate import (MatchParams, MountEstimate, PairSelection, estimate_mount,
@@ -104,32 +104,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    return report_errors("drow-mount", lambda: _run(args, argv), args.log)
+
+
+def _run(args: argparse.Namespace, argv: Sequence[str]) -> int:
     t0 = time.perf_counter()
     reference_mount: Pose = tuple(args.reference_mount or (0.0, 0.0, 0.0))  # type: ignore
     params = MatchParams(search_radius_m=args.search_radius)
-    try:
-        mcap = McapLog(args.log)
-        topics = mcap.topics()
-        total = sum((topics[t].count or 0) for t in (args.reference, args.laser) if t in topics)
-        with tqdm(total=total or None, unit="scan", desc="drow-mount: reading",
-                  disable=args.quiet or None) as bar:
-            scans = read_log(mcap, args.reference, args.laser, args.odom_topic, bar)
-        sel = pair_scans(scans.reference, scans.laser, scans.odometry, reference_mount,
-                         args.pairs, params)
-        with tqdm(total=params.candidates + len(sel.pairs), unit="step",
-                  desc="drow-mount: matching", disable=args.quiet or None) as bar:
-            est = estimate_mount(sel.pairs, tuple(args.guess), reference_mount, params, bar)
-    except (ValueError, RuntimeError) as exc:
-        print(f"drow-mount: error: {one_line(exc)}", file=sys.stderr)
-        return 2
-    except OSError as exc:
-        print(f"drow-mount: error: {os_error(exc, args.log)}", file=sys.stderr)
-        return 2
+    mcap = McapLog(args.log)
+    topics = mcap.topics()
+    total = sum((topics[t].count or 0) for t in (args.reference, args.laser) if t in topics)
+    with tqdm(total=total or None, unit="scan", desc="drow-mount: reading",
+              disable=args.quiet or None) as bar:
+        scans = read_log(mcap, args.reference, args.laser, args.odom_topic, bar)
+    sel = pair_scans(scans.reference, scans.laser, scans.odometry, reference_mount,
+                     args.pairs, params)
+    with tqdm(total=params.candidates + len(sel.pairs), unit="step",
+              desc="drow-mount: matching", disable=args.quiet or None) as bar:
+        est = estimate_mount(sel.pairs, tuple(args.guess), reference_mount, params, bar)
     sys.stdout.write(snippet(args, argv, est, sel, scans.odometry_source))
     print(f"drow-mount: {est.pairs_used} pairs matched in {time.perf_counter() - t0:.1f} s",
           file=sys.stderr)
     return 0
-
 
 if __name__ == "__main__":
     sys.exit(main())

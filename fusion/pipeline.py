@@ -120,6 +120,7 @@ class Pipeline:
         # `reorder_window_s`; one laser alone never waits
         self._latest: dict[str, float] = {laser.topic: -math.inf for laser in self.config.lasers}
         self._steps: dict[str, deque[float]] = {}
+        self._period: dict[str, float] = {}  # median of `_steps`, once there are two
         self._tracks: list[Track] = []
 
     # -- inputs -----------------------------------------------------------------------------
@@ -154,7 +155,10 @@ class Pipeline:
         heapq.heappush(self._pending, (scan.stamp, next(self._order), topic, scan, detections))
         last = self._latest.get(topic, -math.inf)
         if math.isfinite(last) and scan.stamp > last:
-            self._steps.setdefault(topic, deque(maxlen=PERIOD_STEPS)).append(scan.stamp - last)
+            steps = self._steps.setdefault(topic, deque(maxlen=PERIOD_STEPS))
+            steps.append(scan.stamp - last)
+            if len(steps) >= 2:  # once per scan, not per release check
+                self._period[topic] = float(np.median(steps))
         self._latest[topic] = max(last, scan.stamp)
         self._newest = max(self._newest, scan.stamp)
         return self._release(final=False)
@@ -204,10 +208,8 @@ class Pipeline:
         last = self._latest[topic]
         if last >= stamp:
             return True
-        steps = self._steps.get(topic)
-        if not steps or len(steps) < 2:
-            return False
-        return last + (1.0 - PERIOD_MARGIN) * float(np.median(steps)) > stamp
+        period = self._period.get(topic)
+        return period is not None and last + (1.0 - PERIOD_MARGIN) * period > stamp
 
     def drop(self, kind: str, message: str) -> None:
         """Count one refused input (or one warning) under `kind` and log why (warnings for the

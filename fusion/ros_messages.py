@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import array
 import importlib
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from functools import lru_cache
 from typing import Any
 

@@ -12,6 +12,7 @@ log looks like its body. Bad input is a one-line error and exit 2.
 from __future__ import annotations
 
 import argparse
+import itertools
 import shlex
 import sys
 from collections.abc import Sequence
@@ -21,7 +22,7 @@ from tqdm import tqdm
 
 from drow_detect.cli_options import at_least_one, positive_number
 from drow_detect.data.mcap_io import McapLog
-from drow_detect.outputs import one_line, os_error
+from drow_detect.outputs import report_errors
 from fusion.mount_cli import yaml_topic
 from fusion.self_mask import find_self_mask
 
@@ -58,32 +59,29 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.margin < 0:
         print("drow-self-mask: error: --margin must be >= 0", file=sys.stderr)
         return 2
+    return report_errors("drow-self-mask", lambda: _run(args, argv), args.log)
+
+
+def _run(args: argparse.Namespace, argv: Sequence[str]) -> int:
     lines = [f"# drow-self-mask {shlex.join(argv)}", "lasers:"]
-    try:
-        mcap = McapLog(args.log)
-        topics = args.topics or mcap.scan_topics()
-        known = mcap.topics()
-        for topic in topics:
-            if topic not in known:
-                raise ValueError(f"{args.log}: no topic {topic} (has {sorted(known)})")
-            scans = tqdm(mcap.scans(topic), total=known[topic].count, unit="scan", desc=topic,
-                         disable=args.quiet or None, leave=False)
-            if args.max_scans:
-                scans = (s for i, s in zip(range(args.max_scans), scans))
-            intervals, ev = find_self_mask(scans, args.max_range, args.min_share,
-                                           args.max_spread, args.margin,
-                                           where=f"{args.log}: topic {topic}")
-            lines.append(f"  # {topic}: {int(ev['beams'])} beams near and steady in "
-                         f"{int(ev['scans'])} scans ({100 * ev['share_of_returns']:.1f} % of "
-                         f"its returns)")
-            mask = ", ".join(f"[{lo:g}, {hi:g}]" for lo, hi in intervals)
-            lines.append(f"  - {{topic: {yaml_topic(topic)}, mask_deg: [{mask}]}}")
-    except ValueError as exc:
-        print(f"drow-self-mask: error: {one_line(exc)}", file=sys.stderr)
-        return 2
-    except OSError as exc:
-        print(f"drow-self-mask: error: {os_error(exc, args.log)}", file=sys.stderr)
-        return 2
+    mcap = McapLog(args.log)
+    topics = args.topics or mcap.scan_topics()
+    known = mcap.topics()
+    for topic in topics:
+        if topic not in known:
+            raise ValueError(f"{args.log}: no topic {topic} (has {sorted(known)})")
+        scans = tqdm(mcap.scans(topic), total=known[topic].count, unit="scan", desc=topic,
+                     disable=args.quiet or None, leave=False)
+        if args.max_scans:
+            scans = itertools.islice(scans, args.max_scans)
+        intervals, ev = find_self_mask(scans, args.max_range, args.min_share,
+                                       args.max_spread, args.margin,
+                                       where=f"{args.log}: topic {topic}")
+        lines.append(f"  # {topic}: {int(ev['beams'])} beams near and steady in "
+                     f"{int(ev['scans'])} scans ({100 * ev['share_of_returns']:.1f} % of "
+                     f"its returns)")
+        mask = ", ".join(f"[{lo:g}, {hi:g}]" for lo, hi in intervals)
+        lines.append(f"  - {{topic: {yaml_topic(topic)}, mask_deg: [{mask}]}}")
     print("\n".join(lines))
     return 0
 
