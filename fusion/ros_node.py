@@ -487,20 +487,22 @@ class DrowNode(Node):
         self._tracks = len(pipe.tracks)
 
     def _publish(self, r: Any) -> None:
+        """One result's messages, the planner's first: the tracks cloud and poses go out (and
+        the latency is taken) before the per-laser detections and the RViz markers are built."""
         cfg, pubs = self.config, self._pubs
         if not pubs:
             return
         classes = list(self.pipe.tracker.config.classes.names)
         odom, sizes, stamp = cfg.odometry.odom_frame, cfg.object_radius_m, r.scan.stamp
-        pubs[DETECTIONS_PREFIX + r.topic].publish(to_ros(msgs.POINT_CLOUD2, msgs.detections_cloud(
-            stamp, r.scan.frame_id, r.detections, classes)))
         pubs[TRACKS_TOPIC].publish(to_ros(msgs.POINT_CLOUD2, msgs.tracks_cloud(
             stamp, odom, r.tracks, classes, sizes)))
         pubs[TRACK_POSES_TOPIC].publish(to_ros(msgs.POSE_ARRAY, msgs.tracks_pose_array(
             stamp, odom, r.tracks)))
+        self._latency.append(self.get_clock().now().nanoseconds * 1e-9 - stamp)
+        pubs[DETECTIONS_PREFIX + r.topic].publish(to_ros(msgs.POINT_CLOUD2, msgs.detections_cloud(
+            stamp, r.scan.frame_id, r.detections, classes)))
         pubs[TRACK_MARKERS_TOPIC].publish(to_ros(msgs.MARKER_ARRAY, msgs.tracks_markers(
             stamp, odom, r.tracks, classes, sizes)))
-        self._latency.append(self.get_clock().now().nanoseconds * 1e-9 - stamp)
 
     def _publish_diagnostics(self) -> None:
         """Counters, rates, latency (node clock - scan stamp) and work time since the last."""

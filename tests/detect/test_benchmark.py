@@ -23,6 +23,16 @@ def test_benchmark_json_keys(scans, extra):
     assert res["offsets"] == ("per_class" if "--per-class-offsets" in extra else "shared")
 
 
+def test_benchmark_times_a_call_after_idling():
+    out = subprocess.run([sys.executable, str(BENCH), "--json", "--repeats", "3", "--idle-ms", "5"],
+                         capture_output=True, text=True, timeout=120, check=True).stdout
+    res = json.loads(out)
+    assert res["idle_ms"] == 5 and res["after_idle_ms"] > 0
+    bad = subprocess.run([sys.executable, str(BENCH), "--idle-ms", "-1"], capture_output=True,
+                         text=True, timeout=120)
+    assert bad.returncode == 2 and "--idle-ms must be >= 0" in bad.stderr
+
+
 def test_training_benchmark_runs_both_variants():
     bench = BENCH.parent / "training.py"
     out = subprocess.run([sys.executable, str(bench), "--json", "--repeats", "2", "--batch", "64",
