@@ -9,10 +9,11 @@ round so that load from other processes hits them alike.
 With ``--scans T`` (T > 1) the network is a temporal one (T input channels) and the cutout stage
 includes re-projecting the T - 1 past scans (a robot driving at 1 m/s) into the current frame.
 
-With ``--idle-ms D`` each round also times one more ``detect(scan)`` after sleeping D ms, as a
-laser's scan arrives after the node idled since the last (13 Hz: about 70 ms): on these shared
-cores caches and the other core go cold meanwhile, and that call is much slower than the
-back-to-back ones ("after idle").
+With ``--idle-ms D`` each round also times one more ``detect(scan)`` after the baselines: in
+every other round after sleeping D ms first, as a laser's scan arrives after the node idled
+since the last (13 Hz: about 70 ms), and in the rounds between without the sleep (the control:
+same call, same predecessors). On these shared cores caches go cold while idling, and the call
+after the sleep is much slower.
 
     python benchmarks/detector.py [--repeats 200] [--threads 2] [--scans 1] [--per-class-offsets]
                                   [--idle-ms 0] [--json]
@@ -111,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="also time detect(scan) after sleeping this long (0: not)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args(argv)
-    if args.idle_ms < 0:
+    if not args.idle_ms >= 0:  # NaN too
         ap.error(f"--idle-ms must be >= 0, got {args.idle_ms:g}")
     torch.set_num_threads(args.threads)
     load_before = os.getloadavg()[0]
@@ -168,6 +169,7 @@ def main(argv: list[str] | None = None) -> int:
     times: dict[str, list[float]] = {k: [] for k in ("cutout", "network", "voting", "total",
                                                      "baseline", "traced")}
     after_idle: list[float] = []
+    same_spot: list[float] = []  # the control: the same call at the same place, no sleep
     n_det = n_votes = 0
     for i in range(args.repeats + 5):
         t0 = time.perf_counter()
@@ -183,8 +185,10 @@ def main(argv: list[str] | None = None) -> int:
         t5 = time.perf_counter()
         traced()
         t6 = time.perf_counter()
-        if args.idle_ms:
-            time.sleep(args.idle_ms / 1e3)
+        if args.idle_ms:  # after the baselines, every other round: no sleep, then a sleep
+            slept = i % 2 == 1
+            if slept:
+                time.sleep(args.idle_ms / 1e3)
             t7 = time.perf_counter()
             det.detect_batch([scan], inputs())
             t8 = time.perf_counter()
@@ -192,12 +196,13 @@ def main(argv: list[str] | None = None) -> int:
             for k, dt in zip(times, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t6 - t5)):
                 times[k].append(dt)
             if args.idle_ms:
-                after_idle.append(t8 - t7)
+                (after_idle if slept else same_spot).append(t8 - t7)
         n_det, n_votes = len(dets), int((1 - probs[:, 0] > threshold).sum())
 
     res = {f"{k}_ms": median_ms(v) for k, v in times.items()}
     if after_idle:
-        res.update(after_idle_ms=median_ms(after_idle), idle_ms=args.idle_ms)
+        res.update(after_idle_ms=median_ms(after_idle), idle_ms=args.idle_ms,
+                   same_spot_ms=median_ms(same_spot))
     flop = FLOP_PER_WINDOW * int(scan.valid.sum())  # the fast path runs the valid beams only
     flop_all = FLOP_PER_WINDOW * scan.n_beams       # the baseline runs every window
     res.update(beams=scan.n_beams, windows_run=int(scan.valid.sum()), votes=n_votes,
@@ -220,6 +225,7 @@ def main(argv: list[str] | None = None) -> int:
                       ("traced", "  (frozen TorchScript net)")):
         print(f"{name:<28}{res[key + '_ms']:>10.2f}")
     if after_idle:
+        print(f"{'total, same place, no idle':<28}{res['same_spot_ms']:>10.2f}")
         print(f"{f'total after {args.idle_ms:g} ms idle':<28}{res['after_idle_ms']:>10.2f}")
     print(f"network {res['gflops_network']:.0f} GFLOP/s, baseline {res['gflops_baseline']:.0f} "
           f"GFLOP/s ({flop / 1e9:.2f} GFLOP per {scan.n_beams}-beam scan); "

@@ -304,7 +304,7 @@ def summarise(seen: dict, samples: list[tuple[float, int]], t_play: float, t_end
                      "node_superseded": int(float(diag.get(f"superseded{t}", 0)))}
     ms = np.array(lat)
     # where the time goes: the scans' transport (player -> this subscriber, as to the node),
-    # and the node's own numbers per diagnostics period (node clock - stamp after publishing;
+    # and the node's own numbers per diagnostics period (node clock - stamp once the tracks are out;
     # Pipeline.scan's work time), as medians over the periods after the warm-up
     transport = [1e3 * (a - s_ * 1e-9) for v in seen["scans"].values() for s_, a in v
                  if s_ >= warm]

@@ -76,6 +76,10 @@ class LifecycleConfig(_Frozen):
     confirm_score: float = 6.0
     confirm_m: int = Field(3, ge=1)
     confirm_n: int = Field(4, ge=1, le=32)
+    # A hit by a detection scored at least this confirms a track at once, its birth included
+    # (the detector's calibrated score is about the probability that the object is real); such a
+    # track coasts, is published and occludes as any confirmed one. None: off.
+    confirm_detection_score: float | None = Field(None, gt=0, le=1)
     score_cap: float = 12.0
     # Reported confidence only (not association or confirmation): each hit also adds
     # w * clip(logit(s) - logit(prior), +-clip) of its detection's score s, so tracks fed by

@@ -1,6 +1,7 @@
 """Track lifecycle: tentative -> confirmed -> coasting -> deleted.
 
-Confirmation by LLR score (L >= confirm_score) or M of N hits; no minimum speed. Deletion by
+Confirmation by LLR score (L >= confirm_score) or M of N hits; no minimum speed. (A hit by a
+detection scored at least `confirm_detection_score` confirms at once: `Tracker._assign`.) Deletion by
 score drop below the track's maximum, by time since the last hit (mature tracks coast longer)
 and by position-covariance growth.
 

@@ -103,14 +103,14 @@ class Tracker:
         if self._refuse(stamp, source):
             return self._select(include_tentative)
         dt = 0.0 if self.stamp is None else stamp - self.stamp
-        z, lik, gid, amp, llr = self._measurements(detections)
+        z, lik, gid, amp, llr, sure = self._measurements(detections)
         cfg = self.config
         self._age_out(stamp, dt)
 
         pred = predict_leaves(self.leaves, self.motion, dt)
         mask, p_d, blind = self._gate(pred, z, sensor, field_of_view)
         pairs = hypothesise(pred, z, mask, p_d, self.motion, cfg, llr)
-        children, hyps = self._assign(pred, pairs, p_d, z, lik, gid, stamp, blind, amp)
+        children, hyps = self._assign(pred, pairs, p_d, z, lik, gid, stamp, blind, amp, sure)
         hyps = n_scan_prune(children, hyps)
         leaves, hyps = self._lifecycle(children, hyps, stamp)
 
@@ -158,8 +158,10 @@ class Tracker:
         prior = math.log(lc.score_evidence_prior / (1 - lc.score_evidence_prior))
         log_odds = np.clip(np.log(s / (1 - s)) - prior, -lc.score_evidence_clip,
                            lc.score_evidence_clip)
+        sure = (np.array([d.score for d in dets], dtype=float) >= lc.confirm_detection_score
+                if lc.confirm_detection_score is not None else np.zeros(len(dets), dtype=bool))
         return (z, lik, gid, lc.score_evidence_weight * log_odds,
-                cfg.association.score_llr_weight * log_odds)
+                cfg.association.score_llr_weight * log_odds, sure)
 
     def _gate(self, pred: Leaves, z: np.ndarray, sensor, field_of_view: FieldOfView | None
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -193,8 +195,13 @@ class Tracker:
             mask[blind] = False
         return mask, p_d, blind
 
-    def _assign(self, pred, pairs, p_d, z, lik, gid, stamp, blind, amp) -> tuple[Leaves, Hyps]:
+    def _assign(self, pred, pairs, p_d, z, lik, gid, stamp, blind, amp, sure
+                ) -> tuple[Leaves, Hyps]:
         """Cluster, form each cluster's k best joint assignments (Murty), build the children.
+        A child whose detection is `sure` (`lifecycle.confirm_detection_score`) is confirmed at
+        once, and so is a new track of a sure detection that no track gates (near a track, a
+        sure detection may be that track's object: confirming its alternative birth at once
+        would give the object a second id).
 
         The common clusters take array paths: a lone detection starts a track, and a cluster of
         one track with at most one detection (`assign_solo`); the rest go through Murty, except
@@ -232,6 +239,8 @@ class Tracker:
         tids = self._next_tid + np.arange(len(bd))
         self._next_tid += len(bd)
         born = births(z[bd], lik[bd], gid[bd], tids, stamp, self.motion, self.config, amp[bd])
+        kids.confirmed |= (det >= 0) & sure[np.maximum(det, 0)] if len(sure) else False
+        born.confirmed[len(bd) - len(lone):] |= sure[lone]  # only where no track gates it
         nk = len(kids)
         multi = [
             [(s, np.array(kid + [nk + b for b in bb], dtype=np.int64)) for s, kid, bb in c]

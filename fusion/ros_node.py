@@ -479,30 +479,35 @@ class DrowNode(Node):
         t0 = time.monotonic()
         if item is not None:
             results += pipe.scan(item[0], item[1])
-        for r in results:
-            self._publish(r)
+        self._publish(results)
         if item is not None:
             self._work.append(time.monotonic() - t0)
         self._pipe_counts = dict(pipe.counters)
         self._tracks = len(pipe.tracks)
 
-    def _publish(self, r: Any) -> None:
-        """One result's messages, the planner's first: the tracks cloud and poses go out (and
-        the latency is taken) before the per-laser detections and the RViz markers are built."""
+    def _publish(self, results: Sequence[Any]) -> None:
+        """One step's results, the planner's messages first: every result's tracks cloud and
+        poses go out (each taking its latency) before any per-laser detections or RViz markers
+        are built."""
         cfg, pubs = self.config, self._pubs
-        if not pubs:
+        if not pubs or not results:
             return
         classes = list(self.pipe.tracker.config.classes.names)
-        odom, sizes, stamp = cfg.odometry.odom_frame, cfg.object_radius_m, r.scan.stamp
-        pubs[TRACKS_TOPIC].publish(to_ros(msgs.POINT_CLOUD2, msgs.tracks_cloud(
-            stamp, odom, r.tracks, classes, sizes)))
-        pubs[TRACK_POSES_TOPIC].publish(to_ros(msgs.POSE_ARRAY, msgs.tracks_pose_array(
-            stamp, odom, r.tracks)))
-        self._latency.append(self.get_clock().now().nanoseconds * 1e-9 - stamp)
-        pubs[DETECTIONS_PREFIX + r.topic].publish(to_ros(msgs.POINT_CLOUD2, msgs.detections_cloud(
-            stamp, r.scan.frame_id, r.detections, classes)))
-        pubs[TRACK_MARKERS_TOPIC].publish(to_ros(msgs.MARKER_ARRAY, msgs.tracks_markers(
-            stamp, odom, r.tracks, classes, sizes)))
+        odom, sizes = cfg.odometry.odom_frame, cfg.object_radius_m
+        for r in results:
+            stamp = r.scan.stamp
+            pubs[TRACKS_TOPIC].publish(to_ros(msgs.POINT_CLOUD2, msgs.tracks_cloud(
+                stamp, odom, r.tracks, classes, sizes)))
+            pubs[TRACK_POSES_TOPIC].publish(to_ros(msgs.POSE_ARRAY, msgs.tracks_pose_array(
+                stamp, odom, r.tracks)))
+            self._latency.append(self.get_clock().now().nanoseconds * 1e-9 - stamp)
+        for r in results:
+            stamp = r.scan.stamp
+            pubs[DETECTIONS_PREFIX + r.topic].publish(to_ros(
+                msgs.POINT_CLOUD2, msgs.detections_cloud(stamp, r.scan.frame_id, r.detections,
+                                                         classes)))
+            pubs[TRACK_MARKERS_TOPIC].publish(to_ros(msgs.MARKER_ARRAY, msgs.tracks_markers(
+                stamp, odom, r.tracks, classes, sizes)))
 
     def _publish_diagnostics(self) -> None:
         """Counters, rates, latency (node clock - scan stamp) and work time since the last."""

@@ -27,7 +27,7 @@ def test_benchmark_times_a_call_after_idling():
     out = subprocess.run([sys.executable, str(BENCH), "--json", "--repeats", "3", "--idle-ms", "5"],
                          capture_output=True, text=True, timeout=120, check=True).stdout
     res = json.loads(out)
-    assert res["idle_ms"] == 5 and res["after_idle_ms"] > 0
+    assert res["idle_ms"] == 5 and res["after_idle_ms"] > 0 and res["same_spot_ms"] > 0
     bad = subprocess.run([sys.executable, str(BENCH), "--idle-ms", "-1"], capture_output=True,
                          text=True, timeout=120)
     assert bad.returncode == 2 and "--idle-ms must be >= 0" in bad.stderr
