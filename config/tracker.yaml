@@ -34,7 +34,7 @@ lifecycle:
   confirm_score: 6.0            # LLR confirmation threshold
   confirm_m: 3                  # M of M-of-N confirmation
   confirm_n: 4                  # N of M-of-N confirmation
-  confirm_detection_score: null # a hit by a detection scored at least this confirms the track at once, a birth away from every track too (null: off; 0.95 measured: real Leigh 7 tracked AP +0.007, but ID switches 99 -> 116 on simulated seeds 11-14)
+  confirm_detection_score: null # a hit by a detection scored at least this confirms the track at once, its birth too, unless a confirmed track gates it (null: off; 0.95 measured: real Leigh 7 tracked AP +0.007, but ID switches 99 -> 113 on simulated seeds 11-14; a Detection without a score has 1.0)
   score_cap: 12.0               # confidence = sigmoid(min(L, score_cap)), capped so that coasting lowers it quickly
   score_evidence_weight: 1.0    # reported confidence only: each hit also adds w * clip(logit(score) - logit(prior), +-clip) of its detection's score (0: off)
   score_evidence_prior: 0.5     # the score a detection of no evidence either way has

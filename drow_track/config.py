@@ -76,7 +76,8 @@ class LifecycleConfig(_Frozen):
     confirm_score: float = 6.0
     confirm_m: int = Field(3, ge=1)
     confirm_n: int = Field(4, ge=1, le=32)
-    # A hit by a detection scored at least this confirms a track at once, its birth included
+    # A hit by a detection scored at least this confirms a track at once, its birth included,
+    # unless a confirmed track gates that detection
     # (the detector's calibrated score is about the probability that the object is real); such a
     # track coasts, is published and occludes as any confirmed one. None: off.
     confirm_detection_score: float | None = Field(None, gt=0, le=1)

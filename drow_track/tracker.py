@@ -198,10 +198,10 @@ class Tracker:
     def _assign(self, pred, pairs, p_d, z, lik, gid, stamp, blind, amp, sure
                 ) -> tuple[Leaves, Hyps]:
         """Cluster, form each cluster's k best joint assignments (Murty), build the children.
-        A child whose detection is `sure` (`lifecycle.confirm_detection_score`) is confirmed at
-        once, and so is a new track of a sure detection that no track gates (near a track, a
-        sure detection may be that track's object: confirming its alternative birth at once
-        would give the object a second id).
+        A child or new track whose detection is `sure` (`lifecycle.confirm_detection_score`) is
+        confirmed at once when no confirmed track gates that detection (near one, the detection
+        may be that track's object: confirming an alternative at once would give the object a
+        second id).
 
         The common clusters take array paths: a lone detection starts a track, and a cluster of
         one track with at most one detection (`assign_solo`); the rest go through Murty, except
@@ -239,8 +239,12 @@ class Tracker:
         tids = self._next_tid + np.arange(len(bd))
         self._next_tid += len(bd)
         born = births(z[bd], lik[bd], gid[bd], tids, stamp, self.motion, self.config, amp[bd])
-        kids.confirmed |= (det >= 0) & sure[np.maximum(det, 0)] if len(sure) else False
-        born.confirmed[len(bd) - len(lone):] |= sure[lone]  # only where no track gates it
+        if sure.any():  # sure and away from every confirmed track: confirmed at once
+            free = sure.copy()
+            free[pairs.det[pred.confirmed[pairs.leaf]]] = False
+            hit = det >= 0
+            kids.confirmed[hit] |= free[det[hit]]
+            born.confirmed |= free[bd]
         nk = len(kids)
         multi = [
             [(s, np.array(kid + [nk + b for b in bb], dtype=np.int64)) for s, kid, bb in c]

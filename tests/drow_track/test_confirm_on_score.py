@@ -51,6 +51,7 @@ def test_a_sure_detection_beside_a_track_does_not_confirm_a_second_track_at_once
     trk = Tracker(_with(0.9))
     for k in range(5):
         trk.step(k * 0.077, [Detection(2.0, 0.0, 0.97, dict(PROBS))])
-    tracks = trk.step(5 * 0.077, [Detection(2.0, 0.0, 0.97, dict(PROBS)),
-                                  Detection(2.3, 0.0, 0.97, dict(PROBS))])
-    assert len([t for t in tracks if t.status != TrackStatus.TENTATIVE]) == 1
+    for k in (5, 6):  # its birth, then its tentative track's next sure hit: neither confirms
+        tracks = trk.step(k * 0.077, [Detection(2.0, 0.0, 0.97, dict(PROBS)),
+                                      Detection(2.3, 0.0, 0.97, dict(PROBS))])
+        assert len([t for t in tracks if t.status != TrackStatus.TENTATIVE]) == 1
