@@ -154,12 +154,13 @@ class Tracker:
         gid = self._next_gid + np.arange(len(dets), dtype=np.int64)
         self._next_gid += len(dets)
         lc = cfg.lifecycle
-        s = np.clip(np.array([d.score for d in dets], dtype=float), 1e-6, 1 - 1e-6)
+        scores = np.array([d.score for d in dets], dtype=float)
+        s = np.clip(scores, 1e-6, 1 - 1e-6)
         prior = math.log(lc.score_evidence_prior / (1 - lc.score_evidence_prior))
         log_odds = np.clip(np.log(s / (1 - s)) - prior, -lc.score_evidence_clip,
                            lc.score_evidence_clip)
-        sure = (np.array([d.score for d in dets], dtype=float) >= lc.confirm_detection_score
-                if lc.confirm_detection_score is not None else np.zeros(len(dets), dtype=bool))
+        sure = (scores >= lc.confirm_detection_score if lc.confirm_detection_score is not None
+                else np.zeros(len(dets), dtype=bool))
         return (z, lik, gid, lc.score_evidence_weight * log_odds,
                 cfg.association.score_llr_weight * log_odds, sure)
 

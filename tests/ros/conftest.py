@@ -92,3 +92,15 @@ def sim_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
                    cwd=REPO)
     (log,) = sorted(out.rglob("*.mcap"))
     return log
+
+
+@pytest.fixture(scope="module")
+def context():
+    """An rclpy context of its own, on a random private domain, for in-process node tests
+    (no DDS traffic is expected; the domain keeps stray discovery apart)."""
+    import rclpy
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=random.SystemRandom().randint(101, 230))
+    yield ctx
+    rclpy.shutdown(context=ctx)

@@ -3,11 +3,8 @@ detections cloud or marker array: the planner's topics never wait on the RViz on
 
 from __future__ import annotations
 
-import random
-
 import numpy as np
 import pytest
-import rclpy
 
 from drow_detect.scan import Scan
 from fusion import ros_node as rn
@@ -19,14 +16,6 @@ class _Recorder:
 
     def publish(self, msg) -> None:
         self.log.append((self.topic, type(msg).__name__))
-
-
-@pytest.fixture(scope="module")
-def context():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=random.SystemRandom().randint(101, 230))
-    yield ctx
-    rclpy.shutdown(context=ctx)
 
 
 def test_tracks_and_poses_of_every_result_go_out_first(context):

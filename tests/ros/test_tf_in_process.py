@@ -4,7 +4,6 @@ callbacks take duck-typed messages as rclpy gives them."""
 from __future__ import annotations
 
 import math
-import random
 import time
 from types import SimpleNamespace
 
@@ -17,14 +16,6 @@ from drow_detect.data.ros_convert import encode_scan, quaternion_from_yaw, stamp
 from drow_detect.scan import Scan
 from fusion.ros_messages import to_ros
 from fusion.ros_node import DrowNode
-
-
-@pytest.fixture(scope="module")
-def context():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=random.SystemRandom().randint(101, 230))
-    yield ctx
-    rclpy.shutdown(context=ctx)
 
 
 def _tf(parent, child, x, y, yaw, stamp=5.0):
