@@ -52,3 +52,9 @@ classes:
   names: [wheelchair, walker, person]  # the class set, by name
   prob_floor: 0.02              # class likelihoods are floored at this (and omitted classes take it)
   forgetting: 0.02              # each update mixes this much of the uniform distribution into the posterior
+confidence:                     # what a published track's confidence is
+  # sigmoid(a E + b h + c h logit(s) + d): E the existence evidence (lifecycle.score_*), h 1 when the
+  # track took a detection in this scan, s that detection's score; a probability that the track is a
+  # real object now. Fitted by `drow-eval calibrate-tracks` on the simulator's validation logs (seeds
+  # 21, 22) and the real tuning file (README); null: sigmoid(E), which ranks but is not calibrated
+  calibration: [0.102716, 1.501139, 0.303944, 0.218217]

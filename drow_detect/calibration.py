@@ -55,40 +55,45 @@ def calibrated(score: np.ndarray, p_class: np.ndarray, labels: Sequence[int] | n
 
 
 def fit_logistic(x: np.ndarray, y: np.ndarray, l2: float = 1e-3,
-                 weight: np.ndarray | None = None) -> tuple[float, float, float]:
-    """(a, b, c) maximising the likelihood of y (0/1) under sigmoid(a x0 + b x1 + c), a, b >= 0.
+                 weight: np.ndarray | None = None) -> tuple[float, ...]:
+    """(w_1 .. w_k, c) maximising the likelihood of y (0/1) under sigmoid(x w + c), every w_j >= 0.
 
-    A small L2 penalty on a and b keeps the fit finite when the data separate perfectly.
-    `weight` (one per sample, > 0) weighs each sample's log-likelihood (e.g. every data source
-    equally, whatever its size); None: all equal.
+    `x` is (n, k); two columns (logit(s), log(p_c)) give this module's (a, b, c). Slopes are kept
+    non-negative so that the map is monotone in every feature. A small L2 penalty on the slopes
+    keeps the fit finite when the data separate perfectly. `weight` (one per sample, > 0) weighs
+    each sample's log-likelihood (e.g. every data source equally, whatever its size); None: all
+    equal.
     """
-    x = np.asarray(x, dtype=np.float64).reshape(-1, 2)
+    x = np.asarray(x, dtype=np.float64)
     y = np.asarray(y, dtype=np.float64).ravel()
-    if x.shape[0] != y.size or y.size == 0:
-        raise ValueError(f"need one 0/1 label per detection, got {y.size} for {x.shape[0]}")
+    if x.ndim != 2 or x.shape[0] != y.size or y.size == 0 or x.shape[1] == 0:
+        raise ValueError(f"need an (n, k) feature array and one 0/1 label per row, got "
+                         f"{x.shape} features for {y.size} labels")
+    if not np.isfinite(x).all():
+        raise ValueError("features must be finite")
     if not np.isin(y, (0.0, 1.0)).all():
         raise ValueError("labels must be 0 or 1")
     sw = np.ones_like(y) if weight is None else np.asarray(weight, dtype=np.float64).ravel()
     if sw.shape != y.shape or not (np.isfinite(sw).all() and (sw > 0).all()):
         raise ValueError("need one finite, positive weight per sample")
     sw = sw / sw.mean()
-    n = y.size
+    n, k = x.shape
 
     def loss(w: np.ndarray) -> tuple[float, np.ndarray]:
-        z = x @ w[:2] + w[2]
+        z = x @ w[:k] + w[k]
         nll = -(sw * (y * log_expit(z) + (1 - y) * log_expit(-z))).sum() / n
         r = sw * (expit(z) - y)
         grad = np.r_[x.T @ r / n, r.sum() / n]
-        grad[:2] += 2 * l2 * w[:2]
-        return nll + l2 * float(w[:2] @ w[:2]), grad
+        grad[:k] += 2 * l2 * w[:k]
+        return nll + l2 * float(w[:k] @ w[:k]), grad
 
     rate = np.clip(np.average(y, weights=sw), EPS, 1 - EPS)
-    w0 = np.array([1.0, 0.0, 0.0])
-    w0[2] = float(np.log(rate / (1 - rate)) - x[:, 0].mean())
+    w0 = np.zeros(k + 1)
+    w0[0] = 1.0
+    w0[k] = float(np.log(rate / (1 - rate)) - x[:, 0].mean())
     res = minimize(loss, w0, jac=True, method="L-BFGS-B",
-                   bounds=[(0.0, None), (0.0, None), (None, None)])
-    a, b, c = (float(v) for v in res.x)
-    return a, b, c
+                   bounds=[(0.0, None)] * k + [(None, None)])
+    return tuple(float(v) for v in res.x)
 
 
 def expected_calibration_error(score: np.ndarray, correct: np.ndarray, bins: int = 10

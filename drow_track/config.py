@@ -119,6 +119,35 @@ class ClassConfig(_Frozen):
         return self
 
 
+class ConfidenceConfig(_Frozen):
+    """What a reported track's `confidence` is.
+
+    `calibration` (a, b, c, d), fitted by `drow-eval calibrate-tracks` on tuning data:
+    confidence = sigmoid(a E + b h + c h logit(s) + d), a probability that the track is a real
+    object now. E: the track's existence evidence (its LLR capped at `lifecycle.score_cap`
+    plus its detections' score log-odds, decayed each scan; `lifecycle.score_evidence_*`),
+    clipped to +-score_cap; h: 1 when the track took a detection in this scan, else 0; s: that
+    detection's score (log-odds clipped to +-`lifecycle.score_evidence_clip`). None: sigmoid(E),
+    which ranks tracks but is not calibrated. The coefficients are >= 0, so the confidence
+    never falls with more evidence or a better detection. The default is the one
+    `config/tracker.yaml` holds (fitted on the simulator's validation logs and the real tuning
+    file).
+    """
+
+    calibration: tuple[float, float, float, float] | None = (0.102716, 1.501139, 0.303944,
+                                                             0.218217)
+
+    @model_validator(mode="after")
+    def _monotone(self) -> "ConfidenceConfig":
+        c = self.calibration
+        if c is not None:
+            if not all(math.isfinite(v) for v in c):
+                raise ValueError("calibration coefficients must be finite")
+            if min(c[:3]) < 0:
+                raise ValueError("calibration coefficients a, b and c must be >= 0")
+        return self
+
+
 class TrackerConfig(_Frozen):
     """The whole tracker configuration."""
 
@@ -126,6 +155,11 @@ class TrackerConfig(_Frozen):
     association: AssociationConfig = AssociationConfig()
     lifecycle: LifecycleConfig = LifecycleConfig()
     classes: ClassConfig = ClassConfig()
+    confidence: ConfidenceConfig = ConfidenceConfig()
+
+    def uncalibrated(self) -> "TrackerConfig":
+        """The same configuration reporting sigmoid(E) (what `calibrate-tracks` fits on)."""
+        return self.model_copy(update={"confidence": ConfidenceConfig(calibration=None)})
 
     def gnn(self) -> "TrackerConfig":
         """The same configuration as a global-nearest-neighbour tracker (k = 1, one hypothesis)."""

@@ -37,6 +37,7 @@ class Leaves:
     misses: np.ndarray  # (h,) scans missed, those a gap lost included (`lifecycle.count_gap`)
     age: np.ndarray  # (h,) scans since birth, birth scan and scans a gap lost included
     last_hit: np.ndarray  # (h,) stamp of the last hit
+    last_score: np.ndarray  # (h,) detector score of the last detection taken (NaN: not known)
     confirmed: np.ndarray  # (h,) bool
     hit_bits: np.ndarray  # (h,) bit k set: hit k scans ago
     missed_now: np.ndarray  # (h,) bool: the last scan was a miss
@@ -66,7 +67,8 @@ class Leaves:
         return Leaves(
             tid=i, x=np.zeros((0, n_models, 4)), P=np.zeros((0, n_models, 4, 4)),
             mu=np.zeros((0, n_models)), score=f, evidence=f, max_score=f, hits=i, misses=i, age=i,
-            last_hit=f, confirmed=b, hit_bits=i, missed_now=b, cls=np.zeros((0, n_classes)),
+            last_hit=f, last_score=f, confirmed=b, hit_bits=i, missed_now=b,
+            cls=np.zeros((0, n_classes)),
             hist=np.zeros((0, n_scan), dtype=np.int64),
         )
 
@@ -138,13 +140,15 @@ def branch(
     cfg: TrackerConfig,
     blind: np.ndarray | None = None,
     amp: np.ndarray | None = None,
+    det_score: np.ndarray | None = None,
 ) -> Leaves:
     """Children of predicted leaves `parent`: a hit on detection det[i], or a miss where det[i] < 0.
 
     `blind` (per predicted leaf): the scan could not see it (outside its laser's field of view);
     such a leaf without a detection is not missed: its miss count, hit window and coasting
     flag stay as they were (its age still grows). `amp` (per detection): what its score adds
-    to the reported evidence of the leaf that takes it (`lifecycle.score_evidence_*`)."""
+    to the reported evidence of the leaf that takes it (`lifecycle.score_evidence_*`);
+    `det_score` (per detection): its score, kept as the child's `last_score`."""
     out = pred.take(parent)
     hit = det >= 0
     unseen = ~hit & (blind[parent] if blind is not None else False)
@@ -166,6 +170,8 @@ def branch(
     out.misses = out.misses + (~hit & ~unseen)
     out.age = out.age + 1
     out.last_hit = np.where(hit, stamp, out.last_hit)
+    if det_score is not None and hit.any():
+        out.last_score[hit] = det_score[det[hit]]
     out.hit_bits = np.where(unseen, kept_bits, ((out.hit_bits << 1) | hit) & HIT_BITS_MASK)
     out.missed_now = np.where(unseen, was_missed, ~hit)
     if hit.any():
@@ -185,9 +191,10 @@ def births(
     motion: MotionModel,
     cfg: TrackerConfig,
     amp: np.ndarray | None = None,
+    det_score: np.ndarray | None = None,
 ) -> Leaves:
     """One new track per detection, with score ln(lambda_B / lambda_FA) (its evidence plus
-    the detection's `amp`, see `branch`)."""
+    the detection's `amp`, see `branch`); `det_score`: the detections' scores (None: NaN)."""
     n = len(z)
     x, P, mu = motion.birth(z)
     s = np.full(n, scoring.birth_score(cfg.association))
@@ -199,6 +206,8 @@ def births(
             ev, cfg.lifecycle.score_cap), max_score=s.copy(),
         hits=np.ones(n, dtype=np.int64), misses=np.zeros(n, dtype=np.int64),
         age=np.ones(n, dtype=np.int64), last_hit=np.full(n, stamp),
+        last_score=(np.full(n, np.nan) if det_score is None
+                    else np.asarray(det_score, dtype=float).copy()),
         confirmed=np.zeros(n, dtype=bool), hit_bits=np.ones(n, dtype=np.int64),
         missed_now=np.zeros(n, dtype=bool), cls=classes.initial_posterior(det_lik),
         hist=hist,

@@ -1,4 +1,5 @@
-"""Log-likelihood-ratio track score increments (Blackman's track score)."""
+"""Log-likelihood-ratio track score increments (Blackman's track score) and the reported
+track confidence."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ import math
 
 import numpy as np
 
-from .config import AssociationConfig
+from .config import AssociationConfig, LifecycleConfig, TrackerConfig
 
 
 def hit_increment(
@@ -43,3 +44,26 @@ def value(score: np.ndarray) -> np.ndarray:
 def confidence(score: np.ndarray) -> np.ndarray:
     """Track confidence in [0, 1]: the score read as log-odds of existence, sigmoid(L)."""
     return 0.5 * (1.0 + np.tanh(0.5 * np.asarray(score, dtype=float)))
+
+
+def confidence_features(evidence: np.ndarray, hit_now: np.ndarray, last_score: np.ndarray,
+                        cfg: LifecycleConfig) -> np.ndarray:
+    """(n, 3) features of `ConfidenceConfig.calibration`: E clipped to +-score_cap, h, and
+    h logit(s) clipped to +-score_evidence_clip (0 where h is 0 or s is unknown)."""
+    e = np.clip(np.asarray(evidence, dtype=float), -cfg.score_cap, cfg.score_cap)
+    h = np.asarray(hit_now, dtype=bool)
+    s = np.clip(np.asarray(last_score, dtype=float), 1e-9, 1 - 1e-9)
+    lo = np.clip(np.log(s) - np.log1p(-s), -cfg.score_evidence_clip, cfg.score_evidence_clip)
+    hs = np.where(h & np.isfinite(lo), lo, 0.0)
+    return np.stack([e, h.astype(float), hs], axis=-1).reshape(-1, 3)
+
+
+def calibrated_confidence(evidence: np.ndarray, hit_now: np.ndarray, last_score: np.ndarray,
+                          cfg: TrackerConfig) -> np.ndarray:
+    """Reported track confidence (`ConfidenceConfig`): the calibrated probability where the
+    configuration has coefficients, else sigmoid(E)."""
+    coef = cfg.confidence.calibration
+    if coef is None:
+        return confidence(evidence)
+    x = confidence_features(evidence, hit_now, last_score, cfg.lifecycle)
+    return confidence(x @ np.asarray(coef[:3]) + coef[3])

@@ -103,14 +103,15 @@ class Tracker:
         if self._refuse(stamp, source):
             return self._select(include_tentative)
         dt = 0.0 if self.stamp is None else stamp - self.stamp
-        z, lik, gid, amp, llr, sure = self._measurements(detections)
+        z, lik, gid, amp, llr, sure, scores = self._measurements(detections)
         cfg = self.config
         self._age_out(stamp, dt)
 
         pred = predict_leaves(self.leaves, self.motion, dt)
         mask, p_d, blind = self._gate(pred, z, sensor, field_of_view)
         pairs = hypothesise(pred, z, mask, p_d, self.motion, cfg, llr)
-        children, hyps = self._assign(pred, pairs, p_d, z, lik, gid, stamp, blind, amp, sure)
+        children, hyps = self._assign(pred, pairs, p_d, z, lik, gid, stamp, blind, amp, sure,
+                                      scores)
         hyps = n_scan_prune(children, hyps)
         leaves, hyps = self._lifecycle(children, hyps, stamp)
 
@@ -162,7 +163,7 @@ class Tracker:
         sure = (scores >= lc.confirm_detection_score if lc.confirm_detection_score is not None
                 else np.zeros(len(dets), dtype=bool))
         return (z, lik, gid, lc.score_evidence_weight * log_odds,
-                cfg.association.score_llr_weight * log_odds, sure)
+                cfg.association.score_llr_weight * log_odds, sure, scores)
 
     def _gate(self, pred: Leaves, z: np.ndarray, sensor, field_of_view: FieldOfView | None
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -196,7 +197,7 @@ class Tracker:
             mask[blind] = False
         return mask, p_d, blind
 
-    def _assign(self, pred, pairs, p_d, z, lik, gid, stamp, blind, amp, sure
+    def _assign(self, pred, pairs, p_d, z, lik, gid, stamp, blind, amp, sure, scores
                 ) -> tuple[Leaves, Hyps]:
         """Cluster, form each cluster's k best joint assignments (Murty), build the children.
         A child or new track whose detection is `sure` (`lifecycle.confirm_detection_score`) is
@@ -235,11 +236,13 @@ class Tracker:
         nk0, nb0 = len(ch.parent), len(ch.birth_det)
         parent = np.concatenate([np.array(ch.parent, dtype=np.int64), fast.parent])
         det = np.concatenate([np.array(ch.det, dtype=np.int64), fast.det])
-        kids = branch(pred, parent, det, pairs, lik, gid, miss, stamp, self.config, blind, amp)
+        kids = branch(pred, parent, det, pairs, lik, gid, miss, stamp, self.config, blind, amp,
+                      scores)
         bd = np.concatenate([np.array(ch.birth_det, dtype=np.int64), fast.birth_det, lone])
         tids = self._next_tid + np.arange(len(bd))
         self._next_tid += len(bd)
-        born = births(z[bd], lik[bd], gid[bd], tids, stamp, self.motion, self.config, amp[bd])
+        born = births(z[bd], lik[bd], gid[bd], tids, stamp, self.motion, self.config, amp[bd],
+                      scores[bd])
         if sure.any():  # sure and away from every confirmed track: confirmed at once
             free = sure.copy()
             free[pairs.det[pred.confirmed[pairs.leaf]]] = False
@@ -309,9 +312,10 @@ class Tracker:
         st = lifecycle.status(sel)
         names = self.config.classes.names
         cls = sel.cls.tolist()
-        conf = scoring.confidence(sel.evidence).tolist()
+        conf = scoring.calibrated_confidence(sel.evidence, sel.last_hit == self.stamp,
+                                             sel.last_score, self.config).tolist()
         age, hits, misses = sel.age.tolist(), sel.hits.tolist(), sel.misses.tolist()
-        last_seen = sel.last_hit.tolist()
+        last_seen, last_score = sel.last_hit.tolist(), sel.last_score.tolist()
         confirmed = sel.confirmed.tolist()
         public = self._public
         tracks = []
@@ -320,7 +324,7 @@ class Tracker:
                 id=public[t] if confirmed[i] else -t, status=st[i], state=x[i],
                 covariance=P[i], class_probs=dict(zip(names, cls[i])),
                 confidence=conf[i], age=age[i], hits=hits[i], misses=misses[i],
-                last_seen=last_seen[i],
+                last_seen=last_seen[i], last_score=last_score[i],
             ))
         return tracks
 

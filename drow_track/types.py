@@ -57,15 +57,19 @@ class Track:
     covariance: np.ndarray
     class_probs: dict[str, float]
     confidence: float
-    """sigmoid of the track's existence evidence: its LLR (capped at `lifecycle.score_cap`) plus
-    its detections' score log-odds, decayed each scan by `lifecycle.score_evidence_survival`
-    (IPDA's survival probability), so that it ranks tracks by recent, confident support. Not
-    yet a calibrated probability (issue 14)."""
+    """Probability that the track is a real object now, as `confidence.calibration` maps its
+    existence evidence (its LLR capped at `lifecycle.score_cap` plus its detections' score
+    log-odds, decayed each scan by `lifecycle.score_evidence_survival`, IPDA's survival
+    probability), whether it took a detection in this scan, and that detection's score
+    (`drow_track.config.ConfidenceConfig`). Without coefficients: sigmoid of the evidence,
+    which ranks tracks but is not calibrated."""
     age: int
     hits: int
     misses: int
     last_seen: float = math.nan
     """Stamp (s) of the track's last detection (NaN where unknown)."""
+    last_score: float = math.nan
+    """Detector score of the track's last detection (NaN where unknown)."""
 
     @property
     def position(self) -> np.ndarray:

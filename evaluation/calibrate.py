@@ -33,7 +33,7 @@ from drow_detect.calibration import (calibrated, expected_calibration_error, fea
                                      fit_logistic)
 from drow_detect.config import CalibrationConfig
 from evaluation.frames import EvalFrames, is_mcap, pooled
-from evaluation.pr import match_frames, peak_f1, pr_curve
+from evaluation.pr import AGNOSTIC, match_frames, peak_f1, pr_curve
 
 log = logging.getLogger(__name__)
 
@@ -85,9 +85,20 @@ def operating_thresholds(frames: EvalFrames, radius: float) -> dict[str, dict]:
     return {c: p for c, p in points.items() if p is not None}
 
 
-def reliability(frames: EvalFrames, radius: float, bins: int = 10) -> dict:
-    """Expected calibration error and the reliability bins of the detections' scores."""
-    tp = outcomes(frames, radius)
+def agnostic_outcomes(frames: EvalFrames, radius: float) -> np.ndarray:
+    """(D,) 1 where a detection matches a labelled object of any class at `radius`, else 0."""
+    m = match_frames(frames, (radius,), "all")[AGNOSTIC]
+    tp = np.zeros(len(frames.det_score), dtype=np.int8)
+    tp[m.det_index] = m.gains[0]
+    return tp
+
+
+def reliability(frames: EvalFrames, radius: float, bins: int = 10, agnostic: bool = False
+                ) -> dict:
+    """Expected calibration error and the reliability bins of the detections' scores: right
+    is a true positive of the detection's own class, or with `agnostic` of any class (what a
+    track's existence confidence claims)."""
+    tp = agnostic_outcomes(frames, radius) if agnostic else outcomes(frames, radius)
     ece, rows = expected_calibration_error(frames.det_score, tp, bins)
     per_class = {}
     for ci, c in enumerate(frames.classes):

@@ -62,6 +62,7 @@ SUBCOMMANDS: dict[str, Callable[[list[str]], int]] = {
     "negatives": _lazy("evaluation.negatives"),   # runs the detector
     "realstats": _lazy("evaluation.real_stats"),  # reads many logs
     "compare": _lazy("evaluation.compare"),       # runs the detector and the pipeline
+    "calibrate-tracks": _lazy("evaluation.track_calibration"),  # runs the pipeline
     "static-tracks": _lazy("evaluation.static_tracks"),  # reads a tracks file
 }
 """name -> handler(argv) of `drow-eval NAME ...` forms."""

@@ -47,7 +47,7 @@ import math
 import sys
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -90,6 +90,9 @@ class LogRun:
     mot: dict[str, list[MotFrame]]  # per tracked mode: the scans with object identities
     truth: list[GtFrame | None]  # per frame its full ground truth (None: annotations only)
     kinds: list[dict[int, str]]  # per frame the kind of each labelled object (`object_kinds`)
+    published: list[tuple[float, list[Track]]] = field(default_factory=list)
+    """Per frame the MHT's scan stamp and published tracks (NaN, []: the pipeline had no step);
+    `tracked` detections are these tracks in order, tagged with their index."""
 
     def view(self, mode: str, radius: float, kind: str | None = None, strict: bool = False
              ) -> tuple[list[AnnotatedFrame], list[DetArrays]]:
@@ -133,7 +136,7 @@ def tracks_in_laser(tracks: Sequence[Track], laser_pose: Pose) -> DetArrays:
     xy, _ = _in_laser(tracks, laser_pose)
     probs = np.array([[float(t.class_probs.get(c, 0.0)) for c in CLASSES] for t in tracks])
     return DetArrays(xy, np.array([float(t.confidence) for t in tracks]),
-                     tuple(t.class_name for t in tracks), probs)
+                     tuple(t.class_name for t in tracks), probs, np.arange(len(tracks)))
 
 
 def _pipeline(log_path: Path, fusion_cfg, detector, tracker_cfg, known=None, progress=None):
@@ -175,15 +178,17 @@ def scored_frames(log_path: Path, annotated_only: bool = False
 
 def run_log(log_path: Path, fusion_cfg, detector, tracker_cfg, tolerance: float,
             progress: bool = False, annotated_only: bool = False,
-            whole_scan: bool = False) -> LogRun:
-    """One log: the MHT pipeline run, the GNN run on the same detections, joined to the
-    scored frames (`scored_frames`) by (laser frame, stamp within `tolerance`)."""
+            whole_scan: bool = False, gnn: bool = True) -> LogRun:
+    """One log: the MHT pipeline run, the GNN run on the same detections (unless not `gnn`:
+    `tracked_gnn` then has no tracks), joined to the scored frames (`scored_frames`) by
+    (laser frame, stamp within `tolerance`)."""
     frames, gts = scored_frames(log_path, annotated_only)
     mcap = McapLog(log_path)
     n_scans = sum(mcap.topics()[t].count or 0 for t in mcap.scan_topics())
     runs, counters = {}, {}
     known: dict[tuple[str, float], list] = {}
-    for mode, cfg in (("tracked", tracker_cfg), ("tracked_gnn", tracker_cfg.gnn())):
+    modes = (("tracked", tracker_cfg), ("tracked_gnn", tracker_cfg.gnn()))
+    for mode, cfg in modes if gnn else modes[:1]:
         with tqdm(total=n_scans or None, unit="scan", desc=f"{log_path.name} {mode}",
                   disable=not progress) as bar:
             results, counters[mode] = _pipeline(log_path, fusion_cfg, detector, cfg,
@@ -194,11 +199,12 @@ def run_log(log_path: Path, fusion_cfg, detector, tracker_cfg, tolerance: float,
     by_frame: dict[str, list] = {}
     for r in runs["tracked"]:
         by_frame.setdefault(r.scan.frame_id, []).append(r)
-    gnn = {(r.topic, r.scan.stamp): r for r in runs["tracked_gnn"]}
+    by_step = {(r.topic, r.scan.stamp): r for r in runs.get("tracked_gnn", ())}
     dets: dict[str, list[DetArrays]] = {m: [] for m in MODES}
     mot: dict[str, list[MotFrame]] = {m: [] for m in MOT_MODES}
     region = None if whole_scan else read_region(log_path)
     missing = 0
+    published: list[tuple[float, list[Track]]] = []
     for fr, gt in zip(frames, gts):
         cands = by_frame.get(fr.frame_id, [])
         r = min(cands, key=lambda c: abs(c.scan.stamp - fr.stamp), default=None)
@@ -206,8 +212,10 @@ def run_log(log_path: Path, fusion_cfg, detector, tracker_cfg, tolerance: float,
             missing += 1
             for m in MODES:
                 dets[m].append(DetArrays.empty())
+            published.append((math.nan, []))
             continue
-        g = gnn.get((r.topic, r.scan.stamp))
+        published.append((r.scan.stamp, r.tracks))
+        g = by_step.get((r.topic, r.scan.stamp))
         steps = {"tracked": r, "tracked_gnn": g}
         dets["single"].append(DetArrays.from_detections(r.detections))
         for m in MOT_MODES:
@@ -222,7 +230,7 @@ def run_log(log_path: Path, fusion_cfg, detector, tracker_cfg, tolerance: float,
                      key=lambda i: frames[i].stamp or 0.0)
         for i, k in zip(idx, object_kinds([(frames[i].stamp or 0.0, gts[i]) for i in idx])):
             kinds[i] = k
-    return LogRun(log_path, frames, dets, counters, missing, mot, gts, kinds)
+    return LogRun(log_path, frames, dets, counters, missing, mot, gts, kinds, published)
 
 
 def mot_frame(stamp: float, gt: GtFrame, tracks: Sequence[Track], laser_pose: Pose,
@@ -450,12 +458,19 @@ def report_markdown(m: dict, radius: float, plots: Mapping[str, str]) -> str:
     for lg in m["logs"]:
         lines.append(f"| {lg['log']} | {lg['n_frames']} | " + " | ".join(
             _fmt(lg[mo]) for mo in MODES) + f" | {lg['missing']} |")
-    rel = m.get("reliability", {})
+    rel, ex = m.get("reliability", {}), m.get("existence_reliability", {})
     if rel:
-        lines += ["", f"Calibration at {radius:g} m (a detection or track is right when it "
-                  "matches a labelled object): expected calibration error " + ", ".join(
-                      f"`{mo}` {r['ece']:.3f}" for mo, r in rel.items()) + "; a track's "
-                  "confidence is not yet a calibrated probability."]
+        cal = m.get("tracker_calibration")
+        lines += ["", f"Calibration at {radius:g} m, expected calibration error: a detection's "
+                  "score, or a track's confidence times its class belief, is right when it "
+                  "matches a labelled object of its own class: " + ", ".join(
+                      f"`{mo}` {r['ece']:.3f}" for mo, r in rel.items())
+                  + "; a track's confidence alone (existence) is right when the track matches a "
+                  "labelled object of any class: " + ", ".join(
+                      f"`{mo}` {r['ece']:.3f}" for mo, r in ex.items()) + ". "
+                  + (f"Track confidences are calibrated (`confidence.calibration` "
+                     f"{[round(v, 4) for v in cal]}, `drow-eval calibrate-tracks`)." if cal else
+                     "Track confidences are not calibrated (`confidence.calibration` null).")]
     mot = m.get("mot", {})
     if any(v is not None for per in mot.values() for v in per.values()):
         cols = ("mota", "motp", "idf1", "hota", "deta", "assa", "num_switches",
@@ -658,14 +673,20 @@ def run(args: argparse.Namespace) -> int:
              mot_differences={f"{r:g}": mot_differences(
                  runs, r, args.bootstrap, args.block_scans * scan_period(runs),
                  whole={mode: mot[mode][f"{r:g}"] for mode in MOT_MODES}) for r in MOT_RADII},
-             reliability={mode: reliability(f, radius) for mode, f in pooled_frames.items()})
+             reliability={mode: reliability(f, radius) for mode, f in pooled_frames.items()},
+             existence_reliability={mode: reliability(pooled_frames[mode], radius, agnostic=True)
+                                    for mode in MOT_MODES},
+             tracker_calibration=(list(tracker_cfg.confidence.calibration)
+                                  if tracker_cfg.confidence.calibration else None))
     args.out.mkdir(parents=True, exist_ok=True)
     plots = {}
     if not args.no_plots:
         plots["PR curves"] = plot_compare(per_mode, cfg.headline_radius,
                                           args.out / "pr_compare.png").name
         plots["Reliability of the scores and track confidences"] = plot_reliability(
-            args.out / "reliability.png", m["reliability"]).name
+            args.out / "reliability.png", {
+                "single (own class)": m["reliability"]["single"],
+                **{f"{mo} (existence)": r for mo, r in m["existence_reliability"].items()}}).name
     (args.out / "metrics.json").write_text(json.dumps(m, indent=2, allow_nan=False) + "\n")
     (args.out / "report.md").write_text(report_markdown(m, cfg.headline_radius, plots))
     if not args.quiet:

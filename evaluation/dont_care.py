@@ -43,8 +43,7 @@ def without_dont_care(dets: DetArrays, labelled: Sequence[GtObject],
         return dets
     keep = np.ones(len(dets.score), dtype=bool)
     keep[gone] = False
-    return DetArrays(dets.xy[keep], dets.score[keep],
-                     tuple(c for c, k in zip(dets.cls, keep) if k), dets.probs[keep])
+    return dets.keep(keep)
 
 
 def object_kinds(frames: Sequence[tuple[float, GtFrame | None]], born_s: float = 1.0,

@@ -50,12 +50,21 @@ class EvalDataError(ValueError):
 @dataclass(frozen=True)
 class DetArrays:
     """Detections of one scan: xy (n, 2), score (n,), class name per detection, probs (n, K)
-    over `CLASSES` (NaN row: none given)."""
+    over `CLASSES` (NaN row: none given); `tag` (n,) an optional integer per detection that
+    the region and don't-care filters carry along (so a caller can tell which survived;
+    `EvalFrames.det_tag`)."""
 
     xy: np.ndarray
     score: np.ndarray
     cls: tuple[str, ...]
     probs: np.ndarray
+    tag: np.ndarray | None = None
+
+    def keep(self, mask: np.ndarray) -> "DetArrays":
+        """The detections where `mask` is true, tags included."""
+        return DetArrays(self.xy[mask], self.score[mask],
+                         tuple(c for c, k in zip(self.cls, mask) if k), self.probs[mask],
+                         None if self.tag is None else self.tag[mask])
 
     @classmethod
     def empty(cls) -> "DetArrays":
@@ -176,6 +185,7 @@ class EvalFrames:
     det_class_score: np.ndarray
     det_start: np.ndarray
     region: RegionSummary | None = None
+    det_tag: np.ndarray | None = None  # (D,) the detections' `DetArrays.tag` where every frame had one
 
     @property
     def n_frames(self) -> int:
@@ -205,6 +215,7 @@ class EvalFrames:
                      else iter(region))
         labels: list[str] = []
         gxy, gcls, gn, dxy, dscore, dcls, dcs, dn = [], [], [], [], [], [], [], []
+        dtag: list[np.ndarray] | None = []
         seen: dict[int, Region] = {}
         n_reg = g_tot = g_out = d_tot = d_out = 0
         sentinel = object()
@@ -246,6 +257,11 @@ class EvalFrames:
             dcls.append(ci)
             dcs.append(score[:, None] * frac)
             dn.append(len(score))
+            if det.tag is None and len(det.score):
+                dtag = None  # a frame without detections needs no tags
+            elif dtag is not None:
+                dtag.append(np.zeros(0, np.int64) if det.tag is None
+                            else np.asarray(det.tag)[keep])
         if region is not None and not isinstance(region, Region) \
                 and next(per_frame, sentinel) is not sentinel:
             raise ValueError("EvalFrames.build: more regions than frames")
@@ -261,7 +277,9 @@ class EvalFrames:
             np.concatenate(dscore) if dscore else np.zeros(0),
             np.concatenate(dcls) if dcls else np.zeros(0, np.intp),
             np.concatenate(dcs).reshape(-1, c_n) if dcs else np.zeros((0, c_n)),
-            np.concatenate([[0], np.cumsum(dn, dtype=np.intp)]).astype(np.intp), summary)
+            np.concatenate([[0], np.cumsum(dn, dtype=np.intp)]).astype(np.intp), summary,
+            (np.concatenate(dtag).astype(np.int64) if dtag else np.zeros(0, np.int64))
+            if dtag is not None else None)
 
 
 def pooled(frames: Sequence[EvalFrames]) -> EvalFrames:
@@ -292,7 +310,9 @@ def pooled(frames: Sequence[EvalFrames]) -> EvalFrames:
         det_score=np.concatenate([f.det_score for f in frames]),
         det_cls=np.concatenate([f.det_cls for f in frames]),
         det_class_score=np.concatenate([f.det_class_score for f in frames]),
-        det_start=offsets([f.det_start for f in frames]), **kw)
+        det_start=offsets([f.det_start for f in frames]),
+        det_tag=(np.concatenate([f.det_tag for f in frames])
+                 if all(f.det_tag is not None for f in frames) else None), **kw)
 
 
 

@@ -43,6 +43,13 @@ def test_fit_is_a_maximum_of_the_likelihood():
             assert nll(v) >= best - 1e-6
 
 
+def test_fit_refuses_bad_features():
+    with pytest.raises(ValueError, match="finite"):
+        fit_logistic(np.array([[0.0, 1.0], [np.inf, 0.0]]), np.array([0, 1]))
+    with pytest.raises(ValueError, match=r"\(n, k\) feature array"):
+        fit_logistic(np.zeros(4), np.array([0, 1, 0, 1]))
+
+
 def test_fit_refuses_bad_labels():
     with pytest.raises(ValueError, match="0 or 1"):
         fit_logistic(np.zeros((3, 2)), np.array([0, 2, 1]))

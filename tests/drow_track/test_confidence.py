@@ -29,13 +29,14 @@ def _two_tracks(cfg: TrackerConfig, strong: float, weak: float, scans: int = 12)
 def test_strong_detections_give_more_confidence_than_weak_ones():
     confs = _two_tracks(TrackerConfig(), 0.95, 0.35)  # both above min_detection_score (0.3)
     assert confs and all(a > b for a, b in confs)
-    # the LLR alone (weight 0) cannot tell them apart: identical geometry, identical confidence
-    off = TrackerConfig(lifecycle=LifecycleConfig(score_evidence_weight=0.0))
+    # the LLR alone (weight 0, uncalibrated: the calibration reads this scan's score too) cannot
+    # tell them apart: identical geometry, identical confidence
+    off = TrackerConfig(lifecycle=LifecycleConfig(score_evidence_weight=0.0)).uncalibrated()
     assert all(a == pytest.approx(b) for a, b in _two_tracks(off, 0.95, 0.35))
 
 
 def test_survival_bounds_the_evidence_and_keeps_it_ranking():
-    cfg = TrackerConfig(lifecycle=LifecycleConfig(score_evidence_survival=0.8))
+    cfg = TrackerConfig(lifecycle=LifecycleConfig(score_evidence_survival=0.8)).uncalibrated()
     confs = _two_tracks(cfg, 0.95, 0.6, scans=40)
     cap = 1 / (1 + math.exp(-cfg.lifecycle.score_cap))
     last = confs[-1]

@@ -106,6 +106,13 @@ def test_compare_scores_three_modes_on_every_scan(sim_log, tmp_path):
         rel = m["reliability"][mode]
         assert 0 <= rel["ece"] <= 1 and rel["n_detections"] == m[mode]["radius_0.5"][
             "agnostic"]["n_det"]
+    for mode in ("tracked", "tracked_gnn"):  # existence: right when matching any class
+        ex, own = m["existence_reliability"][mode], m["reliability"][mode]
+        assert ex["n_detections"] == own["n_detections"]
+        right = lambda r: sum(b["accuracy"] * b["n"] for b in r["bins"] if b["n"])  # noqa: E731
+        assert right(ex) >= right(own)  # a track of the right class matches some object too
+    assert m["tracker_calibration"] is not None and "are calibrated" in (
+        out / "report.md").read_text()
     assert (out / "reliability.png").is_file()
     # the simulator's unlabelled objects in view are don't care; strict numbers beside them
     assert m["dont_care"] > 0 and m["block_scans"] == 130

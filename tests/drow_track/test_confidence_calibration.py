@@ -1,0 +1,96 @@
+"""The calibrated track confidence: its features, its map, what the tracker reports."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from drow_track.config import ConfidenceConfig, ConfigError, LifecycleConfig, TrackerConfig, \
+    config_from_mapping
+from drow_track.scoring import calibrated_confidence, confidence, confidence_features
+from drow_track.tracker import Tracker
+from drow_track.types import Detection
+
+PROBS = {"wheelchair": 0.1, "walker": 0.1, "person": 0.8}
+COEF = (0.2, 1.5, 0.3, -0.4)
+
+
+def _sigmoid(z: float) -> float:
+    return 1.0 / (1.0 + math.exp(-z))
+
+
+def test_features_hand_worked():
+    lc = LifecycleConfig(score_cap=12.0, score_evidence_clip=4.0)
+    x = confidence_features(np.array([3.0, 40.0, -50.0, 1.0]),
+                            np.array([True, True, False, True]),
+                            np.array([0.8, 0.9999999, 0.9, math.nan]), lc)
+    np.testing.assert_allclose(x, [[3.0, 1.0, math.log(4.0)],   # logit(0.8) = ln 4
+                                   [12.0, 1.0, 4.0],             # E and logit(s) clipped
+                                   [-12.0, 0.0, 0.0],            # no hit now: no score term
+                                   [1.0, 1.0, 0.0]], rtol=1e-12)  # score unknown: no term
+
+
+def test_calibrated_confidence_hand_worked_and_off():
+    cfg = TrackerConfig(confidence=ConfidenceConfig(calibration=COEF))
+    got = calibrated_confidence(np.array([3.0, 3.0]), np.array([True, False]),
+                                np.array([0.8, 0.8]), cfg)
+    np.testing.assert_allclose(got, [_sigmoid(0.2 * 3 + 1.5 + 0.3 * math.log(4.0) - 0.4),
+                                     _sigmoid(0.2 * 3 - 0.4)], rtol=1e-12)
+    off = cfg.uncalibrated()
+    assert off.confidence.calibration is None
+    np.testing.assert_allclose(calibrated_confidence(np.array([3.0]), np.array([True]),
+                                                     np.array([0.8]), off), confidence(3.0))
+
+
+@settings(max_examples=60, deadline=None)
+@given(e=st.floats(-20, 20), s1=st.floats(0.01, 0.99), s2=st.floats(0.01, 0.99),
+       de=st.floats(0, 10))
+def test_calibrated_confidence_is_monotone(e, s1, s2, de):
+    cfg = TrackerConfig()
+    lo, hi = sorted((s1, s2))
+    c = lambda ev, h, s: float(calibrated_confidence(np.array([ev]), np.array([h]),  # noqa: E731
+                                                     np.array([s]), cfg)[0])
+    assert c(e, True, hi) >= c(e, True, lo)            # a better detection: no less
+    assert c(e + de, True, lo) >= c(e, True, lo)       # more evidence: no less
+    assert c(e, True, 0.5) >= c(e, False, 0.5)         # seen now: no less than unseen
+
+
+@pytest.mark.parametrize("bad, match", [([-0.1, 1.0, 0.3, 0.0], ">= 0"),
+                                        ([0.1, 1.0, -0.3, 0.0], ">= 0"),
+                                        ([0.1, float("nan"), 0.3, 0.0], "finite"),
+                                        ([0.1, 1.0, 0.3], "confidence.calibration")])
+def test_bad_calibrations_are_refused_naming_the_key(bad, match):
+    with pytest.raises(ConfigError, match=match) as err:
+        config_from_mapping({"confidence": {"calibration": bad}}, "t.yaml")
+    assert "t.yaml" in str(err.value)
+
+
+def test_null_calibration_is_accepted():
+    assert config_from_mapping({"confidence": {"calibration": None}}).confidence.calibration is None
+
+
+def test_tracks_report_their_last_score_and_the_calibrated_confidence():
+    cfg = TrackerConfig(confidence=ConfidenceConfig(calibration=COEF))
+    raw = Tracker(cfg.uncalibrated())
+    trk = Tracker(cfg)
+    for k, s in enumerate([0.9, 0.6, 0.7, 0.8]):
+        dets = [Detection(2.0 + 0.05 * k, 0.0, s, dict(PROBS))]
+        got, ref = trk.step(k * 0.077, dets), raw.step(k * 0.077, dets)
+    (t,), (r,) = got, ref
+    assert t.last_score == pytest.approx(0.8) and t.last_seen == pytest.approx(3 * 0.077)
+    e = math.log(r.confidence / (1 - r.confidence))  # the uncalibrated confidence is sigmoid(E)
+    assert t.confidence == pytest.approx(_sigmoid(0.2 * e + 1.5 + 0.3 * math.log(4.0) - 0.4),
+                                         rel=1e-9)
+    # a scan without its detection: h = 0, the last score stays what it was
+    (t,), (r,) = trk.step(4 * 0.077, []), raw.step(4 * 0.077, [])
+    e = math.log(r.confidence / (1 - r.confidence))
+    assert t.last_score == pytest.approx(0.8)
+    assert t.confidence == pytest.approx(_sigmoid(0.2 * e - 0.4), rel=1e-9)
+
+
+def test_a_born_track_keeps_its_detection_score():
+    trk = Tracker(TrackerConfig())
+    (t,) = trk.step(0.0, [Detection(1.0, 1.0, 0.55, dict(PROBS))], include_tentative=True)
+    assert t.last_score == pytest.approx(0.55)
