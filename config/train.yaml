@@ -30,6 +30,7 @@ real:                             # real recordings of a standing robot in the m
   share: 0.25                     # share of each batch's object and of its background draws taken from the real windows
   hard_negative_share: 0.5        # share of the real background draws picked by the model's object probability (mined hard negatives)
   hard_negative_every: 5          # re-mine the hard negatives every this many epochs
+  fragment_share: 0.0             # share of the real background draws cut into fragments (seen through gaps; training.fragment_windows)
   static_tolerance_m: 0.08        # a reading within this (+ 1 % of the range) of its beam's median is static structure
   static_clear_m: 0.6             # a static beam is background only if no moving return lies within this distance
   min_static_share: 0.5           # a beam must read its median in this share of scans to have a trusted background

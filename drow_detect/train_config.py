@@ -47,6 +47,9 @@ class RealDataConfig(FrozenConfig):
     probability (mined hard negatives: wall ends, door frames, furniture legs); the rest uniform."""
     hard_negative_every: int = Field(5, ge=1)
     """Re-mine the hard negatives with the current model every this many epochs."""
+    fragment_share: float = Field(0.0, ge=0, le=1)
+    """Share of the real background draws cut into fragments (`fragment_windows`): real
+    structure seen through gaps, as clutter and furniture legs look from a moving robot."""
     static_tolerance_m: float = Field(0.08, gt=0)
     """A reading within this (+ 1 % of the range) of its beam's median is static structure."""
     static_clear_m: float = Field(0.6, gt=0)

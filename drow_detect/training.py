@@ -128,6 +128,36 @@ def learning_rate(o: OptimiserConfig, step: int, total_steps: int) -> float:
     return o.lr * (o.final_lr_factor + (1.0 - o.final_lr_factor) * 0.5 * (1.0 + math.cos(math.pi * frac)))
 
 
+def fragment_windows(win: np.ndarray, rng: np.random.Generator, keep: tuple[int, int] = (1, 8),
+                     gaps: tuple[int, int] = (3, 12)) -> np.ndarray:
+    """Background windows (..., n) seen through gaps, in place: each keeps the samples within a
+    random run around its centre (1-8 samples either side) and reads no return (+1, the far
+    clamp) elsewhere, either everywhere (half of them: an isolated fragment, as a chair leg or a
+    wall end looks in clutter) or over one to three random gaps of 3-12 samples (isolated too
+    where the gaps all fall on the kept run). A window's
+    own beam is never blanked, so it stays a window of a returned beam. Real structure cut this
+    way stays background: it teaches that a leg-sized piece of static structure is not a leg."""
+    n = win.shape[-1]
+    c = n // 2
+    idx = np.arange(n)
+    for k in range(win.shape[0]):
+        lo = c - int(rng.integers(keep[0], keep[1] + 1))
+        hi = c + int(rng.integers(keep[0], keep[1] + 1))
+        if rng.random() < 0.5:
+            blank = (idx < lo) | (idx > hi)
+        else:
+            blank = np.zeros(n, dtype=bool)
+            for _ in range(int(rng.integers(1, 4))):
+                w = int(rng.integers(gaps[0], gaps[1] + 1))
+                start = int(rng.integers(0, n - w + 1))
+                blank[start:start + w] = True
+            blank[lo:hi + 1] = False
+            if not blank.any():  # the gaps fell on the kept run: isolate it instead
+                blank = (idx < lo) | (idx > hi)
+        win[k, ..., blank] = 1.0
+    return win
+
+
 class BatchSampler:
     """Draws batches with a fixed share of object windows, flips and target noise applied.
 
@@ -180,7 +210,13 @@ class BatchSampler:
                                    if n_hard else np.zeros(0, np.int64)]).astype(np.int64)
             real = self.real
             assert real is not None
-            win = np.concatenate([win, real.windows[ridx].astype(np.float32)])
+            rwin = real.windows[ridx].astype(np.float32)
+            if cfg.real.fragment_share > 0:
+                bg = np.flatnonzero(real.labels[ridx] == 0)
+                cut = bg[rng.random(len(bg)) < cfg.real.fragment_share]
+                if len(cut):
+                    rwin[cut] = fragment_windows(rwin[cut], rng)
+            win = np.concatenate([win, rwin])
             lab = np.concatenate([lab, real.labels[ridx]])
             off = np.concatenate([off, real.offsets[ridx]])
         if cfg.flip:

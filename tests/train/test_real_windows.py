@@ -207,3 +207,34 @@ def test_real_topics_must_name_a_configured_file():
     assert ok.topics == {"a.mcap": "/scan"}
     with pytest.raises(ValidationError, match="b.mcap"):
         RealDataConfig(files=("a.mcap",), topics={"b.mcap": "/scan"})
+
+
+def test_fragments_keep_the_centre_and_read_far_elsewhere():
+    from drow_detect.training import fragment_windows
+    rng = np.random.default_rng(3)
+    win = np.full((400, 1, 48), -0.25, np.float32)
+    out = fragment_windows(win.copy(), rng)
+    blank = out[:, 0] == 1.0
+    assert set(np.unique(out)) <= {np.float32(-0.25), np.float32(1.0)}
+    assert not blank[:, 23:25].any()                      # the window's own beam stays
+    assert blank.any(axis=1).all()                        # every window lost something
+    isolated = blank[:, 0] & blank[:, -1] & (blank.sum(axis=1) >= 48 - 17)
+    assert 0.35 < isolated.mean() < 0.65                  # about half: an isolated fragment
+    kept = (~blank).sum(axis=1)
+    assert kept.min() >= 3                                # at least the centre run of 3
+
+
+def test_sampler_fragments_only_real_background():
+    from drow_detect.train_config import RealDataConfig, TrainConfig
+    from drow_detect.training import BatchSampler
+    cfg = TrainConfig(batch_size=1000, object_fraction=0.3, flip=False, target_noise=0.0,
+                      real=RealDataConfig(share=0.2, hard_negative_share=0.0, fragment_share=1.0))
+    sim, real = _set(0.1, 50, 500), _set(0.9, 20, 400)
+    win, lab, _ = BatchSampler(sim, cfg, np.random.default_rng(0), real).sample()
+    w, lab = win.numpy(), lab.numpy()
+    cut = (w[:, 1:] == 1.0).any(axis=1)                  # sample 0 holds the window index
+    is_real = w[:, 24] == np.float32(0.9)                 # the centre is never cut
+    assert cut[is_real & (lab == 0)].all()                # every real background window cut
+    assert not cut[~is_real].any() and not cut[is_real & (lab > 0)].any()
+    with pytest.raises(ValueError):
+        RealDataConfig(fragment_share=1.5)
