@@ -110,7 +110,8 @@ def reliability(frames: EvalFrames, radius: float, bins: int = 10, agnostic: boo
             "n_detections": int(len(tp))}
 
 
-def plot_reliability(path: Path, curves: dict[str, dict]) -> Path:
+def plot_reliability(path: Path, curves: dict[str, dict],
+                     ylabel: str = "share that are true positives of their class") -> Path:
     """Reliability diagram: share of true positives against mean score per bin, one line per
     data set, with the diagonal of perfect calibration."""
     import matplotlib
@@ -125,7 +126,7 @@ def plot_reliability(path: Path, curves: dict[str, dict]) -> Path:
             x, y = zip(*pts)
             ax.plot(x, y, "o-", label=f"{name} (ECE {rel['ece']:.3f}, {rel['n_detections']} dets)")
     ax.set_xlabel("score (mean per bin)")
-    ax.set_ylabel("share that are true positives of their class")
+    ax.set_ylabel(ylabel)
     ax.set_xlim(0, 1)
     ax.set_ylim(0, 1)
     ax.legend(fontsize=7, loc="upper left")

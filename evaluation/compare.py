@@ -686,7 +686,8 @@ def run(args: argparse.Namespace) -> int:
         plots["Reliability of the scores and track confidences"] = plot_reliability(
             args.out / "reliability.png", {
                 "single (own class)": m["reliability"]["single"],
-                **{f"{mo} (existence)": r for mo, r in m["existence_reliability"].items()}}).name
+                **{f"{mo} (existence)": r for mo, r in m["existence_reliability"].items()}},
+            ylabel="share right (own class; existence: any class)").name
     (args.out / "metrics.json").write_text(json.dumps(m, indent=2, allow_nan=False) + "\n")
     (args.out / "report.md").write_text(report_markdown(m, cfg.headline_radius, plots))
     if not args.quiet:

@@ -212,7 +212,8 @@ def run(args: argparse.Namespace) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     m["plot"] = plot_reliability(args.out / "reliability.png", {
         f"{Path(s['source']).name} {key}": s[key]["reliability"]
-        for s in m["sources"] for key in ("uncalibrated", "calibrated")}).name
+        for s in m["sources"] for key in ("uncalibrated", "calibrated")},
+        ylabel="share of tracks matching an object (any class)").name
     (args.out / "confidence.yaml").write_text(
         f"# drow-eval calibrate-tracks on {', '.join(str(d) for d in args.data)}\n" + snippet)
     (args.out / "metrics.json").write_text(json.dumps(m, indent=1, allow_nan=False) + "\n")
