@@ -35,7 +35,7 @@ lifecycle:
   confirm_m: 3                  # M of M-of-N confirmation
   confirm_n: 4                  # N of M-of-N confirmation
   confirm_detection_score: null # a hit by a detection scored at least this confirms the track at once, its birth too, unless a confirmed track gates it (null: off; 0.95 measured: real Leigh 7 tracked AP +0.007, but ID switches 99 -> 113 on simulated seeds 11-14; a Detection without a score has 1.0)
-  score_cap: 12.0               # confidence = sigmoid(min(L, score_cap)), capped so that coasting lowers it quickly
+  score_cap: 12.0               # existence evidence E <= score_cap (the LLR and the scores' log-odds added), capped so that coasting lowers it quickly
   score_evidence_weight: 1.0    # reported confidence only: each hit also adds w * clip(logit(score) - logit(prior), +-clip) of its detection's score (0: off)
   score_evidence_prior: 0.5     # the score a detection of no evidence either way has
   score_evidence_clip: 4.0      # largest log-odds one detection's score adds or takes
@@ -54,7 +54,7 @@ classes:
   forgetting: 0.02              # each update mixes this much of the uniform distribution into the posterior
 confidence:                     # what a published track's confidence is
   # sigmoid(a E + b h + c h logit(s) + d): E the existence evidence (lifecycle.score_*), h 1 when the
-  # track took a detection in this scan, s that detection's score; a probability that the track is a
-  # real object now. Fitted by `drow-eval calibrate-tracks` on the simulator's validation logs (seeds
+  # last scan that could see the track gave it a detection (confirmed, not coasting), s that
+  # detection's score; a probability that the track is a real object now. Fitted by `drow-eval calibrate-tracks` on the simulator's validation logs (seeds
   # 21, 22) and the real tuning file (README); null: sigmoid(E), which ranks but is not calibrated
   calibration: [0.102716, 1.501139, 0.303944, 0.218217]

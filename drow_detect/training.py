@@ -136,10 +136,12 @@ def fragment_windows(win: np.ndarray, rng: np.random.Generator, keep: tuple[int,
     wall end looks in clutter) or over one to three random gaps of 3-12 samples (isolated too
     where the gaps all fall on the kept run). A window's
     own beam is never blanked, so it stays a window of a returned beam. Real structure cut this
-    way stays background: it teaches that a leg-sized piece of static structure is not a leg."""
+    way stays background: it teaches that a leg-sized piece of static structure is not a leg.
+    +1 is "no return" only for centred, clamped windows (the default cutout; `train` checks)."""
     n = win.shape[-1]
     c = n // 2
     idx = np.arange(n)
+    gaps = (min(gaps[0], n), min(gaps[1], n))
     for k in range(win.shape[0]):
         lo = c - int(rng.integers(keep[0], keep[1] + 1))
         hi = c + int(rng.integers(keep[0], keep[1] + 1))
@@ -317,6 +319,11 @@ def train(cfg: TrainConfig, out_dir: str | Path, resume: bool = False, progress:
     if cfg.num_threads:
         torch.set_num_threads(cfg.num_threads)
     det_cfg = detector_config or load_detector_config(cfg.detector_config)
+    cut = det_cfg.cutout
+    if cfg.real.fragment_share > 0 and not (cut.centre and cut.clamp and not cut.raw):
+        raise ValueError(f"real.fragment_share {cfg.real.fragment_share} needs centred, clamped "
+                         f"windows (+1 is no return), but {cfg.detector_config}'s cutout has "
+                         f"centre {cut.centre}, clamp {cut.clamp}, raw {cut.raw}")
     n_classes = len(det_cfg.classes)
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 DEFAULT_CLASSES = ("wheelchair", "walker", "person")
 
@@ -124,12 +124,15 @@ class ConfidenceConfig(_Frozen):
 
     `calibration` (a, b, c, d), fitted by `drow-eval calibrate-tracks` on tuning data:
     confidence = sigmoid(a E + b h + c h logit(s) + d), a probability that the track is a real
-    object now. E: the track's existence evidence (its LLR capped at `lifecycle.score_cap`
-    plus its detections' score log-odds, decayed each scan; `lifecycle.score_evidence_*`),
-    clipped to +-score_cap; h: 1 when the track took a detection in this scan, else 0; s: that
-    detection's score (log-odds clipped to +-`lifecycle.score_evidence_clip`). None: sigmoid(E),
-    which ranks tracks but is not calibrated. The coefficients are >= 0, so the confidence
-    never falls with more evidence or a better detection. The default is the one
+    object now. E: the track's existence evidence, a log-odds (its LLR capped at
+    `lifecycle.score_cap` plus its detections' score log-odds, decayed each scan;
+    `lifecycle.score_evidence_*`), clipped to +-score_cap; h: 1 when the last scan that could see
+    the track gave it a detection (a confirmed track is then `confirmed`, not `coasting`; another
+    laser's scan that cannot see it changes nothing), else 0; s: that detection's score (log-odds
+    clipped to +-`lifecycle.score_evidence_clip`). None: sigmoid(E), which ranks tracks but is not
+    calibrated. The coefficients are >= 0, so the confidence never falls with more evidence or a
+    better detection. The fit sees published (confirmed and coasting) tracks only; tentative
+    tracks, where a caller asks for them, get the same map. The default is the one
     `config/tracker.yaml` holds (fitted on the simulator's validation logs and the real tuning
     file).
     """
@@ -137,15 +140,16 @@ class ConfidenceConfig(_Frozen):
     calibration: tuple[float, float, float, float] | None = (0.102716, 1.501139, 0.303944,
                                                              0.218217)
 
-    @model_validator(mode="after")
-    def _monotone(self) -> "ConfidenceConfig":
-        c = self.calibration
+    @field_validator("calibration")
+    @classmethod
+    def _monotone(cls, c: tuple[float, float, float, float] | None
+                  ) -> tuple[float, float, float, float] | None:
         if c is not None:
             if not all(math.isfinite(v) for v in c):
                 raise ValueError("calibration coefficients must be finite")
             if min(c[:3]) < 0:
                 raise ValueError("calibration coefficients a, b and c must be >= 0")
-        return self
+        return c
 
 
 class TrackerConfig(_Frozen):

@@ -4,10 +4,12 @@ track confidence."""
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
 from .config import AssociationConfig, LifecycleConfig, TrackerConfig
+from .types import Track, TrackStatus
 
 
 def hit_increment(
@@ -42,7 +44,7 @@ def value(score: np.ndarray) -> np.ndarray:
 
 
 def confidence(score: np.ndarray) -> np.ndarray:
-    """Track confidence in [0, 1]: the score read as log-odds of existence, sigmoid(L)."""
+    """sigmoid(L) in [0, 1]: a score read as log-odds (the uncalibrated track confidence)."""
     return 0.5 * (1.0 + np.tanh(0.5 * np.asarray(score, dtype=float)))
 
 
@@ -56,6 +58,24 @@ def confidence_features(evidence: np.ndarray, hit_now: np.ndarray, last_score: n
     lo = np.clip(np.log(s) - np.log1p(-s), -cfg.score_evidence_clip, cfg.score_evidence_clip)
     hs = np.where(h & np.isfinite(lo), lo, 0.0)
     return np.stack([e, h.astype(float), hs], axis=-1).reshape(-1, 3)
+
+
+def published_features(tracks: Sequence[Track], cfg: TrackerConfig) -> np.ndarray:
+    """`confidence_features` of published tracks reported by a tracker whose calibration is
+    off (`TrackerConfig.uncalibrated`): E is the logit of their confidence, h is 1 for a
+    confirmed track and 0 for a coasting one (`ConfidenceConfig`). What `drow-eval
+    calibrate-tracks` fits on; the tracker computes the same from its hypotheses."""
+    if cfg.confidence.calibration is not None:
+        raise ValueError("published_features needs the tracks of an uncalibrated tracker "
+                         "(confidence.calibration null): their confidence is sigmoid(E)")
+    if any(t.status not in (TrackStatus.CONFIRMED, TrackStatus.COASTING) for t in tracks):
+        raise ValueError("published_features takes confirmed and coasting tracks only")
+    p = np.array([t.confidence for t in tracks], dtype=np.float64)
+    with np.errstate(divide="ignore"):
+        e = np.log(p) - np.log1p(-p)
+    hit = np.array([t.status == TrackStatus.CONFIRMED for t in tracks], dtype=bool)
+    last = np.array([t.last_score for t in tracks], dtype=np.float64)
+    return confidence_features(e, hit, last, cfg.lifecycle)
 
 
 def calibrated_confidence(evidence: np.ndarray, hit_now: np.ndarray, last_score: np.ndarray,

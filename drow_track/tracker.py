@@ -312,8 +312,8 @@ class Tracker:
         st = lifecycle.status(sel)
         names = self.config.classes.names
         cls = sel.cls.tolist()
-        conf = scoring.calibrated_confidence(sel.evidence, sel.last_hit == self.stamp,
-                                             sel.last_score, self.config).tolist()
+        conf = scoring.calibrated_confidence(sel.evidence, ~sel.missed_now, sel.last_score,
+                                             self.config).tolist()
         age, hits, misses = sel.age.tolist(), sel.hits.tolist(), sel.misses.tolist()
         last_seen, last_score = sel.last_hit.tolist(), sel.last_score.tolist()
         confirmed = sel.confirmed.tolist()

@@ -462,8 +462,8 @@ def report_markdown(m: dict, radius: float, plots: Mapping[str, str]) -> str:
     if rel:
         cal = m.get("tracker_calibration")
         lines += ["", f"Calibration at {radius:g} m, expected calibration error: a detection's "
-                  "score, or a track's confidence times its class belief, is right when it "
-                  "matches a labelled object of its own class: " + ", ".join(
+                  "score or a track's confidence is right when it matches a labelled object of "
+                  "its most probable class: " + ", ".join(
                       f"`{mo}` {r['ece']:.3f}" for mo, r in rel.items())
                   + "; a track's confidence alone (existence) is right when the track matches a "
                   "labelled object of any class: " + ", ".join(

@@ -6,8 +6,8 @@
 Each log runs through the perception pipeline as `drow-eval compare` runs it (the MHT only),
 with the tracker's calibration off, so that a track's confidence is sigmoid(E) of its existence
 evidence E. Every published track at every scored scan is one sample: its features
-(`drow_track.scoring.confidence_features`: E, whether it took a detection in this scan, that
-detection's score log-odds) and whether it matches a labelled object of any class within the
+(`drow_track.scoring.published_features`: E, whether the last scan that could see it gave it a
+detection, that detection's score log-odds) and whether it matches a labelled object of any class within the
 headline radius (the log's evaluation region and don't-care objects honoured as in `compare`).
 A logistic map with non-negative slopes (`drow_detect.calibration.fit_logistic`) is fitted
 by maximum likelihood, each --data source weighing the same (a small real tuning file counts
@@ -51,33 +51,28 @@ class TrackSamples:
     frames: EvalFrames
 
 
-def _logit(p: np.ndarray) -> np.ndarray:
-    p = np.clip(np.asarray(p, dtype=np.float64), 1e-300, 1.0)
-    return np.log(p) - np.log1p(-np.minimum(p, 1 - 1e-16))
-
-
 def track_samples(name: str, runs: Sequence, radius: float, tracker_cfg,
                   whole_scan: bool = False) -> TrackSamples:
-    """Samples of the `tracked` side of `runs` (`evaluation.compare.LogRun`, run with the
-    calibration off) at `radius`, in the frames' order."""
-    from drow_track.scoring import confidence_features
-    from evaluation.cli import build_frames
+    """Samples of the `tracked` side of `runs` (`evaluation.compare.LogRun` of a tracker with
+    the calibration off, `tracker_cfg`) at `radius`, in the frames' order. Labels come from the
+    protocol's matching with the tracks ranked by their uncalibrated confidence."""
     from drow_detect.data.ground_truth import CLASSES
+    from drow_track.scoring import published_features
+    from evaluation.cli import build_frames
     from evaluation.frames import annotated_classes
 
     classes = annotated_classes([f for r in runs for f in r.frames], CLASSES)
     xs, parts = [], []
     for r in runs:
+        if len(r.published) != len(r.frames):
+            raise ValueError(f"{r.path}: {len(r.published)} published steps for "
+                             f"{len(r.frames)} scored frames")
         frames, dets = r.view("tracked", radius)
         ef = build_frames(r.path, frames, dets, classes, whole_scan)
         if ef.det_tag is None:
             raise ValueError(f"{r.path}: tracked detections carry no track index")
-        rows = [r.published[f] for f in ef.det_frame]
-        tracks = [rows[i][1][int(t)] for i, t in enumerate(ef.det_tag)]
-        ev = _logit(np.array([t.confidence for t in tracks]))
-        hit = np.array([t.last_seen == rows[i][0] for i, t in enumerate(tracks)], dtype=bool)
-        last = np.array([t.last_score for t in tracks], dtype=np.float64)
-        xs.append(confidence_features(ev, hit, last, tracker_cfg.lifecycle))
+        tracks = [r.published[f][1][int(t)] for f, t in zip(ef.det_frame, ef.det_tag)]
+        xs.append(published_features(tracks, tracker_cfg))
         parts.append(ef)
     frames = pooled(parts)
     x = np.concatenate(xs) if xs else np.zeros((0, 3))
@@ -92,10 +87,11 @@ def fit_track_calibration(samples: Sequence[TrackSamples], balance: bool = True
 
     x = np.concatenate([s.x for s in samples])
     y = np.concatenate([s.y for s in samples])
+    names = ", ".join(s.name for s in samples)
     if not len(y):
-        raise ValueError("no published track at any scored scan: nothing to fit")
+        raise ValueError(f"{names}: no published track at any scored scan: nothing to fit")
     if y.min() == y.max():
-        raise ValueError(f"every one of the {len(y)} tracks is "
+        raise ValueError(f"{names}: every one of the {len(y)} tracks is "
                          f"{'right' if y[0] else 'wrong'}: a calibration needs both")
     w = (np.concatenate([np.full(len(s.y), 1.0 / len(s.y)) for s in samples if len(s.y)])
          if balance else None)
@@ -130,8 +126,8 @@ def report_markdown(m: dict) -> str:
     a, b, c, d = m["calibration"]
     lines = ["# Track confidence calibration", "",
              f"confidence = sigmoid({a:.4f} E + {b:.4f} h + {c:.4f} h logit(s) + {d:.4f}), "
-             "E the existence evidence, h 1 when the track took a detection in this scan, s "
-             f"that detection's score; fitted on {len(m['sources'])} source(s), "
+             "E the existence evidence, h 1 for a confirmed (not coasting) track, s the score of "
+             f"its last detection; fitted on {len(m['sources'])} source(s), "
              f"{'each weighing the same' if m['balanced'] else 'every track the same'}; right = "
              f"matches a labelled object of any class within {m['radius']:g} m.", "",
              "| source | tracks | right | ECE before | ECE after | AP before | AP after |",

@@ -16,8 +16,8 @@ integer fields sit on 4-byte boundaries and `point_step` is a multiple of 4):
     cov_xx, cov_xy, cov_yy   FLOAT32  position covariance terms (m^2)
     cov_vxvx, cov_vxvy, cov_vyvy  FLOAT32  velocity covariance terms (m^2/s^2)
     p_<class>, ...           FLOAT32  class belief, one field per class, in the `classes` order
-    confidence               FLOAT32  probability that the track is a real object now, [0, 1]
-                                      (calibrated: drow_track.config.ConfidenceConfig)
+    confidence               FLOAT32  probability that the track is a real object now, [0, 1],
+                                      where drow_track.config.ConfidenceConfig has a calibration
     time_since_seen          FLOAT32  stamp - last detection stamp (s); NaN where unknown
     size                     FLOAT32  footprint radius (m) of the most probable class
     id                       INT32    track id; INT32 because tentative tracks have negative ids

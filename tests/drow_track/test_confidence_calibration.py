@@ -54,7 +54,8 @@ def test_calibrated_confidence_is_monotone(e, s1, s2, de):
                                                      np.array([s]), cfg)[0])
     assert c(e, True, hi) >= c(e, True, lo)            # a better detection: no less
     assert c(e + de, True, lo) >= c(e, True, lo)       # more evidence: no less
-    assert c(e, True, 0.5) >= c(e, False, 0.5)         # seen now: no less than unseen
+    weakest = cfg.association.min_detection_score         # the weakest detection it takes
+    assert c(e, True, weakest) >= c(e, False, weakest)  # a hit, even by it: no less than a miss
 
 
 @pytest.mark.parametrize("bad, match", [([-0.1, 1.0, 0.3, 0.0], ">= 0"),
@@ -64,7 +65,7 @@ def test_calibrated_confidence_is_monotone(e, s1, s2, de):
 def test_bad_calibrations_are_refused_naming_the_key(bad, match):
     with pytest.raises(ConfigError, match=match) as err:
         config_from_mapping({"confidence": {"calibration": bad}}, "t.yaml")
-    assert "t.yaml" in str(err.value)
+    assert "t.yaml" in str(err.value) and "confidence.calibration" in str(err.value)
 
 
 def test_null_calibration_is_accepted():
@@ -94,3 +95,30 @@ def test_a_born_track_keeps_its_detection_score():
     trk = Tracker(TrackerConfig())
     (t,) = trk.step(0.0, [Detection(1.0, 1.0, 0.55, dict(PROBS))], include_tentative=True)
     assert t.last_score == pytest.approx(0.55)
+
+
+def test_another_lasers_scan_does_not_unsee_a_track():
+    """h is whether the last scan that could see the track gave it a detection: a scan of a
+    laser whose field of view does not hold the track keeps h = 1 (only the evidence's
+    per-scan survival decay lowers the confidence a little)."""
+    from drow_track.types import FieldOfView
+
+    front = FieldOfView(0.0, 0.0, 0.0, -0.5, 0.5, range_max=10.0)
+    back = FieldOfView(0.0, 0.0, math.pi, -0.5, 0.5, range_max=10.0)
+    trk = Tracker(TrackerConfig())
+    seen, unseen = [], []
+    for k in range(12):
+        t = k * 0.04
+        if k % 2 == 0:  # the front laser sees the person at (2, 0)
+            out = trk.step(t, [Detection(2.0, 0.0, 0.9, dict(PROBS))], source="front",
+                           field_of_view=front)
+            seen += [tr.confidence for tr in out]
+        else:           # the rear laser cannot see it
+            out = trk.step(t, [], source="rear", field_of_view=back)
+            unseen += [tr.confidence for tr in out]
+            assert all(tr.status.value == "confirmed" for tr in out)
+    assert seen and unseen
+    assert min(unseen[-3:]) > 0.93                    # h = 1 (with h = 0 it would be ~0.65)
+    # the same rear scan, had it seen the place and found nothing, is a miss: h = 0
+    out = trk.step(0.5, [], source="rear", field_of_view=front)
+    assert out[0].status.value == "coasting" and out[0].confidence < 0.7

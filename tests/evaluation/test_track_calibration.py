@@ -114,3 +114,31 @@ def test_calibrate_tracks_refuses_mismatched_configs(sim_log, tmp_path, capsys):
     assert main(["--data", str(sim_log), str(sim_log), "--fusion-config", "a.yaml", "b.yaml",
                  "c.yaml", "--out", str(tmp_path / "o")]) == 2
     assert "one per --data (2), not 3" in capsys.readouterr().err
+
+
+def test_fit_features_reproduce_the_calibrated_trackers_confidence(sim_log):
+    """Independent paths to one number: the features the fit reads from an uncalibrated run's
+    published tracks, mapped by the coefficients, equal what the calibrated tracker reports."""
+    from drow_detect.detector import Detector
+    from drow_track.config import TrackerConfig
+    from drow_track.scoring import confidence, published_features
+    from evaluation.compare import run_log
+    from fusion.config import FusionConfig
+
+    fcfg = FusionConfig()
+    det = Detector.load(precision="float32")
+    cal = TrackerConfig()
+    coef = np.asarray(cal.confidence.calibration)
+    raw = run_log(sim_log, fcfg, det, cal.uncalibrated(), 0.02, gnn=False)
+    got = run_log(sim_log, fcfg, det, cal, 0.02, gnn=False)
+    n = 0
+    for (s0, t0), (s1, t1) in zip(raw.published, got.published):
+        assert s0 == s1 and [t.id for t in t0] == [t.id for t in t1]
+        if t0:
+            x = published_features(t0, cal.uncalibrated())
+            np.testing.assert_allclose(confidence(x @ coef[:3] + coef[3]),
+                                       [t.confidence for t in t1], rtol=1e-9, atol=1e-12)
+            n += len(t0)
+    assert n > 50
+    with pytest.raises(ValueError, match="uncalibrated tracker"):
+        published_features(t1, cal)
