@@ -54,7 +54,7 @@ classes:
   forgetting: 0.02              # each update mixes this much of the uniform distribution into the posterior
 confidence:                     # what a published track's confidence is
   # sigmoid(a E + b h + c h logit(s) + d): E the existence evidence (lifecycle.score_*), h 1 when the
-  # last scan that could see the track gave it a detection (confirmed, not coasting), s that
-  # detection's score; a probability that the track is a real object now. Fitted by `drow-eval calibrate-tracks` on the simulator's validation logs (seeds
+  # track took a detection less than 0.75 scan_period_s ago, s that detection's score; a
+  # probability that the track is a real object now. Fitted by `drow-eval calibrate-tracks` on the simulator's validation logs (seeds
   # 21, 22) and the real tuning file (README); null: sigmoid(E), which ranks but is not calibrated
   calibration: [0.102716, 1.501139, 0.303944, 0.218217]

@@ -126,10 +126,10 @@ class ConfidenceConfig(_Frozen):
     confidence = sigmoid(a E + b h + c h logit(s) + d), a probability that the track is a real
     object now. E: the track's existence evidence, a log-odds (its LLR capped at
     `lifecycle.score_cap` plus its detections' score log-odds, decayed each scan;
-    `lifecycle.score_evidence_*`), clipped to +-score_cap; h: 1 when the last scan that could see
-    the track gave it a detection (a confirmed track is then `confirmed`, not `coasting`; another
-    laser's scan that cannot see it changes nothing), else 0; s: that detection's score (log-odds
-    clipped to +-`lifecycle.score_evidence_clip`). None: sigmoid(E), which ranks tracks but is not
+    `lifecycle.score_evidence_*`), clipped to +-score_cap; h: 1 when the track took a detection
+    less than 0.75 `lifecycle.scan_period_s` ago (one laser: its latest scan; with several, the
+    other lasers' scans in between do not unsee it; `scoring.seen_now`), else 0; s: that
+    detection's score (log-odds clipped to +-`lifecycle.score_evidence_clip`). None: sigmoid(E), which ranks tracks but is not
     calibrated. The coefficients are >= 0, so the confidence never falls with more evidence or a
     better detection. The fit sees published (confirmed and coasting) tracks only; tentative
     tracks, where a caller asks for them, get the same map. The default is the one

@@ -60,10 +60,23 @@ def confidence_features(evidence: np.ndarray, hit_now: np.ndarray, last_score: n
     return np.stack([e, h.astype(float), hs], axis=-1).reshape(-1, 3)
 
 
-def published_features(tracks: Sequence[Track], cfg: TrackerConfig) -> np.ndarray:
-    """`confidence_features` of published tracks reported by a tracker whose calibration is
-    off (`TrackerConfig.uncalibrated`): E is the logit of their confidence, h is 1 for a
-    confirmed track and 0 for a coasting one (`ConfidenceConfig`). What `drow-eval
+SEEN_PERIODS = 0.75
+"""h of `ConfidenceConfig`: a detection less than this many nominal scan periods ago."""
+
+
+def seen_now(stamp: float, last_hit: np.ndarray, cfg: LifecycleConfig) -> np.ndarray:
+    """h: whether a track took a detection within the last `SEEN_PERIODS` scan periods
+    (`lifecycle.scan_period_s`) before `stamp`. One laser: its latest scan hit the track.
+    Several lasers: another laser's scan a fraction of a period later does not unsee it."""
+    since = stamp - np.asarray(last_hit, dtype=float)
+    return np.isfinite(since) & (since < SEEN_PERIODS * cfg.scan_period_s)
+
+
+def published_features(tracks: Sequence[Track], stamp: float, cfg: TrackerConfig
+                       ) -> np.ndarray:
+    """`confidence_features` of the published tracks of the scan at `stamp`, as a tracker
+    whose calibration is off (`TrackerConfig.uncalibrated`) reports them: E is the logit of
+    their confidence, h comes from their `last_seen` (`seen_now`). What `drow-eval
     calibrate-tracks` fits on; the tracker computes the same from its hypotheses."""
     if cfg.confidence.calibration is not None:
         raise ValueError("published_features needs the tracks of an uncalibrated tracker "
@@ -73,7 +86,8 @@ def published_features(tracks: Sequence[Track], cfg: TrackerConfig) -> np.ndarra
     p = np.array([t.confidence for t in tracks], dtype=np.float64)
     with np.errstate(divide="ignore"):
         e = np.log(p) - np.log1p(-p)
-    hit = np.array([t.status == TrackStatus.CONFIRMED for t in tracks], dtype=bool)
+    hit = seen_now(stamp, np.array([t.last_seen for t in tracks], dtype=np.float64),
+                   cfg.lifecycle)
     last = np.array([t.last_score for t in tracks], dtype=np.float64)
     return confidence_features(e, hit, last, cfg.lifecycle)
 

@@ -312,7 +312,8 @@ class Tracker:
         st = lifecycle.status(sel)
         names = self.config.classes.names
         cls = sel.cls.tolist()
-        conf = scoring.calibrated_confidence(sel.evidence, ~sel.missed_now, sel.last_score,
+        seen = scoring.seen_now(self.stamp, sel.last_hit, self.config.lifecycle)
+        conf = scoring.calibrated_confidence(sel.evidence, seen, sel.last_score,
                                              self.config).tolist()
         age, hits, misses = sel.age.tolist(), sel.hits.tolist(), sel.misses.tolist()
         last_seen, last_score = sel.last_hit.tolist(), sel.last_score.tolist()

@@ -60,7 +60,7 @@ class Track:
     """Probability that the track is a real object now, as `confidence.calibration` maps its
     existence evidence (its LLR capped at `lifecycle.score_cap` plus its detections' score
     log-odds, decayed each scan by `lifecycle.score_evidence_survival`, IPDA's survival
-    probability), whether the last scan that could see it gave it a detection, and that
+    probability), whether it took a detection within the last scan period, and that
     detection's score
     (`drow_track.config.ConfidenceConfig`). Without coefficients: sigmoid of the evidence,
     which ranks tracks but is not calibrated."""

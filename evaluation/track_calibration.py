@@ -6,8 +6,8 @@
 Each log runs through the perception pipeline as `drow-eval compare` runs it (the MHT only),
 with the tracker's calibration off, so that a track's confidence is sigmoid(E) of its existence
 evidence E. Every published track at every scored scan is one sample: its features
-(`drow_track.scoring.published_features`: E, whether the last scan that could see it gave it a
-detection, that detection's score log-odds) and whether it matches a labelled object of any class within the
+(`drow_track.scoring.published_features`: E, whether it took a detection within the last scan
+period, that detection's score log-odds) and whether it matches a labelled object of any class within the
 headline radius (the log's evaluation region and don't-care objects honoured as in `compare`).
 A logistic map with non-negative slopes (`drow_detect.calibration.fit_logistic`) is fitted
 by maximum likelihood, each --data source weighing the same (a small real tuning file counts
@@ -71,8 +71,15 @@ def track_samples(name: str, runs: Sequence, radius: float, tracker_cfg,
         ef = build_frames(r.path, frames, dets, classes, whole_scan)
         if ef.det_tag is None:
             raise ValueError(f"{r.path}: tracked detections carry no track index")
-        tracks = [r.published[f][1][int(t)] for f, t in zip(ef.det_frame, ef.det_tag)]
-        xs.append(published_features(tracks, tracker_cfg))
+        per_frame: dict[int, list[int]] = {}
+        for row, f in enumerate(ef.det_frame.tolist()):
+            per_frame.setdefault(f, []).append(row)
+        x = np.zeros((len(ef.det_tag), 3))
+        for f, rows in per_frame.items():
+            stamp, published = r.published[f]
+            x[rows] = published_features([published[int(ef.det_tag[i])] for i in rows], stamp,
+                                         tracker_cfg)
+        xs.append(x)
         parts.append(ef)
     frames = pooled(parts)
     x = np.concatenate(xs) if xs else np.zeros((0, 3))
@@ -126,7 +133,7 @@ def report_markdown(m: dict) -> str:
     a, b, c, d = m["calibration"]
     lines = ["# Track confidence calibration", "",
              f"confidence = sigmoid({a:.4f} E + {b:.4f} h + {c:.4f} h logit(s) + {d:.4f}), "
-             "E the existence evidence, h 1 for a confirmed (not coasting) track, s the score of "
+             "E the existence evidence, h 1 when seen within the last scan period, s the score of "
              f"its last detection; fitted on {len(m['sources'])} source(s), "
              f"{'each weighing the same' if m['balanced'] else 'every track the same'}; right = "
              f"matches a labelled object of any class within {m['radius']:g} m.", "",

@@ -98,9 +98,9 @@ def test_a_born_track_keeps_its_detection_score():
 
 
 def test_another_lasers_scan_does_not_unsee_a_track():
-    """h is whether the last scan that could see the track gave it a detection: a scan of a
-    laser whose field of view does not hold the track keeps h = 1 (only the evidence's
-    per-scan survival decay lowers the confidence a little)."""
+    """h is whether the track took a detection within the last scan period: the other laser's
+    scan half a period later keeps h = 1 (only the evidence's per-scan survival decay lowers
+    the confidence a little); a whole period without a detection is h = 0."""
     from drow_track.types import FieldOfView
 
     front = FieldOfView(0.0, 0.0, 0.0, -0.5, 0.5, range_max=10.0)
@@ -119,6 +119,22 @@ def test_another_lasers_scan_does_not_unsee_a_track():
             assert all(tr.status.value == "confirmed" for tr in out)
     assert seen and unseen
     assert min(unseen[-3:]) > 0.93                    # h = 1 (with h = 0 it would be ~0.65)
-    # the same rear scan, had it seen the place and found nothing, is a miss: h = 0
+    # a scan of the place 0.1 s (> 0.75 periods) after the last detection, without one: h = 0
     out = trk.step(0.5, [], source="rear", field_of_view=front)
     assert out[0].status.value == "coasting" and out[0].confidence < 0.7
+
+
+def test_two_lasers_that_both_see_a_track_but_one_misses_it_do_not_swing():
+    """The MiR case: both fields of view hold the track, only the front laser detects it; the
+    rear scans in between count as misses (coasting) but the confidence does not swing."""
+    from drow_track.types import FieldOfView
+
+    everywhere = FieldOfView(0.0, 0.0, 0.0, -math.pi, math.pi, range_max=10.0)
+    trk = Tracker(TrackerConfig())
+    seen, missed = [], []
+    for k in range(16):
+        dets = [Detection(2.0, 0.0, 0.9, dict(PROBS))] if k % 2 == 0 else []
+        out = trk.step(k * 0.04, dets, source="front" if k % 2 == 0 else "rear",
+                       field_of_view=everywhere)
+        (seen if k % 2 == 0 else missed).extend(tr.confidence for tr in out)
+    assert missed and min(missed[-3:]) > 0.9 and max(seen[-3:]) - min(missed[-3:]) < 0.06

@@ -135,10 +135,10 @@ def test_fit_features_reproduce_the_calibrated_trackers_confidence(sim_log):
     for (s0, t0), (s1, t1) in zip(raw.published, got.published):
         assert s0 == s1 and [t.id for t in t0] == [t.id for t in t1]
         if t0:
-            x = published_features(t0, cal.uncalibrated())
+            x = published_features(t0, s0, cal.uncalibrated())
             np.testing.assert_allclose(confidence(x @ coef[:3] + coef[3]),
                                        [t.confidence for t in t1], rtol=1e-9, atol=1e-12)
             n += len(t0)
     assert n > 50
     with pytest.raises(ValueError, match="uncalibrated tracker"):
-        published_features(t1, cal)
+        published_features(t1, s1, cal)
