@@ -129,12 +129,12 @@ class ConfidenceConfig(_Frozen):
     `lifecycle.score_evidence_*`), clipped to +-score_cap; h: 1 when the track took a detection
     less than 0.75 `lifecycle.scan_period_s` ago (one laser: its latest scan; with several, the
     other lasers' scans in between do not unsee it; `scoring.seen_now`), else 0; s: that
-    detection's score (log-odds clipped to +-`lifecycle.score_evidence_clip`). None: sigmoid(E), which ranks tracks but is not
-    calibrated. The coefficients are >= 0, so the confidence never falls with more evidence or a
-    better detection. The fit sees published (confirmed and coasting) tracks only; tentative
-    tracks, where a caller asks for them, get the same map. The default is the one
-    `config/tracker.yaml` holds (fitted on the simulator's validation logs and the real tuning
-    file).
+    detection's score (log-odds clipped to +-`lifecycle.score_evidence_clip`). None: sigmoid(E),
+    which ranks tracks but is not calibrated. The coefficients are >= 0, so the confidence never
+    falls with more evidence or a better detection. The fit sees published (confirmed and
+    coasting) tracks only; tentative tracks, where a caller asks for them, get the same map. The
+    default is the one `config/tracker.yaml` holds (fitted on the simulator's validation logs
+    and the real tuning file).
     """
 
     calibration: tuple[float, float, float, float] | None = (0.102716, 1.501139, 0.303944,

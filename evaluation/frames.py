@@ -185,7 +185,7 @@ class EvalFrames:
     det_class_score: np.ndarray
     det_start: np.ndarray
     region: RegionSummary | None = None
-    det_tag: np.ndarray | None = None  # (D,) the detections' `DetArrays.tag` where every frame had one
+    det_tag: np.ndarray | None = None  # (D,) `DetArrays.tag`s, where every frame had them
 
     @property
     def n_frames(self) -> int:

@@ -7,8 +7,9 @@ Each log runs through the perception pipeline as `drow-eval compare` runs it (th
 with the tracker's calibration off, so that a track's confidence is sigmoid(E) of its existence
 evidence E. Every published track at every scored scan is one sample: its features
 (`drow_track.scoring.published_features`: E, whether it took a detection within the last scan
-period, that detection's score log-odds) and whether it matches a labelled object of any class within the
-headline radius (the log's evaluation region and don't-care objects honoured as in `compare`).
+period, that detection's score log-odds) and whether it matches a labelled object of any class
+within the headline radius (the log's evaluation region and don't-care objects honoured as in
+`compare`).
 A logistic map with non-negative slopes (`drow_detect.calibration.fit_logistic`) is fitted
 by maximum likelihood, each --data source weighing the same (a small real tuning file counts
 as much as a large simulated split; `--pooled` weighs every track the same).
