@@ -64,17 +64,19 @@ SEEN_PERIODS = 0.75
 """h of `ConfidenceConfig`: a detection less than this many nominal scan periods ago."""
 
 
-def seen_now(stamp: float, last_hit: np.ndarray, cfg: LifecycleConfig) -> np.ndarray:
+def seen_now(stamp: float | np.ndarray, last_hit: np.ndarray, cfg: LifecycleConfig
+             ) -> np.ndarray:
     """h: whether a track took a detection within the last `SEEN_PERIODS` scan periods
-    (`lifecycle.scan_period_s`) before `stamp`. One laser: its latest scan hit the track.
+    (`lifecycle.scan_period_s`) before `stamp` (one, or one per track). One laser: its latest scan hit the track.
     Several lasers: another laser's scan a fraction of a period later does not unsee it."""
-    since = stamp - np.asarray(last_hit, dtype=float)
+    since = np.asarray(stamp, dtype=float) - np.asarray(last_hit, dtype=float)
     return np.isfinite(since) & (since < SEEN_PERIODS * cfg.scan_period_s)
 
 
-def published_features(tracks: Sequence[Track], stamp: float, cfg: TrackerConfig
-                       ) -> np.ndarray:
-    """`confidence_features` of the published tracks of the scan at `stamp`, as a tracker
+def published_features(tracks: Sequence[Track], stamp: float | np.ndarray,
+                       cfg: TrackerConfig) -> np.ndarray:
+    """`confidence_features` of tracks published after the scan at `stamp` (one, or one per
+    track), as a tracker
     whose calibration is off (`TrackerConfig.uncalibrated`) reports them: E is the logit of
     their confidence, h comes from their `last_seen` (`seen_now`). What `drow-eval
     calibrate-tracks` fits on; the tracker computes the same from its hypotheses."""
@@ -99,5 +101,10 @@ def calibrated_confidence(evidence: np.ndarray, hit_now: np.ndarray, last_score:
     coef = cfg.confidence.calibration
     if coef is None:
         return confidence(evidence)
-    x = confidence_features(evidence, hit_now, last_score, cfg.lifecycle)
-    return confidence(x @ np.asarray(coef[:3]) + coef[3])
+    return mapped_confidence(confidence_features(evidence, hit_now, last_score, cfg.lifecycle),
+                             coef)
+
+
+def mapped_confidence(x: np.ndarray, coef: Sequence[float]) -> np.ndarray:
+    """sigmoid(a E + b h + c h logit(s) + d) of features `x` (n, 3) (`confidence_features`)."""
+    return confidence(np.asarray(x) @ np.asarray(coef[:3], dtype=float) + coef[3])

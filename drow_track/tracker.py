@@ -103,15 +103,14 @@ class Tracker:
         if self._refuse(stamp, source):
             return self._select(include_tentative)
         dt = 0.0 if self.stamp is None else stamp - self.stamp
-        z, lik, gid, amp, llr, sure, scores = self._measurements(detections)
+        z, lik, gid, amp, llr, scores = self._measurements(detections)
         cfg = self.config
         self._age_out(stamp, dt)
 
         pred = predict_leaves(self.leaves, self.motion, dt)
         mask, p_d, blind = self._gate(pred, z, sensor, field_of_view)
         pairs = hypothesise(pred, z, mask, p_d, self.motion, cfg, llr)
-        children, hyps = self._assign(pred, pairs, p_d, z, lik, gid, stamp, blind, amp, sure,
-                                      scores)
+        children, hyps = self._assign(pred, pairs, p_d, z, lik, gid, stamp, blind, amp, scores)
         hyps = n_scan_prune(children, hyps)
         leaves, hyps = self._lifecycle(children, hyps, stamp)
 
@@ -160,10 +159,8 @@ class Tracker:
         prior = math.log(lc.score_evidence_prior / (1 - lc.score_evidence_prior))
         log_odds = np.clip(np.log(s / (1 - s)) - prior, -lc.score_evidence_clip,
                            lc.score_evidence_clip)
-        sure = (scores >= lc.confirm_detection_score if lc.confirm_detection_score is not None
-                else np.zeros(len(dets), dtype=bool))
         return (z, lik, gid, lc.score_evidence_weight * log_odds,
-                cfg.association.score_llr_weight * log_odds, sure, scores)
+                cfg.association.score_llr_weight * log_odds, scores)
 
     def _gate(self, pred: Leaves, z: np.ndarray, sensor, field_of_view: FieldOfView | None
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -197,13 +194,13 @@ class Tracker:
             mask[blind] = False
         return mask, p_d, blind
 
-    def _assign(self, pred, pairs, p_d, z, lik, gid, stamp, blind, amp, sure, scores
+    def _assign(self, pred, pairs, p_d, z, lik, gid, stamp, blind, amp, scores
                 ) -> tuple[Leaves, Hyps]:
         """Cluster, form each cluster's k best joint assignments (Murty), build the children.
-        A child or new track whose detection is `sure` (`lifecycle.confirm_detection_score`) is
-        confirmed at once when no confirmed track gates that detection (near one, the detection
-        may be that track's object: confirming an alternative at once would give the object a
-        second id).
+        A child or new track whose detection is sure (scored at least
+        `lifecycle.confirm_detection_score`) is confirmed at once when no confirmed track gates
+        that detection (near one, the detection may be that track's object: confirming an
+        alternative at once would give the object a second id).
 
         The common clusters take array paths: a lone detection starts a track, and a cluster of
         one track with at most one detection (`assign_solo`); the rest go through Murty, except
@@ -243,8 +240,9 @@ class Tracker:
         self._next_tid += len(bd)
         born = births(z[bd], lik[bd], gid[bd], tids, stamp, self.motion, self.config, amp[bd],
                       scores[bd])
-        if sure.any():  # sure and away from every confirmed track: confirmed at once
-            free = sure.copy()
+        sure_at = self.config.lifecycle.confirm_detection_score
+        free = scores >= sure_at if sure_at is not None else None
+        if free is not None and free.any():  # sure, away from every confirmed track: confirmed
             free[pairs.det[pred.confirmed[pairs.leaf]]] = False
             hit = det >= 0
             kids.confirmed[hit] |= free[det[hit]]

@@ -289,11 +289,15 @@ def apply_calibration(frames: EvalFrames, classes: Sequence[str], cal: Calibrati
     cls_names = list(frames.classes)
     # `calibrated` indexes classes by the detector's order; map the frames' classes to names
     k = np.array([list(classes).index(cls_names[i]) for i in frames.det_cls], dtype=np.intp)
-    q = calibrated(frames.det_score, own, k, classes, cal)
+    return rescored(frames, calibrated(frames.det_score, own, k, classes, cal))
+
+
+def rescored(frames: EvalFrames, score: np.ndarray) -> EvalFrames:
+    """`frames` with new detection scores, each class score keeping its share of the score."""
     frac = np.divide(frames.det_class_score, frames.det_score[:, None],
                      out=np.zeros_like(frames.det_class_score),
                      where=frames.det_score[:, None] > 0)
-    return dataclasses.replace(frames, det_score=q, det_class_score=q[:, None] * frac)
+    return dataclasses.replace(frames, det_score=score, det_class_score=score[:, None] * frac)
 
 
 def at_thresholds(frames: EvalFrames, thresholds: dict[str, float], radius: float

@@ -33,7 +33,7 @@ import numpy as np
 import yaml
 
 from drow_detect.outputs import check_output_folder, report_errors
-from evaluation.calibrate import agnostic_outcomes, plot_reliability, reliability
+from evaluation.calibrate import agnostic_outcomes, plot_reliability, reliability, rescored
 from evaluation.frames import EvalFrames, pooled
 from evaluation.pr import AGNOSTIC, average_precision
 from evaluation.report import evaluate
@@ -72,15 +72,10 @@ def track_samples(name: str, runs: Sequence, radius: float, tracker_cfg,
         ef = build_frames(r.path, frames, dets, classes, whole_scan)
         if ef.det_tag is None:
             raise ValueError(f"{r.path}: tracked detections carry no track index")
-        per_frame: dict[int, list[int]] = {}
-        for row, f in enumerate(ef.det_frame.tolist()):
-            per_frame.setdefault(f, []).append(row)
-        x = np.zeros((len(ef.det_tag), 3))
-        for f, rows in per_frame.items():
-            stamp, published = r.published[f]
-            x[rows] = published_features([published[int(ef.det_tag[i])] for i in rows], stamp,
-                                         tracker_cfg)
-        xs.append(x)
+        steps = [r.published[f] for f in ef.det_frame.tolist()]
+        tracks = [published[int(t)] for (_, published), t in zip(steps, ef.det_tag)]
+        stamps = np.array([stamp for stamp, _ in steps], dtype=np.float64)
+        xs.append(published_features(tracks, stamps, tracker_cfg))
         parts.append(ef)
     frames = pooled(parts)
     x = np.concatenate(xs) if xs else np.zeros((0, 3))
@@ -107,19 +102,11 @@ def fit_track_calibration(samples: Sequence[TrackSamples], balance: bool = True
     return a, b, c, d
 
 
-def rescored(frames: EvalFrames, score: np.ndarray) -> EvalFrames:
-    """`frames` with new detection scores, each class score keeping its share of the score."""
-    old = frames.det_score
-    frac = np.divide(frames.det_class_score, old[:, None], out=np.zeros_like(
-        frames.det_class_score), where=old[:, None] > 0)
-    return dataclasses.replace(frames, det_score=score, det_class_score=score[:, None] * frac)
-
-
 def source_metrics(s: TrackSamples, coef: Sequence[float], radius: float, cfg) -> dict:
     """Tracks, share right, ECE and agnostic AP before and after the calibration."""
-    from drow_track.scoring import confidence
+    from drow_track.scoring import mapped_confidence
 
-    after = rescored(s.frames, confidence(s.x @ np.asarray(coef[:3]) + coef[3]))
+    after = rescored(s.frames, mapped_confidence(s.x, coef))
     out: dict = {"source": s.name, "tracks": int(len(s.y)),
                  "right_share": float(s.y.mean()) if len(s.y) else None}
     for key, fr in (("uncalibrated", s.frames), ("calibrated", after)):
