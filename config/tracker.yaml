@@ -39,7 +39,7 @@ lifecycle:
   score_evidence_weight: 1.0    # reported confidence only: each hit also adds w * clip(logit(score) - logit(prior), +-clip) of its detection's score (0: off)
   score_evidence_prior: 0.5     # the score a detection of no evidence either way has
   score_evidence_clip: 4.0      # largest log-odds one detection's score adds or takes
-  score_evidence_survival: 0.95  # reported confidence only: the existence survives each scan with this probability (IPDA's p_S; 1: never decays)
+  score_evidence_survival_per_s: 0.5  # reported confidence only: the existence survives each second with this probability (IPDA's p_S; a step of dt s keeps p ** dt, so one laser or several, at any rate, decay alike; 1: never decays)
   tentative_score_drop: 4.0     # delete a tentative track when its score falls this far below its maximum
   confirmed_score_drop: 60.0    # the same for confirmed tracks
   coast_young_s: 0.6            # delete a confirmed track unseen for this long (s) ...
@@ -57,4 +57,4 @@ confidence:                     # what a published track's confidence is
   # track took a detection less than 0.75 scan_period_s ago, s that detection's score; a
   # probability that the track is a real object now. Fitted by `drow-eval calibrate-tracks` on the simulator's validation logs (seeds
   # 21, 22) and the real tuning file (README); null: sigmoid(E), which ranks but is not calibrated
-  calibration: [0.102716, 1.501139, 0.303944, 0.218217]
+  calibration: [0.097797, 1.55639, 0.309068, 0.225487]

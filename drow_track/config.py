@@ -88,7 +88,9 @@ class LifecycleConfig(_Frozen):
     score_evidence_weight: float = Field(1.0, ge=0)
     score_evidence_prior: float = Field(0.5, gt=0, lt=1)
     score_evidence_clip: float = Field(4.0, gt=0)
-    score_evidence_survival: float = Field(0.95, gt=0, le=1)
+    # The existence survives one second with this probability (IPDA's p_S, per second so that
+    # one laser or several, 7.5 Hz or 13 Hz, decay alike): a step of dt seconds keeps p ** dt.
+    score_evidence_survival_per_s: float = Field(0.5, gt=0, le=1)
     tentative_score_drop: float = Field(4.0, gt=0)
     confirmed_score_drop: float = Field(60.0, gt=0)
     coast_young_s: float = Field(0.6, gt=0)
@@ -97,6 +99,15 @@ class LifecycleConfig(_Frozen):
     scan_period_s: float = Field(0.077, gt=0)  # nominal; a gap of k periods counts k - 1 misses
     mature_hits: int = Field(15, ge=1)
     max_position_std: float = Field(1.5, gt=0)  # m
+
+    @model_validator(mode="before")
+    @classmethod
+    def _renamed(cls, data: Any) -> Any:
+        if isinstance(data, dict) and "score_evidence_survival" in data:
+            raise ValueError("score_evidence_survival (per scan) was replaced by "
+                             "score_evidence_survival_per_s (per second: a per-scan p at "
+                             "period T is p ** (1 / T) per second)")
+        return data
 
     @model_validator(mode="after")
     def _m_le_n(self) -> "LifecycleConfig":
@@ -125,7 +136,7 @@ class ConfidenceConfig(_Frozen):
     `calibration` (a, b, c, d), fitted by `drow-eval calibrate-tracks` on tuning data:
     confidence = sigmoid(a E + b h + c h logit(s) + d), a probability that the track is a real
     object now. E: the track's existence evidence, a log-odds (its LLR capped at
-    `lifecycle.score_cap` plus its detections' score log-odds, decayed each scan;
+    `lifecycle.score_cap` plus its detections' score log-odds, decayed over time;
     `lifecycle.score_evidence_*`), clipped to +-score_cap; h: 1 when the track took a detection
     less than 0.75 `lifecycle.scan_period_s` ago (one laser: its latest scan; with several, the
     other lasers' scans in between do not unsee it; `scoring.seen_now`), else 0; s: that
@@ -137,8 +148,8 @@ class ConfidenceConfig(_Frozen):
     and the real tuning file).
     """
 
-    calibration: tuple[float, float, float, float] | None = (0.102716, 1.501139, 0.303944,
-                                                             0.218217)
+    calibration: tuple[float, float, float, float] | None = (0.097797, 1.55639, 0.309068,
+                                                             0.225487)
 
     @field_validator("calibration")
     @classmethod

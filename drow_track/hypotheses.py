@@ -120,8 +120,11 @@ def hypothesise(
     return PairUpdates(leaf, det, x, P, mu, gain, index)
 
 
+_TINY = float(np.finfo(float).tiny)
+
+
 def survived(evidence: np.ndarray, p_survive: float) -> np.ndarray:
-    """Existence log-odds after one scan in which an existing object survives with probability
+    """Existence log-odds after a step over which an existing object survives with probability
     `p_survive` (IPDA's prediction r -> p r): logit(p * sigmoid(e)), computed stably."""
     if p_survive >= 1.0:
         return evidence
@@ -141,6 +144,7 @@ def branch(
     blind: np.ndarray | None = None,
     amp: np.ndarray | None = None,
     det_score: np.ndarray | None = None,
+    dt: float = 0.0,
 ) -> Leaves:
     """Children of predicted leaves `parent`: a hit on detection det[i], or a miss where det[i] < 0.
 
@@ -148,7 +152,10 @@ def branch(
     such a leaf without a detection is not missed: its miss count, hit window and coasting
     flag stay as they were (its age still grows). `amp` (per detection): what its score adds
     to the reported evidence of the leaf that takes it (`lifecycle.score_evidence_*`);
-    `det_score` (per detection): its score, kept as the child's `last_score`."""
+    `det_score` (per detection): its score, kept as the child's `last_score`. `dt`: seconds
+    since the tracker's previous step, over which the reported evidence decays
+    (`lifecycle.score_evidence_survival_per_s` ** dt; 0, another laser's scan at the same
+    stamp, keeps it)."""
     out = pred.take(parent)
     hit = det >= 0
     unseen = ~hit & (blind[parent] if blind is not None else False)
@@ -163,7 +170,8 @@ def branch(
     if amp is not None:
         shown[hit] += amp[det[hit]]
     lc = cfg.lifecycle
-    ev = survived(out.evidence, lc.score_evidence_survival)
+    keep = max(lc.score_evidence_survival_per_s ** max(dt, 0.0), _TINY)  # a long gap: ~0
+    ev = survived(out.evidence, keep)
     out.evidence = np.minimum(ev + shown, lc.score_cap)
     out.max_score = np.maximum(out.max_score, out.score)
     out.hits = out.hits + hit

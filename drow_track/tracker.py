@@ -110,7 +110,8 @@ class Tracker:
         pred = predict_leaves(self.leaves, self.motion, dt)
         mask, p_d, blind = self._gate(pred, z, sensor, field_of_view)
         pairs = hypothesise(pred, z, mask, p_d, self.motion, cfg, llr)
-        children, hyps = self._assign(pred, pairs, p_d, z, lik, gid, stamp, blind, amp, scores)
+        children, hyps = self._assign(pred, pairs, p_d, z, lik, gid, stamp, blind, amp, scores,
+                                      dt)
         hyps = n_scan_prune(children, hyps)
         leaves, hyps = self._lifecycle(children, hyps, stamp)
 
@@ -194,7 +195,7 @@ class Tracker:
             mask[blind] = False
         return mask, p_d, blind
 
-    def _assign(self, pred, pairs, p_d, z, lik, gid, stamp, blind, amp, scores
+    def _assign(self, pred, pairs, p_d, z, lik, gid, stamp, blind, amp, scores, dt
                 ) -> tuple[Leaves, Hyps]:
         """Cluster, form each cluster's k best joint assignments (Murty), build the children.
         A child or new track whose detection is sure (scored at least
@@ -234,7 +235,7 @@ class Tracker:
         parent = np.concatenate([np.array(ch.parent, dtype=np.int64), fast.parent])
         det = np.concatenate([np.array(ch.det, dtype=np.int64), fast.det])
         kids = branch(pred, parent, det, pairs, lik, gid, miss, stamp, self.config, blind, amp,
-                      scores)
+                      scores, dt)
         bd = np.concatenate([np.array(ch.birth_det, dtype=np.int64), fast.birth_det, lone])
         tids = self._next_tid + np.arange(len(bd))
         self._next_tid += len(bd)

@@ -59,8 +59,8 @@ class Track:
     confidence: float
     """Probability that the track is a real object now, as `confidence.calibration` maps its
     existence evidence (its LLR capped at `lifecycle.score_cap` plus its detections' score
-    log-odds, decayed each scan by `lifecycle.score_evidence_survival`, IPDA's survival
-    probability), whether it took a detection within the last scan period, and that
+    log-odds, decayed over time by `lifecycle.score_evidence_survival_per_s`, IPDA's survival
+    probability per second), whether it took a detection within the last scan period, and that
     detection's score
     (`drow_track.config.ConfidenceConfig`). Without coefficients: sigmoid of the evidence,
     which ranks tracks but is not calibrated."""

@@ -36,7 +36,7 @@ def test_strong_detections_give_more_confidence_than_weak_ones():
 
 
 def test_survival_bounds_the_evidence_and_keeps_it_ranking():
-    cfg = TrackerConfig(lifecycle=LifecycleConfig(score_evidence_survival=0.8)).uncalibrated()
+    cfg = TrackerConfig(lifecycle=LifecycleConfig(score_evidence_survival_per_s=0.05)).uncalibrated()
     confs = _two_tracks(cfg, 0.95, 0.6, scans=40)
     cap = 1 / (1 + math.exp(-cfg.lifecycle.score_cap))
     last = confs[-1]
@@ -56,9 +56,59 @@ def test_survival_decay_is_the_log_odds_of_p_times_existence():
 
 
 @pytest.mark.parametrize("bad", [dict(score_evidence_prior=1.0), dict(score_evidence_prior=0.0),
-                                 dict(score_evidence_survival=0.0),
-                                 dict(score_evidence_survival=1.5),
+                                 dict(score_evidence_survival_per_s=0.0),
+                                 dict(score_evidence_survival_per_s=1.5),
+                                 dict(score_evidence_survival=0.95),  # the old per-scan key
                                  dict(score_evidence_weight=-1.0)])
 def test_bad_confidence_settings_are_refused(bad):
     with pytest.raises(ValueError, match="score_evidence"):
         LifecycleConfig(**bad)
+
+
+
+def _coasting_evidence(stamps: list[float], sources=None) -> tuple[float, list[float]]:
+    """One track hit by 11 detections at 13 Hz (t = 0 .. t0), then scans without detections at
+    `stamps` (from `sources[k]`), survival 0.5 per second, uncalibrated (confidence =
+    sigmoid(E)): its evidence E at t0 and after each of those scans."""
+    cfg = TrackerConfig(lifecycle=LifecycleConfig(score_evidence_survival_per_s=0.5,
+                                                  coast_young_s=5.0, coast_mature_s=5.0))
+    trk = Tracker(cfg.uncalibrated())
+    for k in range(11):
+        tracks = trk.step(k * 0.077, [Detection(2.0, 0.0, 0.9, dict(PROBS))])
+    (t,) = tracks
+    e0, out = math.log(t.confidence / (1 - t.confidence)), []
+    for k, stamp in enumerate(stamps):
+        (t,) = trk.step(stamp, [], source=None if sources is None else sources[k])
+        out.append(math.log(t.confidence / (1 - t.confidence)))
+    return e0, out
+
+
+def test_survival_decays_per_second_whatever_the_scan_rate():
+    """Each scan without a detection adds the miss's LLR and decays the existence over the time
+    since the last step (p ** dt), not per step: hand-worked for one laser at 13 Hz, one at
+    7.5 Hz and two interleaved at the same stamp or 38.5 ms apart."""
+    from drow_track.hypotheses import survived
+    from drow_track.scoring import miss_increment
+
+    t0, cfg = 10 * 0.077, TrackerConfig()
+    miss = float(miss_increment(cfg.association))
+    at13 = [t0 + 0.077 * k for k in range(1, 7)]  # half a second: the confidence stays > 0
+    at75 = [t0 + 0.1333 * k for k in range(1, 5)]
+    two = sorted(at13 + [t + 0.0385 for t in at13])
+    same = [t for t in at13 for _ in (0, 1)]  # both lasers at one stamp: the second has dt = 0
+
+    def by_hand(e: float, stamps: list[float], per_step: bool = False) -> list[float]:
+        out, last = [], t0
+        for stamp in stamps:
+            keep = 0.5 ** (0.077 if per_step else stamp - last)
+            e = min(float(survived(np.array([e]), keep)[0]) + miss, cfg.lifecycle.score_cap)
+            out.append(e)
+            last = stamp
+        return out
+
+    for stamps, sources in ((at13, None), (at75, None), (two, ["front", "back"] * 6),
+                            (same, ["front", "back"] * 6)):
+        e0, got = _coasting_evidence(stamps, sources)
+        np.testing.assert_allclose(got, by_hand(e0, stamps), rtol=1e-6, atol=1e-6)
+    e0, got = _coasting_evidence(at75)  # a per-scan decay would keep more at 7.5 Hz
+    assert got[-1] < by_hand(e0, at75, per_step=True)[-1] - 0.1

@@ -99,8 +99,8 @@ def test_a_born_track_keeps_its_detection_score():
 
 def test_another_lasers_scan_does_not_unsee_a_track():
     """h is whether the track took a detection within the last scan period: the other laser's
-    scan half a period later keeps h = 1 (only the evidence's per-scan survival decay lowers
-    the confidence a little); a whole period without a detection is h = 0."""
+    scan half a period later keeps h = 1 (only the evidence's survival decay over those 0.04 s
+    lowers the confidence a little); a whole period without a detection is h = 0."""
     from drow_track.types import FieldOfView
 
     front = FieldOfView(0.0, 0.0, 0.0, -0.5, 0.5, range_max=10.0)
