@@ -9,6 +9,7 @@ scans (`drow_detect.temporal`).
 from __future__ import annotations
 
 import copy
+import time
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
@@ -85,6 +86,7 @@ class Detector:
             self.net = self.model
         self.precision = network_precision(self.net)
         """The arithmetic the network runs in here: "float32" or "bfloat16"."""
+        self._warm: set[int] = set()  # padded batch sizes `warm_up` has run
 
     # -- construction -------------------------------------------------------------------
 
@@ -177,6 +179,37 @@ class Detector:
             for j, i in enumerate(idx):
                 wins[i] = batch[j]
         return filled, wins  # type: ignore[return-value]
+
+    def warm_up(self, n_windows: int, budget_s: float = 2.0) -> int:
+        """Run the network once on every padded batch shape up to `n_windows` windows (one
+        laser's beam count) that this detector has not run yet, the largest (the commonest: most
+        beams valid) first, until `budget_s` seconds are spent (the largest in any case);
+        returns how many it ran.
+
+        Each new shape costs oneDNN a kernel compilation (20-80 ms) and keeps that kernel in
+        memory, so without this a live node's first scans with fewer or more valid beams than
+        before are late, and its memory climbs for minutes as rarer shapes appear (the detector
+        alone on a 450-beam simulated log, the heap trimmed every 13 scans: 311 -> 346 MiB over
+        1,200 scans; warmed first, flat within 0.5 MiB after the first scan). Here 0.1 s for
+        450 or 768 beams, 0.2 s for 1,081, 0.9 s for 2,000. Without `voting.skip_no_return`
+        every call has all of a scan's windows: one shape."""
+        cfg = self.config
+        shape = (cfg.cutout.n_samples,) if not self.temporal else (cfg.temporal.scans,
+                                                                    cfg.cutout.n_samples)
+        top = min(max(int(n_windows), 0), cfg.inference.max_batch_windows)
+        sizes = range(WINDOW_BUCKET, top + WINDOW_BUCKET, WINDOW_BUCKET)
+        if not cfg.voting.skip_no_return:
+            sizes = sizes[-1:]
+        t0, done = time.perf_counter(), 0
+        for m in reversed(sizes):
+            if m in self._warm:
+                continue
+            if done and time.perf_counter() - t0 > budget_s:  # the largest always
+                break
+            self.run_network(np.ones((m, *shape), dtype=np.float32))
+            self._warm.add(m)
+            done += 1
+        return done
 
     def run_network(self, windows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Class probabilities (M, 1 + C) and offsets (M, 2) (per-class offsets: (M, C, 2)) of

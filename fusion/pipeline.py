@@ -24,6 +24,7 @@ import heapq
 import itertools
 import logging
 import math
+import time
 from collections import Counter, deque
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -108,6 +109,7 @@ class Pipeline:
                                                  + o.tolerance_s + 1.0))
         self.counters: Counter[str] = Counter()
         self._histories: dict[str, ScanHistory] = {}
+        self._warmed: set[str] = set()  # lasers whose scans' batch shapes are warm
         self._frames: dict[str, str] = {}
         self._standing_ref: dict[str, Scan] = {}
         self._geometry: dict[str, Scan] = {}  # per laser its first scan: the geometry it keeps
@@ -338,6 +340,12 @@ class Pipeline:
 
     def _detect(self, topic: str, scan: Scan, pose: Pose) -> list[LaserDetection]:
         det = self.detector
+        if topic not in self._warmed:  # a laser's first scan: every batch shape it can give
+            t0 = time.perf_counter()
+            n = det.warm_up(scan.n_beams)
+            self._warmed.add(topic)
+            log.info("%s: the detector warmed %d batch shapes for %d beams in %.2f s", topic, n,
+                     scan.n_beams, time.perf_counter() - t0)
         if not det.temporal:
             return det.detect(scan)
         history = self._histories.setdefault(topic, det.history())

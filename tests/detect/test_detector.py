@@ -86,3 +86,41 @@ def test_detections_jsonl_round_trip(tmp_path):
     p.write_text('{"seq": 1}\n')
     with pytest.raises(ValueError, match="d.jsonl:1"):
         list(read_jsonl(p))
+
+
+@pytest.mark.parametrize("scans", [1, 3])
+def test_warm_up_runs_each_padded_batch_shape_once_and_changes_no_result(scans):
+    """warm_up(n) runs the network on every multiple of WINDOW_BUCKET up to n rounded up, once
+    per detector (single-scan and temporal inputs); detections are the same before and after."""
+    from drow_detect.config import TemporalConfig
+    from drow_detect.detector import WINDOW_BUCKET
+    from tests.detect.helpers import random_net
+
+    cfg = DetectorConfig(temporal=TemporalConfig(scans=scans))
+    det = Detector(random_net(3, in_channels=scans), cfg)
+    calls = []
+    real = det.run_network
+    det.run_network = lambda w: (calls.append(w.shape), real(w))[1]
+    assert det.warm_up(100) == 4  # 128, 96, 64, 32 windows: the commonest (largest) first
+    tail = (cfg.cutout.n_samples,) if scans == 1 else (scans, cfg.cutout.n_samples)
+    assert calls == [(m * WINDOW_BUCKET, *tail) for m in (4, 3, 2, 1)]
+    assert det.warm_up(100) == 0 and det.warm_up(128) == 0
+    assert det.warm_up(129) == 1 and calls[-1][0] == 160
+    assert det.warm_up(0) == 0
+    if scans == 1:
+        scan = blob_scan()
+        fresh = Detector(random_net(3), DetectorConfig())
+        before = [(d.x, d.y, d.score) for d in fresh.detect(scan)]
+        fresh.warm_up(scan.n_beams)
+        assert [(d.x, d.y, d.score) for d in fresh.detect(scan)] == before
+
+
+def test_warm_up_keeps_to_its_time_budget_and_to_one_shape_without_skipping():
+    from drow_detect.config import VotingConfig
+    from drow_detect.detector import WINDOW_BUCKET
+    from tests.detect.helpers import random_net
+
+    det = Detector(random_net(3), DetectorConfig())
+    assert det.warm_up(450, budget_s=0.0) == 1 and det._warm == {15 * WINDOW_BUCKET}
+    every = Detector(random_net(3), DetectorConfig(voting=VotingConfig(skip_no_return=False)))
+    assert every.warm_up(450) == 1 and every._warm == {15 * WINDOW_BUCKET}

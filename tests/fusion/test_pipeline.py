@@ -225,3 +225,18 @@ def test_a_laser_whose_geometry_changes_is_refused_by_name(detector, caplog):
     assert pipe.counters["beam_count_changed"] == 1 and pipe.counters["geometry_changed"] == 1
     assert "400 beams" in caplog.text and "first scan had 450" in caplog.text
     assert len(pipe.scan("/front", first.replace(stamp=0.4))) == 1  # its own geometry goes on
+
+
+def test_a_lasers_first_scan_warms_every_batch_shape_it_can_give():
+    """The pipeline warms the detector's kernels for every padded window count up to the laser's
+    beam count at its first scan, so later scans with other valid-beam counts compile nothing."""
+    from drow_detect.detector import WINDOW_BUCKET
+
+    det = Detector.load(None)
+    pipe = Pipeline(FusionConfig(lasers=(LaserConfig(topic="/front", mount=(0.0, 0.0, 0.0)),),
+                                 odometry=OdometryConfig(source="stationary")), detector=det)
+    scan = laser_scan(0.0, (0.0, 0.0, 0.0), "front", 0, (person,), base=lambda t: (0, 0, 0))
+    assert det._warm == set()
+    pipe.scan("/front", scan)
+    top = -(-scan.n_beams // WINDOW_BUCKET) * WINDOW_BUCKET
+    assert det._warm == set(range(WINDOW_BUCKET, top + 1, WINDOW_BUCKET))

@@ -50,6 +50,9 @@ class CachedDetector:
     def detect(self, scan: Scan) -> list[LaserDetection]:
         return self.cache[(scan.frame_id, scan.stamp)]
 
+    def warm_up(self, n_windows: int) -> int:
+        return 0  # nothing runs the network here
+
 
 @pytest.fixture(scope="module")
 def sim_log(tmp_path_factory) -> tuple[Path, Recording]:
