@@ -2,7 +2,8 @@
 
     python benchmarks/node.py [--seconds 60] [--repeats 1] [--cases one two] [--json]
     python benchmarks/node.py --soak [--soak-s 600] [--soak-case one|two] [--json]
-    options: [--mir-timing header|log] [--node-threads N] [--warmup-s 3]
+    options: [--mir-timing header|log] [--node-threads N] [--node-param NAME:=VALUE ...]
+             [--warmup-s 3]
 
 Three processes on a private ROS domain (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, a random
 ROS_DOMAIN_ID, as tests/ros does): `drow-node --autostart`, a subscriber (this script's
@@ -49,6 +50,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -199,7 +201,7 @@ def stop(p: subprocess.Popen, timeout: float = 15.0) -> tuple[str, str]:
 
 
 def run_case(case: str, setup: dict, seconds: float, warmup_s: float,
-             node_threads: int | None = None) -> dict:
+             node_threads: int | None = None, node_params: Sequence[str] = ()) -> dict:
     """One run: node, subscriber, player for `seconds`; the raw observations, summarised."""
     env = {**os.environ, "ROS_DOMAIN_ID": str(random.SystemRandom().randint(1, 200)),
            "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "RMW_IMPLEMENTATION": "rmw_fastrtps_cpp",
@@ -207,7 +209,7 @@ def run_case(case: str, setup: dict, seconds: float, warmup_s: float,
     node_env = {**env, **({"OMP_NUM_THREADS": str(node_threads)} if node_threads else {})}
     node_cmd = [str(BIN / "drow-node"), "--autostart", "--ros-args", "--params-file",
                 str(REPO / "config" / "ros2.yaml")]
-    for p in setup["params"]:
+    for p in [*setup["params"], *node_params]:
         node_cmd += ["-p", p]
     popen = dict(cwd=REPO, env=env, text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     node_log = tempfile.TemporaryFile("w+")  # a file, not a pipe: a long run's log never blocks
@@ -216,9 +218,22 @@ def run_case(case: str, setup: dict, seconds: float, warmup_s: float,
     listener = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), "_listen",
                                  *setup["topics"]], stdin=subprocess.PIPE, **popen)
     procs = [node, listener]
+    ready = threading.Event()
+
+    def watch_node() -> None:  # a node that dies before it is up must not leave us waiting
+        node.wait()
+        if not ready.is_set() and listener.poll() is None:
+            listener.kill()
+
+    threading.Thread(target=watch_node, daemon=True).start()
     try:
         t_ready = time.monotonic()
         line = listener.stdout.readline()  # the node is active (publishes tracks)
+        ready.set()
+        if node.poll() is not None:
+            node_log.seek(0)
+            raise RuntimeError(f"drow-node exited ({node.returncode}) before it published "
+                               f"tracks: {node_log.read()[-2000:]}")
         if line.strip() != "ready":
             raise RuntimeError(f"listener: {line!r} {listener.stderr.read()[-2000:]}")
         startup_s = time.monotonic() - t_ready
@@ -414,19 +429,24 @@ def main(argv: list[str] | None = None) -> int:
                    help="play the MiR log at its header stamps (default) or as recorded")
     p.add_argument("--node-threads", type=int, metavar="N",
                    help="OMP_NUM_THREADS=N for the node (torch's threads; default: unset)")
+    p.add_argument("--node-param", action="append", default=[], metavar="NAME:=VALUE",
+                   help="one more drow-node parameter (repeatable), e.g. heap_trim_period_s:=0.0")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     args = p.parse_args(argv)
+    for np_ in args.node_param:
+        if ":=" not in np_:
+            p.error(f"--node-param {np_!r}: expected NAME:=VALUE")
     cases = [args.soak_case] if args.soak else args.cases
     seconds = args.soak_s if args.soak else args.seconds
     results = []
     with tempfile.TemporaryDirectory() as tmp:
         for case in cases:
             setup = case_setup(case, Path(tmp) / case, seconds, args.mir_timing)
-            runs = [run_case(case, setup, seconds, args.warmup_s, args.node_threads)
-                    for _ in range(args.repeats)]
+            runs = [run_case(case, setup, seconds, args.warmup_s, args.node_threads,
+                             args.node_param) for _ in range(args.repeats)]
             r = median_of(runs)
             r.update(soak=args.soak, mir_timing=args.mir_timing if case == "two" else None,
-                     node_threads=args.node_threads)
+                     node_threads=args.node_threads, node_params=args.node_param)
             results.append(r)
     if args.json:
         print(json.dumps({"results": results, "verdicts": verdicts(results)}))

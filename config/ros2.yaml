@@ -16,3 +16,4 @@ drow_node:
     precision: auto                # detector arithmetic: auto | float32 | bfloat16
     reorder_window_s: 0.1          # hold scans this long (stamp time) so interleaved lasers reach the tracker in order
     diagnostics_period_s: 1.0      # /diagnostics period (node clock)
+    heap_trim_period_s: 1.0        # give freed heap memory back to the OS at most this often (s), between scans (glibc malloc_trim); 0 = never

@@ -144,7 +144,8 @@ def branch(
     blind: np.ndarray | None = None,
     amp: np.ndarray | None = None,
     det_score: np.ndarray | None = None,
-    dt: float = 0.0,
+    *,
+    dt: float,
 ) -> Leaves:
     """Children of predicted leaves `parent`: a hit on detection det[i], or a miss where det[i] < 0.
 

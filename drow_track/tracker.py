@@ -235,7 +235,7 @@ class Tracker:
         parent = np.concatenate([np.array(ch.parent, dtype=np.int64), fast.parent])
         det = np.concatenate([np.array(ch.det, dtype=np.int64), fast.det])
         kids = branch(pred, parent, det, pairs, lik, gid, miss, stamp, self.config, blind, amp,
-                      scores, dt)
+                      scores, dt=dt)
         bd = np.concatenate([np.array(ch.birth_det, dtype=np.int64), fast.birth_det, lone])
         tids = self._next_tid + np.arange(len(bd))
         self._next_tid += len(bd)

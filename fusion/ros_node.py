@@ -47,6 +47,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.lifecycle import LifecycleState, Node, TransitionCallbackReturn
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
@@ -60,6 +61,7 @@ from drow_detect.poses import Pose, pose_in_tree
 from drow_detect.scan import Scan
 from fusion import messages as msgs
 from fusion.config import FusionConfig, LaserConfig, load_fusion_config
+from fusion.heap_trim import HeapTrimmer
 from fusion.ros_messages import to_ros
 
 NODE_NAME = "drow_node"
@@ -121,6 +123,10 @@ PARAMETERS: dict[str, Param] = {
                                                           "time) so interleaved lasers reach the "
                                                           "tracker in stamp order", (0.0, 2.0)),
     "diagnostics_period_s": Param(1.0, "period of /diagnostics (node clock)", (0.1, 60.0)),
+    "heap_trim_period_s": Param(1.0, "give the C heap's freed pages back to the OS at most "
+                                     "this often (s, monotonic clock), between scans (glibc "
+                                     "malloc_trim, about 2 ms), so resident memory stays flat; "
+                                     "0 = never", (0.0, 3600.0)),
 }
 
 
@@ -208,6 +214,7 @@ class DrowNode(Node):
         self._latency: list[float] = []
         self._work: list[float] = []
         self._tracks = 0
+        self._trimmer: HeapTrimmer | None = None
 
     # -- lifecycle --------------------------------------------------------------------------
 
@@ -259,6 +266,7 @@ class DrowNode(Node):
             self._subs.append(self.create_subscription(Odometry, cfg.odometry.topic,
                                                        self._on_odometry, ODOMETRY_QOS))
         self._stop.clear()
+        self._trimmer = HeapTrimmer(float(self.get_parameter("heap_trim_period_s").value))
         self._worker = threading.Thread(target=self._work_loop, name="drow-worker", daemon=True)
         self._worker.start()
         period = float(self.get_parameter("diagnostics_period_s").value)
@@ -457,6 +465,10 @@ class DrowNode(Node):
                 self._step(odoms, item, mounts)
             except Exception as exc:  # noqa: BLE001 - one bad step must not stop the node
                 self.bad("step_failed", f"processing failed: {type(exc).__name__}: {exc}")
+            if self._trimmer is not None:
+                with self._cv:
+                    idle = not self._latest  # no scan waits (else only an overdue trim)
+                self._trimmer.maybe_trim(idle)
 
     def _step(self, odoms: list, item: tuple[str, Scan, float] | None,
               mounts: Sequence[tuple[str, Pose]] = ()) -> None:
@@ -522,6 +534,8 @@ class DrowNode(Node):
                                                             **counts}.items()))
         values["tracks"] = self._tracks
         values["published"] = len(latency)
+        if self._trimmer is not None:
+            values["heap_trims"] = self._trimmer.trims
         if latency:
             ms = sorted(1e3 * v for v in latency)
             values["latency_ms_median"] = round(statistics.median(ms), 3)
@@ -549,7 +563,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(remove_ros_args(argv)[1:])
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     rclpy.init(args=argv)
-    node = DrowNode()
+    try:
+        node = DrowNode()
+    except ParameterException as exc:  # a value of the wrong type or out of its range
+        hint = (" (a floating-point parameter needs a decimal point: write 1.0, not 1)"
+                if "of type 'INTEGER', expecting type 'DOUBLE'" in str(exc) else "")
+        print(f"drow-node: error: {exc}{hint}", file=sys.stderr)
+        rclpy.shutdown()
+        return 2
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:

@@ -36,7 +36,8 @@ def test_strong_detections_give_more_confidence_than_weak_ones():
 
 
 def test_survival_bounds_the_evidence_and_keeps_it_ranking():
-    cfg = TrackerConfig(lifecycle=LifecycleConfig(score_evidence_survival_per_s=0.05)).uncalibrated()
+    lc = LifecycleConfig(score_evidence_survival_per_s=0.05)  # 0.79 per 13-Hz scan
+    cfg = TrackerConfig(lifecycle=lc).uncalibrated()
     confs = _two_tracks(cfg, 0.95, 0.6, scans=40)
     cap = 1 / (1 + math.exp(-cfg.lifecycle.score_cap))
     last = confs[-1]
@@ -58,12 +59,15 @@ def test_survival_decay_is_the_log_odds_of_p_times_existence():
 @pytest.mark.parametrize("bad", [dict(score_evidence_prior=1.0), dict(score_evidence_prior=0.0),
                                  dict(score_evidence_survival_per_s=0.0),
                                  dict(score_evidence_survival_per_s=1.5),
-                                 dict(score_evidence_survival=0.95),  # the old per-scan key
                                  dict(score_evidence_weight=-1.0)])
 def test_bad_confidence_settings_are_refused(bad):
     with pytest.raises(ValueError, match="score_evidence"):
         LifecycleConfig(**bad)
 
+
+def test_the_old_per_scan_survival_key_says_what_replaced_it():
+    with pytest.raises(ValueError, match="replaced by score_evidence_survival_per_s"):
+        LifecycleConfig(score_evidence_survival=0.95)
 
 
 def _coasting_evidence(stamps: list[float], sources=None) -> tuple[float, list[float]]:

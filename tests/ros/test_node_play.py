@@ -96,4 +96,5 @@ def test_two_lasers_live_with_their_mounts_from_tf(ros, tmp_path) -> None:
     assert front >= 40 and back >= 40, last
     assert int(last["tracked"]) > max(front, back), last
     assert int(last.get("no_mount", 0)) == 0 and int(last.get("late", 0)) <= 2
+    assert int(last["heap_trims"]) >= 1, last  # ~9 s of scans: trims between them, or overdue
     _check_tracks(clouds, node_err)
