@@ -45,7 +45,7 @@ lifecycle:
   coast_young_s: 0.6            # delete a confirmed track unseen for this long (s) ...
   coast_mature_s: 2.0           # ... or this long once it has mature_hits hits
   coast_tentative_s: 0.25       # delete a tentative track unseen for this long (s): ~3 scan periods, the 2 misses that drop its score by tentative_score_drop plus one lost scan. All coast times apply before prediction too, so no gap revives a track
-  scan_period_s: 0.077          # nominal scan period (s; the S300's 13 Hz; set your scanner's): a gap of k periods between scans counts k - 1 misses (misses, age; not the score)
+  scan_period_s: 0.077          # nominal scan period (s; the S300's 13 Hz; set your scanner's): a gap of k periods between scans counts k - 1 misses (misses, age; not the score); the confidence's h uses the lasers' measured periods once known
   mature_hits: 15               # hits after which a track counts as mature: it coasts longer and also gates on each IMM model
   max_position_std: 1.5         # delete when sqrt of the largest position-covariance eigenvalue exceeds this (m)
 classes:
@@ -54,7 +54,8 @@ classes:
   forgetting: 0.02              # each update mixes this much of the uniform distribution into the posterior
 confidence:                     # what a published track's confidence is
   # sigmoid(a E + b h + c h logit(s) + d): E the existence evidence (lifecycle.score_*), h 1 when the
-  # track took a detection less than 0.75 scan_period_s ago, s that detection's score; a
+  # track took a detection less than 0.75 of the slowest laser's measured scan period ago (scan_period_s until
+  # measured), s that detection's score; a
   # probability that the track is a real object now. Fitted by `drow-eval calibrate-tracks` on the simulator's validation logs (seeds
   # 21, 22) and the real tuning file (README); null: sigmoid(E), which ranks but is not calibrated
   calibration: [0.097797, 1.55639, 0.309068, 0.225487]

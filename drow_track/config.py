@@ -96,7 +96,8 @@ class LifecycleConfig(_Frozen):
     coast_young_s: float = Field(0.6, gt=0)
     coast_mature_s: float = Field(2.0, gt=0)
     coast_tentative_s: float = Field(0.25, gt=0)
-    scan_period_s: float = Field(0.077, gt=0)  # nominal; a gap of k periods counts k - 1 misses
+    # nominal: a gap of k periods counts k - 1 misses; h's period until the lasers' are measured
+    scan_period_s: float = Field(0.077, gt=0)
     mature_hits: int = Field(15, ge=1)
     max_position_std: float = Field(1.5, gt=0)  # m
 
@@ -138,7 +139,8 @@ class ConfidenceConfig(_Frozen):
     object now. E: the track's existence evidence, a log-odds (its LLR capped at
     `lifecycle.score_cap` plus its detections' score log-odds, decayed over time;
     `lifecycle.score_evidence_*`), clipped to +-score_cap; h: 1 when the track took a detection
-    less than 0.75 `lifecycle.scan_period_s` ago (one laser: its latest scan; with several, the
+    less than 0.75 of the slowest laser's measured scan period ago (`Tracker.scan_period`;
+    `lifecycle.scan_period_s` until measured. One laser: its latest scan; with several, the
     other lasers' scans in between do not unsee it; `scoring.seen_now`), else 0; s: that
     detection's score (log-odds clipped to +-`lifecycle.score_evidence_clip`). None: sigmoid(E),
     which ranks tracks but is not calibrated. The coefficients are >= 0, so the confidence never

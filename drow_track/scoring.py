@@ -61,25 +61,27 @@ def confidence_features(evidence: np.ndarray, hit_now: np.ndarray, last_score: n
 
 
 SEEN_PERIODS = 0.75
-"""h of `ConfidenceConfig`: a detection less than this many nominal scan periods ago."""
+"""h of `ConfidenceConfig`: a detection less than this many scan periods ago."""
 
 
-def seen_now(stamp: float | np.ndarray, last_hit: np.ndarray, cfg: LifecycleConfig
-             ) -> np.ndarray:
-    """h: whether a track took a detection within the last `SEEN_PERIODS` scan periods
-    (`lifecycle.scan_period_s`) before `stamp` (one, or one per track). One laser: its latest scan hit the track.
-    Several lasers: another laser's scan a fraction of a period later does not unsee it."""
+def seen_now(stamp: float | np.ndarray, last_hit: np.ndarray, period_s: float) -> np.ndarray:
+    """h: whether a track took a detection less than `SEEN_PERIODS` scan periods (`period_s`,
+    the slowest laser's: `Tracker.scan_period`) before `stamp` (one, or one per track). One
+    laser: its latest scan hit the track. Several: another laser's scans in between, less than
+    a period later, do not unsee it."""
     since = np.asarray(stamp, dtype=float) - np.asarray(last_hit, dtype=float)
-    return np.isfinite(since) & (since < SEEN_PERIODS * cfg.scan_period_s)
+    return np.isfinite(since) & (since < SEEN_PERIODS * period_s)
 
 
 def published_features(tracks: Sequence[Track], stamp: float | np.ndarray,
-                       cfg: TrackerConfig) -> np.ndarray:
+                       cfg: TrackerConfig, period_s: float | None = None) -> np.ndarray:
     """`confidence_features` of tracks published after the scan at `stamp` (one, or one per
     track), as a tracker
     whose calibration is off (`TrackerConfig.uncalibrated`) reports them: E is the logit of
-    their confidence, h comes from their `last_seen` (`seen_now`). What `drow-eval
-    calibrate-tracks` fits on; the tracker computes the same from its hypotheses."""
+    their confidence, h comes from their `last_seen` (`seen_now`, over `period_s`: the
+    tracker's `scan_period()`; None: `lifecycle.scan_period_s`, which gives the same h for any
+    one-laser log whose period is at least 0.75 of it). What `drow-eval calibrate-tracks`
+    fits on; the tracker computes the same from its hypotheses."""
     if cfg.confidence.calibration is not None:
         raise ValueError("published_features needs the tracks of an uncalibrated tracker "
                          "(confidence.calibration null): their confidence is sigmoid(E)")
@@ -89,7 +91,7 @@ def published_features(tracks: Sequence[Track], stamp: float | np.ndarray,
     with np.errstate(divide="ignore"):
         e = np.log(p) - np.log1p(-p)
     hit = seen_now(stamp, np.array([t.last_seen for t in tracks], dtype=np.float64),
-                   cfg.lifecycle)
+                   cfg.lifecycle.scan_period_s if period_s is None else period_s)
     last = np.array([t.last_score for t in tracks], dtype=np.float64)
     return confidence_features(e, hit, last, cfg.lifecycle)
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections import deque
 from collections.abc import Sequence
 
 import numpy as np
@@ -51,6 +52,12 @@ def _nearest_only(mask: np.ndarray, xy: np.ndarray, z: np.ndarray, cap: int) -> 
     return mask
 
 
+PERIOD_STEPS = 15
+"""`Tracker.scan_period` takes the median of each source's last this many stamp steps."""
+MAX_PERIOD_S = 1.0
+"""A stamp step longer than this is a gap in the data, not a scan period."""
+
+
 class Tracker:
     """Track-oriented MHT over per-scan detections in the fixed (odom) frame."""
 
@@ -62,6 +69,7 @@ class Tracker:
         self.hyps = Hyps.empty()
         self.stamp: float | None = None  # the tracker's time: the latest stamp processed
         self.source_stamps: dict[str | None, float] = {}  # the last stamp processed per source
+        self._steps: dict[str | None, deque[float]] = {}  # per source its recent stamp steps
         self.out_of_order = 0  # scans refused: stamp before `stamp`, or repeated by its source
         self.degraded_clusters = 0  # cluster solves that took one best assignment (size caps)
         self._next_tid = 1  # internal track (tree) ids, one per hypothesised track, clutter included
@@ -116,9 +124,20 @@ class Tracker:
         leaves, hyps = self._lifecycle(children, hyps, stamp)
 
         self.leaves, self.hyps, self.stamp = leaves, hyps, stamp
+        last = self.source_stamps.get(source)
+        if last is not None and 0.0 < stamp - last <= MAX_PERIOD_S:  # a gap is no period
+            self._steps.setdefault(source, deque(maxlen=PERIOD_STEPS)).append(stamp - last)
         self.source_stamps[source] = stamp
         self._report()
         return self._select(include_tentative)
+
+    def scan_period(self) -> float:
+        """The slowest source's scan period (s): per source the median of its last
+        PERIOD_STEPS stamp steps (once it has 3), else `lifecycle.scan_period_s`. A track
+        counts as seen now (h of `ConfidenceConfig`) for 0.75 of it after a detection, so the
+        other lasers' scans in between do not unsee it, whatever their rate."""
+        known = [float(np.median(d)) for d in self._steps.values() if len(d) >= 3]
+        return max(known) if known else self.config.lifecycle.scan_period_s
 
     # ------------------------------------------------------------------ the steps
     def _refuse(self, stamp: float, source: str | None) -> bool:
@@ -311,7 +330,7 @@ class Tracker:
         st = lifecycle.status(sel)
         names = self.config.classes.names
         cls = sel.cls.tolist()
-        seen = scoring.seen_now(self.stamp, sel.last_hit, self.config.lifecycle)
+        seen = scoring.seen_now(self.stamp, sel.last_hit, self.scan_period())
         conf = scoring.calibrated_confidence(sel.evidence, seen, sel.last_score,
                                              self.config).tolist()
         age, hits, misses = sel.age.tolist(), sel.hits.tolist(), sel.misses.tolist()

@@ -138,3 +138,40 @@ def test_two_lasers_that_both_see_a_track_but_one_misses_it_do_not_swing():
                        field_of_view=everywhere)
         (seen if k % 2 == 0 else missed).extend(tr.confidence for tr in out)
     assert missed and min(missed[-3:]) > 0.9 and max(seen[-3:]) - min(missed[-3:]) < 0.06
+
+
+def test_three_lasers_at_7_5_hz_do_not_unsee_a_track_between_their_scans():
+    """The Leigh robot's case: three 7.5-Hz lasers 44 ms apart. The left one detects the track,
+    the rear one cannot see it, the right one sees it and misses it 89 ms after the detection.
+    h holds for 0.75 of the slowest laser's measured period (100 ms), not of the nominal 13-Hz
+    one (58 ms), so the confidence does not swing on the right laser's scans."""
+    from drow_track.types import FieldOfView
+
+    everywhere = FieldOfView(0.0, 0.0, 0.0, -math.pi, math.pi, range_max=10.0)
+    behind = FieldOfView(0.0, 0.0, math.pi, -0.5, 0.5, range_max=10.0)
+    trk = Tracker(TrackerConfig())
+    seen, missed = [], []
+    for k in range(45):
+        src = ("left", "rear", "right")[k % 3]
+        dets = [Detection(2.0, 0.0, 0.9, dict(PROBS))] if src == "left" else []
+        out = trk.step(k * 0.1333 / 3, dets, source=src,
+                       field_of_view=behind if src == "rear" else everywhere)
+        {"left": seen, "right": missed}.get(src, []).extend(tr.confidence for tr in out)
+    assert trk.scan_period() == pytest.approx(0.1333, rel=1e-6)
+    assert missed and min(missed[-4:]) > 0.9 and max(seen[-3:]) - min(missed[-4:]) < 0.06
+
+
+def test_scan_period_is_the_slowest_sources_median_step_and_ignores_gaps():
+    trk = Tracker(TrackerConfig())
+    assert trk.scan_period() == TrackerConfig().lifecycle.scan_period_s  # nothing measured yet
+    t = 0.0
+    for k in range(10):  # one source at 10 Hz, with a 5-s gap in the middle
+        t += 5.0 if k == 5 else 0.1
+        trk.step(t, [], source="a")
+    assert trk.scan_period() == pytest.approx(0.1)
+    for k in range(2):  # a second source, 2 steps only: not yet counted
+        trk.step(t + 0.05 + 0.2 * k, [], source="b")
+    assert trk.scan_period() == pytest.approx(0.1)
+    trk.step(t + 0.45, [], source="b")
+    trk.step(t + 0.65, [], source="b")
+    assert trk.scan_period() == pytest.approx(0.2)  # now 3 steps of 0.2 s: the slower wins
