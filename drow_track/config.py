@@ -96,7 +96,8 @@ class LifecycleConfig(_Frozen):
     coast_young_s: float = Field(0.6, gt=0)
     coast_mature_s: float = Field(2.0, gt=0)
     coast_tentative_s: float = Field(0.25, gt=0)
-    # nominal: a gap of k periods counts k - 1 misses; h's period until the lasers' are measured
+    # until the lasers' periods are measured (Tracker.scan_period / gap_period): h's period,
+    # and a gap of k periods counts k - 1 misses
     scan_period_s: float = Field(0.077, gt=0)
     mature_hits: int = Field(15, ge=1)
     max_position_std: float = Field(1.5, gt=0)  # m

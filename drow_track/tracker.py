@@ -131,13 +131,24 @@ class Tracker:
         self._report()
         return self._select(include_tentative)
 
+    def _periods(self) -> list[float]:
+        """Per source with 3 steps or more: the median of its last PERIOD_STEPS stamp steps."""
+        return [float(np.median(d)) for d in self._steps.values() if len(d) >= 3]
+
     def scan_period(self) -> float:
-        """The slowest source's scan period (s): per source the median of its last
-        PERIOD_STEPS stamp steps (once it has 3), else `lifecycle.scan_period_s`. A track
-        counts as seen now (h of `ConfidenceConfig`) for 0.75 of it after a detection, so the
-        other lasers' scans in between do not unsee it, whatever their rate."""
-        known = [float(np.median(d)) for d in self._steps.values() if len(d) >= 3]
+        """The slowest source's measured scan period (s; `_periods`), else
+        `lifecycle.scan_period_s`. A track counts as seen now (h of `ConfidenceConfig`) for
+        0.75 of it after a detection, so the other lasers' scans in between do not unsee it,
+        whatever their rate."""
+        known = self._periods()
         return max(known) if known else self.config.lifecycle.scan_period_s
+
+    def gap_period(self) -> float:
+        """The fastest source's measured scan period (s), else `lifecycle.scan_period_s`: a
+        step longer than 1.5 of it lost scans (counted in the tracks' `misses` and `age`), so
+        a 7.5-Hz laser's steady 133 ms are no gap whatever the configured period."""
+        known = self._periods()
+        return min(known) if known else self.config.lifecycle.scan_period_s
 
     # ------------------------------------------------------------------ the steps
     def _refuse(self, stamp: float, source: str | None) -> bool:
@@ -161,7 +172,7 @@ class Tracker:
         gone = lifecycle.stale(self.leaves, stamp, lc)
         if gone.any():
             self.leaves, self.hyps = collect(self.leaves, drop_leaves(self.leaves, self.hyps, gone))
-        lifecycle.count_gap(self.leaves, lifecycle.gap_scans(dt, lc))
+        lifecycle.count_gap(self.leaves, lifecycle.gap_scans(dt, lc, self.gap_period()))
 
     def _measurements(self, detections: Sequence[Detection]):
         cfg = self.config

@@ -48,7 +48,8 @@ class Track:
     own numbering, -(internal hypothesis id): unique among the tentative tracks of a run, never
     equal to a confirmed id, and replaced by the next public id when the track is confirmed.
     `hits` and `misses` count scans with and without the track's detection; scans a gap between
-    stamps lost (at the nominal `scan_period_s`) count as misses, and `age` counts them all.
+    stamps lost (at the fastest laser's measured period, `Tracker.gap_period`) count as
+    misses, and `age` counts them all.
     """
 
     id: int

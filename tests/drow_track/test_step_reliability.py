@@ -125,6 +125,20 @@ def test_gap_within_coasting_counts_the_lost_scans():
     assert hit.id == before.id and hit.status is TrackStatus.CONFIRMED
 
 
+def test_a_slower_laser_steady_scans_are_no_gap_but_its_lost_scans_are():
+    """A 7.5-Hz laser with the 13-Hz default scan_period_s: once the tracker has measured the
+    period (3 steps), each steady 133-ms step is one scan (age +1), and a step of 3 periods
+    counts the 2 scans lost (the configured period alone books one lost scan per step)."""
+    period, tr, ages = 0.1333, Tracker(), []
+    for k in range(20):
+        (t,) = tr.step(k * period, [D]) or [None]
+        ages.append(None if t is None else t.age)
+    assert tr.gap_period() == pytest.approx(period, rel=1e-6)
+    assert ages[-1] - ages[9] == 10 and t.misses == ages[-1] - 20  # no lost scan after step 4
+    (after,) = tr.step(22 * period, [D])
+    assert after.age == ages[-1] + 2 + 1 and after.misses == t.misses + 2
+
+
 def test_young_and_tentative_tracks_follow_elapsed_time():
     cfg = TrackerConfig().lifecycle
     tr = Tracker()
