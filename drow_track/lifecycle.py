@@ -57,13 +57,12 @@ def stale(leaves: Leaves, stamp: float, cfg: LifecycleConfig) -> np.ndarray:
     return unseen > coast_limit(leaves, cfg)
 
 
-def gap_scans(dt: float, cfg: LifecycleConfig, period_s: float | None = None) -> int:
-    """Scans lost in a gap dt: round(dt / period) - 1, at least 0, at most 1000; the period is
-    `period_s` (the tracker's measured one, `Tracker.gap_period`) or `scan_period_s`.
+def gap_scans(dt: float, period: float) -> int:
+    """Scans lost in a gap dt: round(dt / period) - 1, at least 0, at most 1000 (`period`: the
+    tracker's, `Tracker.gap_period`).
 
     The bound keeps the count finite for any dt; a gap that long has deleted every track anyway.
     """
-    period = cfg.scan_period_s if period_s is None else period_s
     if not dt > 1.5 * period:  # also for NaN
         return 0
     return int(min(round(min(dt, 1e6) / period) - 1, 1000))

@@ -74,14 +74,14 @@ def seen_now(stamp: float | np.ndarray, last_hit: np.ndarray, period_s: float) -
 
 
 def published_features(tracks: Sequence[Track], stamp: float | np.ndarray,
-                       cfg: TrackerConfig, period_s: float | None = None) -> np.ndarray:
+                       cfg: TrackerConfig) -> np.ndarray:
     """`confidence_features` of tracks published after the scan at `stamp` (one, or one per
     track), as a tracker
     whose calibration is off (`TrackerConfig.uncalibrated`) reports them: E is the logit of
-    their confidence, h comes from their `last_seen` (`seen_now`, over `period_s`: the
-    tracker's `scan_period()`; None: `lifecycle.scan_period_s`, which gives the same h for any
-    one-laser log whose period is at least 0.75 of it). What `drow-eval calibrate-tracks`
-    fits on; the tracker computes the same from its hypotheses."""
+    their confidence, h comes from their `last_seen` (`seen_now` over `lifecycle.scan_period_s`,
+    which on a one-laser log of a period of at least 0.75 of it gives the h of the tracker's
+    measured period). What `drow-eval calibrate-tracks` fits on; the tracker computes the same
+    from its hypotheses."""
     if cfg.confidence.calibration is not None:
         raise ValueError("published_features needs the tracks of an uncalibrated tracker "
                          "(confidence.calibration null): their confidence is sigmoid(E)")
@@ -91,7 +91,7 @@ def published_features(tracks: Sequence[Track], stamp: float | np.ndarray,
     with np.errstate(divide="ignore"):
         e = np.log(p) - np.log1p(-p)
     hit = seen_now(stamp, np.array([t.last_seen for t in tracks], dtype=np.float64),
-                   cfg.lifecycle.scan_period_s if period_s is None else period_s)
+                   cfg.lifecycle.scan_period_s)
     last = np.array([t.last_score for t in tracks], dtype=np.float64)
     return confidence_features(e, hit, last, cfg.lifecycle)
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import logging
 import math
-from collections import deque
 from collections.abc import Sequence
 
 import numpy as np
@@ -21,6 +20,7 @@ from .association import assign, assign_solo
 from .classes import detection_probs, likelihood_matrix
 from .clustering import find_clusters, prior_hypotheses
 from .config import TrackerConfig
+from .periods import StampPeriods
 from .gating import gate_any_model, gate_mask
 from .hypotheses import Leaves, births, branch, hypothesise, predict_leaves
 from .motion import MotionModel
@@ -52,12 +52,6 @@ def _nearest_only(mask: np.ndarray, xy: np.ndarray, z: np.ndarray, cap: int) -> 
     return mask
 
 
-PERIOD_STEPS = 15
-"""`Tracker.scan_period` takes the median of each source's last this many stamp steps."""
-MAX_PERIOD_S = 1.0
-"""A stamp step longer than this is a gap in the data, not a scan period."""
-
-
 class Tracker:
     """Track-oriented MHT over per-scan detections in the fixed (odom) frame."""
 
@@ -69,7 +63,7 @@ class Tracker:
         self.hyps = Hyps.empty()
         self.stamp: float | None = None  # the tracker's time: the latest stamp processed
         self.source_stamps: dict[str | None, float] = {}  # the last stamp processed per source
-        self._steps: dict[str | None, deque[float]] = {}  # per source its recent stamp steps
+        self._periods = StampPeriods()  # each source's scan period, measured from its stamps
         self.out_of_order = 0  # scans refused: stamp before `stamp`, or repeated by its source
         self.degraded_clusters = 0  # cluster solves that took one best assignment (size caps)
         self._next_tid = 1  # internal track (tree) ids, one per hypothesised track, clutter included
@@ -124,31 +118,23 @@ class Tracker:
         leaves, hyps = self._lifecycle(children, hyps, stamp)
 
         self.leaves, self.hyps, self.stamp = leaves, hyps, stamp
-        last = self.source_stamps.get(source)
-        if last is not None and 0.0 < stamp - last <= MAX_PERIOD_S:  # a gap is no period
-            self._steps.setdefault(source, deque(maxlen=PERIOD_STEPS)).append(stamp - last)
+        self._periods.add(source, stamp)
         self.source_stamps[source] = stamp
         self._report()
         return self._select(include_tentative)
 
-    def _periods(self) -> list[float]:
-        """Per source with 3 steps or more: the median of its last PERIOD_STEPS stamp steps."""
-        return [float(np.median(d)) for d in self._steps.values() if len(d) >= 3]
-
     def scan_period(self) -> float:
-        """The slowest source's measured scan period (s; `_periods`), else
+        """The slowest source's measured scan period (s; `drow_track.periods`), else
         `lifecycle.scan_period_s`. A track counts as seen now (h of `ConfidenceConfig`) for
         0.75 of it after a detection, so the other lasers' scans in between do not unsee it,
         whatever their rate."""
-        known = self._periods()
-        return max(known) if known else self.config.lifecycle.scan_period_s
+        return self._periods.slowest(self.config.lifecycle.scan_period_s)
 
     def gap_period(self) -> float:
         """The fastest source's measured scan period (s), else `lifecycle.scan_period_s`: a
         step longer than 1.5 of it lost scans (counted in the tracks' `misses` and `age`), so
         a 7.5-Hz laser's steady 133 ms are no gap whatever the configured period."""
-        known = self._periods()
-        return min(known) if known else self.config.lifecycle.scan_period_s
+        return self._periods.fastest(self.config.lifecycle.scan_period_s)
 
     # ------------------------------------------------------------------ the steps
     def _refuse(self, stamp: float, source: str | None) -> bool:
@@ -172,7 +158,7 @@ class Tracker:
         gone = lifecycle.stale(self.leaves, stamp, lc)
         if gone.any():
             self.leaves, self.hyps = collect(self.leaves, drop_leaves(self.leaves, self.hyps, gone))
-        lifecycle.count_gap(self.leaves, lifecycle.gap_scans(dt, lc, self.gap_period()))
+        lifecycle.count_gap(self.leaves, lifecycle.gap_scans(dt, self.gap_period()))
 
     def _measurements(self, detections: Sequence[Detection]):
         cfg = self.config

@@ -25,7 +25,7 @@ import itertools
 import logging
 import math
 import time
-from collections import Counter, deque
+from collections import Counter
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -39,6 +39,7 @@ from drow_detect.temporal import ScanHistory
 from drow_track.config import TrackerConfig
 from drow_track.config import default_config_path as default_tracker_config
 from drow_track.config import load_config as load_tracker_config
+from drow_track.periods import StampPeriods
 from drow_track.tracker import Tracker
 from drow_track.types import Detection, FieldOfView, Track
 from fusion.config import FusionConfig
@@ -54,8 +55,6 @@ STANDING_MIN_RETURNS = 20
 lying more than this beyond its laser's first scan's means the robot moved."""
 LOGGED_PER_KIND = 3
 """Warnings logged per kind of dropped input; later ones go to the debug level (counted)."""
-PERIOD_STEPS = 9
-"""A laser's period is the median of its last this many stamp steps."""
 PERIOD_MARGIN = 0.25
 """A laser's next scan is taken as due no earlier than its last stamp plus (1 - this) periods:
 a quarter period of stamp jitter (19 ms at 13 Hz, ten times the simulator's) before a scan
@@ -121,8 +120,7 @@ class Pipeline:
         # cannot deliver an earlier scan any more (its next scan is due after it), else after
         # `reorder_window_s`; one laser alone never waits
         self._latest: dict[str, float] = {laser.topic: -math.inf for laser in self.config.lasers}
-        self._steps: dict[str, deque[float]] = {}
-        self._period: dict[str, float] = {}  # median of `_steps`, once there are two
+        self._periods = StampPeriods()  # each laser's period, measured from its stamps
         self._tracks: list[Track] = []
 
     # -- inputs -----------------------------------------------------------------------------
@@ -156,11 +154,7 @@ class Pipeline:
         self.counters["scans"] += 1
         heapq.heappush(self._pending, (scan.stamp, next(self._order), topic, scan, detections))
         last = self._latest.get(topic, -math.inf)
-        if math.isfinite(last) and scan.stamp > last:
-            steps = self._steps.setdefault(topic, deque(maxlen=PERIOD_STEPS))
-            steps.append(scan.stamp - last)
-            if len(steps) >= 2:  # once per scan, not per release check
-                self._period[topic] = float(np.median(steps))
+        self._periods.add(topic, scan.stamp)
         self._latest[topic] = max(last, scan.stamp)
         self._newest = max(self._newest, scan.stamp)
         return self._release(final=False)
@@ -205,12 +199,13 @@ class Pipeline:
     def _no_earlier_scan(self, topic: str, stamp: float) -> bool:
         """Whether laser `topic` can no longer give a scan stamped before `stamp`: it already
         gave a later one, or its next one is due after it (its last stamp plus its period, the
-        median of its recent steps, less PERIOD_MARGIN of it; a laser that skips scans only
-        comes later). So steadily interleaved lasers never wait for each other."""
+        median of its recent steps (`drow_track.periods`), less PERIOD_MARGIN of it; a laser
+        that skips scans only comes later). So steadily interleaved lasers never wait for each
+        other."""
         last = self._latest[topic]
         if last >= stamp:
             return True
-        period = self._period.get(topic)
+        period = self._periods.period(topic)
         return period is not None and last + (1.0 - PERIOD_MARGIN) * period > stamp
 
     def drop(self, kind: str, message: str) -> None:

@@ -161,17 +161,14 @@ def test_three_lasers_at_7_5_hz_do_not_unsee_a_track_between_their_scans():
     assert missed and min(missed[-4:]) > 0.9 and max(seen[-3:]) - min(missed[-4:]) < 0.06
 
 
-def test_scan_period_is_the_slowest_sources_median_step_and_ignores_gaps():
+def test_scan_period_is_the_slowest_sources_and_gap_period_the_fastest():
+    """The tracker's periods are its sources' measured ones (drow_track.periods): h over the
+    slowest, lost scans over the fastest; the configured period until one is measured."""
     trk = Tracker(TrackerConfig())
-    assert trk.scan_period() == TrackerConfig().lifecycle.scan_period_s  # nothing measured yet
-    t = 0.0
-    for k in range(10):  # one source at 10 Hz, with a 5-s gap in the middle
-        t += 5.0 if k == 5 else 0.1
-        trk.step(t, [], source="a")
-    assert trk.scan_period() == pytest.approx(0.1)
-    for k in range(2):  # a second source, 2 steps only: not yet counted
-        trk.step(t + 0.05 + 0.2 * k, [], source="b")
-    assert trk.scan_period() == pytest.approx(0.1)
-    trk.step(t + 0.45, [], source="b")
-    trk.step(t + 0.65, [], source="b")
-    assert trk.scan_period() == pytest.approx(0.2)  # now 3 steps of 0.2 s: the slower wins
+    nominal = TrackerConfig().lifecycle.scan_period_s
+    assert trk.scan_period() == trk.gap_period() == nominal  # nothing measured yet
+    for k in range(6):
+        trk.step(0.1 * k, [], source="a")             # 10 Hz
+        if k % 2 == 0:
+            trk.step(0.1 * k + 0.06, [], source="c")  # 5 Hz
+    assert trk.scan_period() == pytest.approx(0.2) and trk.gap_period() == pytest.approx(0.1)

@@ -127,8 +127,8 @@ def test_gap_within_coasting_counts_the_lost_scans():
 
 def test_a_slower_laser_steady_scans_are_no_gap_but_its_lost_scans_are():
     """A 7.5-Hz laser with the 13-Hz default scan_period_s: once the tracker has measured the
-    period (3 steps), each steady 133-ms step is one scan (age +1), and a step of 3 periods
-    counts the 2 scans lost (the configured period alone books one lost scan per step)."""
+    period (drow_track.periods), each steady 133-ms step is one scan (age +1), and a step of 3
+    periods counts the 2 scans lost (the configured period alone books one per step)."""
     period, tr, ages = 0.1333, Tracker(), []
     for k in range(20):
         (t,) = tr.step(k * period, [D]) or [None]

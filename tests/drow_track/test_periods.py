@@ -1,0 +1,36 @@
+"""drow_track.periods: per-source scan periods from stamps, hand-worked."""
+
+import pytest
+
+from drow_track.periods import MAX_STEP_S, MIN_STEPS, STEPS, StampPeriods
+
+
+def test_a_period_is_the_median_of_the_last_steps_once_there_are_enough():
+    assert MIN_STEPS == 2
+    p = StampPeriods()
+    for t, want in ((0.0, None), (0.1, None), (0.25, 0.125), (0.35, 0.1)):
+        p.add("a", t)  # steps 0.1, 0.15, 0.1: medians 0.125 (of two), then 0.1
+        assert p.period("a") == (None if want is None else pytest.approx(want))
+
+
+def test_gaps_repeats_and_stamps_going_back_measure_nothing_and_old_steps_drop_out():
+    p = StampPeriods()
+    for t in (0.0, 0.1, 0.2, 0.2, 0.15, 0.2 + MAX_STEP_S + 0.5, 0.2 + MAX_STEP_S + 0.6):
+        p.add("a", t)
+    assert p.period("a") == pytest.approx(0.1)  # only the 0.1-s steps count
+    t = 10.0
+    for _ in range(STEPS):  # STEPS steps of 0.2 s push every 0.1-s step out
+        t += 0.2
+        p.add("a", t)
+    assert p.period("a") == pytest.approx(0.2)
+
+
+def test_slowest_and_fastest_over_the_measured_sources_else_the_default():
+    p = StampPeriods()
+    assert p.slowest(0.077) == p.fastest(0.077) == 0.077
+    for k in range(4):
+        p.add("fast", 0.05 * k)
+        p.add("slow", 0.2 * k)
+        p.add("once", 0.0)  # never a step
+    assert p.slowest(0.077) == pytest.approx(0.2) and p.fastest(0.077) == pytest.approx(0.05)
+    assert p.period("once") is None
