@@ -276,9 +276,10 @@ def test_a_temporal_detector_needs_inputs_and_detects_a_sequence():
     ref = det.detect_batch(scans, inputs)
     assert len(seq) == 5 and [len(d) for d in seq] == [len(d) for d in ref]
     assert sum(len(d) for d in seq) > 0
+    # other batch shapes: oneDNN may sum in another order (float32, 1e-7 of a 13-m position)
     for a, b in zip(seq, ref):
         for da, db in zip(a, b):
-            assert (da.x, da.y, da.cls) == (db.x, db.y, db.cls)
+            assert da.cls == db.cls and (da.x, da.y) == pytest.approx((db.x, db.y), abs=1e-4)
     with pytest.raises(ValueError, match=r"inputs must be \(3, 450\)"):
         det.detect_batch(scans[:1], [inputs[0][:2]])
     with pytest.raises(ValueError, match="first input channel is not this scan"):
