@@ -26,7 +26,7 @@ Don't care: the objects a simulated log lists as in view but unlabelled (too few
 occluded, far; `GtFrame.unlabelled`) take, each, one detection or track that no labelled object
 could have (`evaluation.dont_care`): neither right nor wrong. `strict` scores them as objects to
 find; both are reported, for PR and MOT. `by_kind` scores the objects a tracker should help
-with apart (`just_born`, `after_gap`, `sparse`, `other`: `evaluation.dont_care.object_kinds`),
+with apart (`just_born`, `after_gap`, `sparse`, `standing`, `other`: `evaluation.dont_care.object_kinds`),
 each with the others' objects as don't care.
 
 metrics.json holds the three blocks (each as `drow-eval` writes one) and the differences of
@@ -446,7 +446,8 @@ def report_markdown(m: dict, radius: float, plots: Mapping[str, str]) -> str:
     if m.get("by_kind"):
         lines += ["", "By object (agnostic AP; each kind scored with the other kinds' objects "
                   "as don't care; `just_born`: first labelled < 1 s ago, `after_gap`: labelled "
-                  "again < 1 s after scans where it was not, `sparse`: < 10 returns):", "",
+                  "again < 1 s after scans where it was not, `sparse`: < 10 returns, `standing`: "
+                  "slower than 0.1 m/s):", "",
                   "| kind | objects | single | tracked | tracked - single | tracked_gnn - "
                   "single |", "|---|---|---|---|---|---|"]
         for kind, k in m["by_kind"].items():

@@ -13,7 +13,9 @@ differently, from the scan sequence of their identities:
 - ``after_gap``: labelled again less than `gap_s` after a stretch of scans where it was not
   (an occlusion it may have coasted through), not just born;
 - ``sparse``: fewer than `sparse_returns` returns on it (where the source counts returns);
-- ``other``: the rest.
+- ``standing``: moving slower than `standing_mps` on the scan (a parked wheelchair, a person
+  who stopped: what a filter of static structure could cost);
+- ``other``: the rest (moving, visible, known for a while).
 
 Scored by kind, a scan's objects of the other kinds are don't care, so each kind's AP counts
 only what is found or missed of that kind.
@@ -21,6 +23,7 @@ only what is found or missed of that kind.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -29,7 +32,7 @@ from drow_detect.data.ground_truth import GtFrame, GtObject
 from evaluation.frames import DetArrays
 from evaluation.mot import absorbed
 
-KINDS = ("just_born", "after_gap", "sparse", "other")
+KINDS = ("just_born", "after_gap", "sparse", "standing", "other")
 
 
 def without_dont_care(dets: DetArrays, labelled: Sequence[GtObject],
@@ -47,8 +50,8 @@ def without_dont_care(dets: DetArrays, labelled: Sequence[GtObject],
 
 
 def object_kinds(frames: Sequence[tuple[float, GtFrame | None]], born_s: float = 1.0,
-                 gap_s: float = 1.0, sparse_returns: int = 10, max_step_s: float = 0.25
-                 ) -> list[dict[int, str]]:
+                 gap_s: float = 1.0, sparse_returns: int = 10, max_step_s: float = 0.25,
+                 standing_mps: float = 0.1) -> list[dict[int, str]]:
     """Per scan (one laser's scans in stamp order: (stamp, ground truth or None)), the kind of
     each labelled object id (module docstring). An object is "not labelled" on a scan where it
     is missing from the labelled list; a step over `max_step_s` between consecutive scans (a
@@ -74,6 +77,8 @@ def object_kinds(frames: Sequence[tuple[float, GtFrame | None]], born_s: float =
                 kinds[o.id] = "after_gap"
             elif o.returns is not None and o.returns < sparse_returns:
                 kinds[o.id] = "sparse"
+            elif math.hypot(o.vx, o.vy) < standing_mps:
+                kinds[o.id] = "standing"
             else:
                 kinds[o.id] = "other"
         out.append(kinds)

@@ -119,7 +119,7 @@ def test_compare_scores_three_modes_on_every_scan(sim_log, tmp_path):
     for mode in ("single", "tracked", "tracked_gnn"):
         assert 0 <= m["strict"][mode]["ap"]["agnostic"] <= 1
     # by kind: every labelled object-scan is of exactly one kind
-    assert set(m["by_kind"]) == {"just_born", "after_gap", "sparse", "other"}
+    assert set(m["by_kind"]) == {"just_born", "after_gap", "sparse", "standing", "other"}
     assert sum(k["n_objects"] for k in m["by_kind"].values()) == m["single"]["radius_0.5"][
         "agnostic"]["n_gt"]
     assert m["by_kind"]["just_born"]["n_objects"] > 0 and m["by_kind"]["other"]["n_objects"] > 0

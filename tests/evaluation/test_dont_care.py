@@ -47,7 +47,7 @@ def _gt(t, *objs):
 
 
 def test_object_kinds_by_hand():
-    p = lambda i, n=20: GtObject(i, "person", 1.0, 0.0, returns=n)
+    p = lambda i, n=20: GtObject(i, "person", 1.0, 0.0, vx=0.8, returns=n)  # walking
     dt = 0.1
     seq = [_gt(0.0, p(1)), _gt(0.1, p(1)), _gt(0.2, p(1), p(2, 6))]
     seq += [_gt(round(0.3 + k * dt, 3), p(1)) for k in range(10)]  # 0.3 .. 1.2: 2 hidden
@@ -61,10 +61,15 @@ def test_object_kinds_by_hand():
     assert kinds[14] == {1: "sparse", 2: "after_gap"}
     assert kinds[15] == {2: "just_born"}
     assert object_kinds([(0.0, None), (0.1, GtFrame(1, 0.1))]) == [{}, {}]
+    still = [_gt(round(k * dt, 3), GtObject(4, "wheelchair", 2.0, 1.0, vx=0.06, vy=0.06,
+                                              returns=40)) for k in range(12)]
+    assert object_kinds(still)[11] == {4: "standing"}  # 0.085 m/s, known for 1.1 s
+    assert object_kinds(still, standing_mps=0.05)[11] == {4: "other"}
 
 
 def test_object_kinds_with_unknown_returns_are_never_sparse():
-    seq = [(k * 0.1, GtFrame(k, k * 0.1, (GtObject(3, "walker", 1, 1),))) for k in range(15)]
+    seq = [(k * 0.1, GtFrame(k, k * 0.1, (GtObject(3, "walker", 1, 1, vx=1.0),)))
+           for k in range(15)]
     assert object_kinds(seq)[-1] == {3: "other"}
 
 
