@@ -5,7 +5,8 @@ python benchmarks/pipeline.py [--scans N] [--repeats R] [--log FILE.mcap]
 Rows (median and 95th percentile ms per scan over R runs, and scans/s):
 - `detect(scan)` alone on the same scans in float32 (the baseline, measured in the same run)
   and, where the CPU has AMX tiles, in bfloat16 (`inference.precision`, drow-run's default);
-- `Pipeline.scan` (detector + frames + tracker) on one simulated 450-beam laser;
+- `Pipeline.scan` (detector + frames + static-structure test + tracker) on one simulated
+  450-beam laser, and the same without the static-structure test (`fusion.static_structure`);
 - the same on the two MiR lasers of `../shared/realdata/mir_two_scanners.mcap` when present
   (541 beams each; identity mounts: only the time is measured here, not the frames);
 - `drow-run` end to end on the simulated log (reading, copying, encoding the outputs), per
@@ -29,7 +30,7 @@ import numpy as np
 from drow_detect.data.mcap_io import McapLog
 from drow_detect.detector import Detector
 from drow_detect.scan import Scan
-from fusion.config import FusionConfig, LaserConfig, OdometryConfig
+from fusion.config import FusionConfig, LaserConfig, OdometryConfig, StaticStructureConfig
 from fusion.pipeline import Pipeline
 
 REPO = Path(__file__).resolve().parent.parent
@@ -73,11 +74,14 @@ def time_detect(det: Detector, scans: list[tuple[str, Scan]], repeats: int) -> l
     return out
 
 
-def time_pipeline(det: Detector, scans: list[tuple[str, Scan]], repeats: int) -> list[float]:
+def time_pipeline(det: Detector, scans: list[tuple[str, Scan]], repeats: int,
+                  static: bool = True) -> list[float]:
+    """Per scan s of `Pipeline.scan`; `static`: with the static-structure test (the default)."""
     logging.getLogger("fusion.pipeline").setLevel(logging.ERROR)  # timing only: frames unchecked
     topics = sorted({t for t, _ in scans})
     cfg = FusionConfig(lasers=tuple(LaserConfig(topic=t, mount=(0.0, 0.0, 0.0)) for t in topics),
-                       odometry=OdometryConfig(source="stationary"), reorder_window_s=0.0)
+                       odometry=OdometryConfig(source="stationary"), reorder_window_s=0.0,
+                       static_structure=StaticStructureConfig(enabled=static))
     out = []
     for _ in range(repeats):
         pipe = Pipeline(cfg, detector=det)
@@ -122,6 +126,8 @@ def main() -> int:
                              time_detect(det, sim, args.repeats)))
         rows.append(_row(f"Pipeline.scan, 1 laser (450), {det.precision}",
                          time_pipeline(det, sim, args.repeats)))
+        rows.append(_row("  the same, static structure off",
+                         time_pipeline(det, sim, args.repeats, static=False)))
         if MIR.is_file():
             mir = _scans(MIR, McapLog(MIR).scan_topics(), args.scans)
             rows.append(_row("Pipeline.scan, 2 MiR lasers (541)",

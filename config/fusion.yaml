@@ -20,3 +20,14 @@ precision: auto       # detector arithmetic: auto = bfloat16 on CPUs with AMX (~
 tracker_config: null  # tracker YAML; null: config/tracker.yaml
 object_radius_m: {wheelchair: 0.6, walker: 0.4, person: 0.3}  # size published per track (its class's)
 reorder_window_s: 0.1 # hold scans this long so interleaved lasers reach the tracker in stamp order
+static_structure:     # detections standing on structure that stayed put (walls, wall ends, door frames, furniture) start no tracks
+  enabled: true       # (fusion/static_structure.py; measured on the simulator and the real logs: README)
+  window_s: 8.0       # views (a laser's earlier scans) older than this are forgotten (s)
+  view_step_s: 0.25   # a laser's scan becomes a view at most this often (s)
+  min_views: 8        # static: at least this many views saw the detection's own returns ...
+  min_span_s: 3.0     # ... spanning at least this long (s; a person who just stopped is no structure yet) ...
+  min_share: 0.8      # ... and had a return at the same place in at least this share of them
+  support_radius_m: 0.35  # a detection's own returns: the current scan's within this of it (m)
+  match_m: 0.1        # a view's return this close (plus its beam spacing there) occupies the place (m)
+  occlusion_margin_m: 0.2  # a view whose beam ended this much nearer did not see the place (m)
+  keep_near_track_m: 0.5   # a static detection this close to a published track's predicted position still updates it (m)

@@ -58,4 +58,4 @@ confidence:                     # what a published track's confidence is
   # measured), s that detection's score; a
   # probability that the track is a real object now. Fitted by `drow-eval calibrate-tracks` on the simulator's validation logs (seeds
   # 21, 22) and the real tuning file (README); null: sigmoid(E), which ranks but is not calibrated
-  calibration: [0.097797, 1.55639, 0.309068, 0.225487]
+  calibration: [0.09012, 1.534295, 0.253581, 0.428257]

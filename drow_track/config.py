@@ -151,8 +151,8 @@ class ConfidenceConfig(_Frozen):
     and the real tuning file).
     """
 
-    calibration: tuple[float, float, float, float] | None = (0.097797, 1.55639, 0.309068,
-                                                             0.225487)
+    calibration: tuple[float, float, float, float] | None = (0.09012, 1.534295, 0.253581,
+                                                             0.428257)
 
     @field_validator("calibration")
     @classmethod

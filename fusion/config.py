@@ -68,6 +68,34 @@ class OdometryConfig(FrozenConfig):
     """Odometry turning more than this between consecutive messages is a jump."""
 
 
+class StaticStructureConfig(FrozenConfig):
+    """The static-structure test (`fusion.static_structure`): a detection whose own returns were
+    there in nearly every recent scan that could see them stands on walls or furniture; it may
+    update a published track near it but starts none."""
+
+    enabled: bool = True
+    window_s: float = Field(8.0, gt=0)
+    """Views older than this are forgotten (s of stamp time)."""
+    view_step_s: float = Field(0.25, ge=0)
+    """A laser's scan is kept as a view at most this often (s)."""
+    min_views: int = Field(8, ge=1)
+    """A static verdict needs at least this many views that saw the detection's returns ..."""
+    min_span_s: float = Field(3.0, ge=0)
+    """... spanning at least this long (s): a person who just stopped is not structure yet."""
+    min_share: float = Field(0.8, gt=0, le=1)
+    """... and a return at the same place in at least this share of what they saw."""
+    support_radius_m: float = Field(0.35, gt=0)
+    """A detection's support: the current scan's returns within this of it (m)."""
+    match_m: float = Field(0.1, gt=0)
+    """A view's return within this (plus its beam spacing at that range) of a support return
+    occupies it (m): range noise and odometry drift over `window_s`."""
+    occlusion_margin_m: float = Field(0.2, ge=0)
+    """A view whose beam ended more than this before a support return did not see it (m)."""
+    keep_near_track_m: float = Field(0.5, ge=0)
+    """A static detection this close to a published track's predicted position still goes to
+    the tracker (a person standing by a wall keeps their track; m)."""
+
+
 class FusionConfig(FrozenConfig):
     """The whole pipeline: lasers, odometry, detector and tracker."""
 
@@ -101,6 +129,8 @@ class FusionConfig(FrozenConfig):
     later one or its next scan is due after it (its last stamp plus three quarters of its
     period: steadily interleaved lasers never wait; one laser alone never waits). A scan older
     than what was already tracked is dropped and counted. The wait counts in the latency."""
+    static_structure: StaticStructureConfig = StaticStructureConfig()
+    """Detections on static structure start no tracks (`fusion.static_structure`)."""
 
     @field_validator("object_radius_m")
     @classmethod

@@ -7,7 +7,9 @@ when a held scan is released). Each scan goes through the detector (with its own
 temporal history), its detections move laser -> base (the laser's mount) -> odom (the base
 pose interpolated at the scan's stamp), and one tracker takes every laser's detections in stamp
 order, with the laser's position for occlusion-aware P_D, its field of view (a track another
-laser sees is not missed by this one) and its topic as the tracker's source.
+laser sees is not missed by this one) and its topic as the tracker's source. A detection that
+stands on static structure (`fusion.static_structure`: its returns were there in that laser's
+recent scans) reaches the tracker only near a published track: it starts no ghost track.
 
 Nothing is guessed: a scan whose laser has no mount, whose frame or beam geometry changed
 (beam count, first angle, increment), with no odometry at
@@ -45,6 +47,7 @@ from drow_track.types import Detection, FieldOfView, Track
 from fusion.config import FusionConfig
 from fusion.odometry_buffer import OdometryBuffer
 from fusion.self_mask import SelfMask
+from fusion.static_structure import StaticStructure
 
 log = logging.getLogger(__name__)
 
@@ -53,6 +56,9 @@ STANDING_MAX_SHARE = 0.4
 STANDING_MIN_RETURNS = 20
 """Stationary mode's check (`Pipeline._check_standing`): over this share of a scan's returns
 lying more than this beyond its laser's first scan's means the robot moved."""
+NOTED_COUNTERS = ("self_masked_returns", "static_withheld")
+"""Counters of what the pipeline did to good input (returns masked as the robot's body,
+detections on static structure kept from the tracker), not of refused input."""
 LOGGED_PER_KIND = 3
 """Warnings logged per kind of dropped input; later ones go to the debug level (counted)."""
 PERIOD_MARGIN = 0.25
@@ -71,6 +77,7 @@ class StepResult:
     detections: list[LaserDetection]  # laser frame, every detection with its score
     odom_detections: list[Detection]  # the same in odom, as the tracker took them
     tracks: list[Track]
+    withheld: tuple[Detection, ...] = ()  # odom: on static structure, kept from the tracker
 
 
 class Pipeline:
@@ -101,6 +108,7 @@ class Pipeline:
             if laser.mount is not None:
                 self.mounts[laser.topic] = laser.mount
         self.self_mask = SelfMask.from_config(self.config)
+        self.static = StaticStructure(self.config.static_structure)
         self.stationary = (self.config.odometry.source == "stationary" if stationary is None
                            else stationary)
         o = self.config.odometry  # keep what a held scan may still need
@@ -167,6 +175,7 @@ class Pipeline:
         """Forget the tracks and every laser's temporal history (the odom frame jumped)."""
         self.tracker = Tracker(self.tracker.config)
         self._histories.clear()
+        self.static.reset()
         self._tracks = []
         self.counters["resets"] += 1
 
@@ -265,15 +274,52 @@ class Pipeline:
             self.drop("bad_scan", f"{where}: {exc}; dropped")
             return None
         xy = self._to_odom(topic, scan, dets, pose)
-        odom = [Detection(float(p[0]), float(p[1]), d.score, dict(d.probs), d.cls)
-                for p, d in zip(xy, dets)]
+        kept = self._off_structure(topic, scan, pose, dets, xy)
+        every = [Detection(float(p[0]), float(p[1]), d.score, dict(d.probs), d.cls)
+                 for p, d in zip(xy, dets)]
+        odom = [d for d, k in zip(every, kept) if k]
         fov = FieldOfView(pose[0], pose[1], pose[2], scan.angle_min, scan.angle_max,
                           scan.range_max, scan.range_min)
         tracks = self.tracker.step(scan.stamp, odom, False, (pose[0], pose[1]), source=topic,
                                    field_of_view=fov)
         self.counters["tracked"] += 1
+        if self.config.static_structure.enabled:
+            self.static.add(topic, scan, pose)
         self._tracks = tracks
-        return StepResult(topic, scan, pose, dets, odom, tracks)
+        return StepResult(topic, scan, pose, dets, odom, tracks,
+                          tuple(d for d, k in zip(every, kept) if not k))
+
+    def _off_structure(self, topic: str, scan: Scan, pose: Pose, dets: list[LaserDetection],
+                       xy: np.ndarray) -> np.ndarray:
+        """Which detections go to the tracker: all but those that stand on static structure
+        (`fusion.static_structure`) away from every published track's predicted position
+        (near one they may be its object; elsewhere they would only start ghost tracks).
+        Only detections the tracker would take are judged. Counted: `static_withheld`."""
+        kept = np.ones(len(dets), dtype=bool)
+        cfg = self.config.static_structure
+        if not (cfg.enabled and dets):
+            return kept
+        floor = self.tracker.config.association.min_detection_score
+        rows = np.array([i for i, d in enumerate(dets) if d.score >= floor], dtype=np.int64)
+        if len(rows):
+            rows = rows[~self._near_published(xy[rows], scan.stamp, cfg.keep_near_track_m)]
+        if not len(rows):
+            return kept
+        static = self.static.judge(topic, scan, pose,
+                                   np.array([(dets[i].x, dets[i].y) for i in rows])).static
+        kept[rows[static]] = False
+        self.counters["static_withheld"] += int(static.sum())
+        return kept
+
+    def _near_published(self, xy: np.ndarray, stamp: float, radius: float) -> np.ndarray:
+        """Per point (N, 2; odom): whether a published track's position, predicted to `stamp`
+        at its velocity, lies within `radius`."""
+        if not self._tracks or self.tracker.stamp is None:
+            return np.zeros(len(xy), dtype=bool)
+        state = np.array([t.state[:4] for t in self._tracks], dtype=float)
+        at = state[:, :2] + state[:, 2:4] * max(0.0, stamp - self.tracker.stamp)
+        d = np.linalg.norm(xy[:, None, :] - at[None, :, :], axis=2)
+        return d.min(axis=1) <= radius
 
     def _check_standing(self, topic: str, scan: Scan) -> None:
         """Stationary mode assumes a standing robot; warn (counted as `moving_while_stationary`)

@@ -1,5 +1,6 @@
 """What a drow-run saw, as one PNG: the scans' returns in odom (the map), every confirmed track's
-path coloured by its class, and an arrow for its last velocity (one second of motion)."""
+path coloured by its class, an arrow for its last velocity (one second of motion), and the
+detections kept from the tracker as static structure (`fusion.static_structure`)."""
 
 from __future__ import annotations
 
@@ -26,6 +27,8 @@ class RunPicture:
     map_xy: list[np.ndarray] = field(default_factory=list)
     paths: dict[int, list[tuple[float, float]]] = field(default_factory=dict)
     last: dict[int, tuple[float, float, float, float, str]] = field(default_factory=dict)
+    withheld: list[tuple[float, float]] = field(default_factory=list)
+    max_withheld: int = 50_000
     _n: dict[str, int] = field(default_factory=dict)
 
     def add(self, r: StepResult) -> None:
@@ -36,6 +39,8 @@ class RunPicture:
             c, s = np.cos(r.laser_pose[2]), np.sin(r.laser_pose[2])
             self.map_xy.append(np.stack([r.laser_pose[0] + c * pts[:, 0] - s * pts[:, 1],
                                          r.laser_pose[1] + s * pts[:, 0] + c * pts[:, 1]], 1))
+        if len(self.withheld) < self.max_withheld:
+            self.withheld += [(d.x, d.y) for d in r.withheld]
         for t in r.tracks:
             self.paths.setdefault(t.id, []).append((float(t.state[0]), float(t.state[1])))
             self.last[t.id] = (*(float(v) for v in t.state), t.class_name)
@@ -45,6 +50,10 @@ class RunPicture:
         if self.map_xy:
             m = np.concatenate(self.map_xy)
             ax.scatter(m[:, 0], m[:, 1], s=0.5, c="0.6", lw=0, label="laser returns (map)")
+        if self.withheld:
+            w = np.array(self.withheld)
+            ax.scatter(w[:, 0], w[:, 1], s=6, c="0.2", marker="x", lw=0.5,
+                       label=f"detections on static structure ({len(w)}), no track started")
         seen: set[str] = set()
         for tid, pts in sorted(self.paths.items()):
             x, y, vx, vy, cls = self.last[tid]
@@ -60,7 +69,10 @@ class RunPicture:
         ax.set_xlabel("x in odom (m)")
         ax.set_ylabel("y in odom (m)")
         ax.set_title(title or f"{len(self.paths)} confirmed tracks; arrows: 1 s of motion")
-        ax.legend(loc="upper right", fontsize=8, markerscale=8)
+        legend = ax.legend(loc="upper right", fontsize=8)
+        for handle in legend.legend_handles:  # the map's dots and the crosses, both legible
+            if hasattr(handle, "set_sizes"):
+                handle.set_sizes([16])
         Path(path).parent.mkdir(parents=True, exist_ok=True)
         fig.savefig(path, dpi=110)
         plt.close(fig)

@@ -73,7 +73,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 check_output_file(extra, inputs)
         if args.plot is not None and args.plot.suffix.lower() not in (".png", ".pdf", ".svg"):
             raise ValueError(f"{args.plot}: --plot writes an image (.png, .pdf or .svg)")
-        from fusion.pipeline import Pipeline  # lazily: loads torch
+        from fusion.pipeline import NOTED_COUNTERS, Pipeline  # lazily: loads torch
         from fusion.replay import Replay, plan_log
 
         mcap = McapLog(args.log)
@@ -124,11 +124,13 @@ def main(argv: Sequence[str] | None = None) -> int:
               f"{dict(sorted((k, v) for k, v in c.items() if k != 'scans'))}); the output "
               f"holds the input only: {args.out}", file=sys.stderr)
         return 2
-    dropped = {k: v for k, v in sorted(c.items()) if k not in ("scans", "tracked")}
+    dropped = {k: v for k, v in sorted(c.items()) if k not in ("scans", "tracked", *NOTED_COUNTERS)}
+    noted = {k: c[k] for k in NOTED_COUNTERS if c[k]}
     print(f"drow-run: {c['scans']} scans, {c['tracked']} tracked in {wall:.1f} s "
           f"({c['tracked'] / max(wall, 1e-9):.0f} scans/s, detector in "
           f"{pipe.detector.precision}); odometry: {plan.odometry}; "
-          f"dropped/reset: {dropped or 'none'} -> {args.out}")
+          f"dropped/reset: {dropped or 'none'}{f'; noted: {noted}' if noted else ''} "
+          f"-> {args.out}")
     return 0
 
 
