@@ -95,6 +95,19 @@ class StaticStructureConfig(FrozenConfig):
     """A static detection this close to a published track's predicted position still goes to
     the tracker (a person standing by a wall keeps their track; m)."""
 
+    @model_validator(mode="after")
+    def _can_be_static(self) -> "StaticStructureConfig":
+        if self.min_span_s > self.window_s:
+            raise ValueError(f"static_structure.min_span_s ({self.min_span_s:g} s) exceeds "
+                             f"window_s ({self.window_s:g} s): nothing could ever be static")
+        most = (math.floor(self.window_s / self.view_step_s + 1e-9) + 1 if self.view_step_s > 0
+                else math.inf)
+        if self.min_views > most:
+            raise ValueError(f"static_structure.min_views ({self.min_views}) exceeds the "
+                             f"{most} views window_s / view_step_s can hold: nothing could ever "
+                             f"be static")
+        return self
+
 
 class FusionConfig(FrozenConfig):
     """The whole pipeline: lasers, odometry, detector and tracker."""

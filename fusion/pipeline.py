@@ -28,7 +28,7 @@ import logging
 import math
 import time
 from collections import Counter
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -75,7 +75,7 @@ class StepResult:
     scan: Scan
     laser_pose: Pose  # the laser in odom at the scan's stamp
     detections: list[LaserDetection]  # laser frame, every detection with its score
-    odom_detections: list[Detection]  # the same in odom, as the tracker took them
+    odom_detections: list[Detection]  # those the tracker took, in odom
     tracks: list[Track]
     withheld: tuple[Detection, ...] = ()  # odom: on static structure, kept from the tracker
 
@@ -267,14 +267,15 @@ class Pipeline:
         pose = self._laser_pose(topic, scan)
         if pose is None:
             return None
-        scan = self._self_masked(topic, scan)
+        raw, scan = scan, self._self_masked(topic, scan)
         try:
             dets = self._detect(topic, scan, pose) if known is None else list(known)
         except ValueError as exc:
             self.drop("bad_scan", f"{where}: {exc}; dropped")
             return None
-        xy = self._to_odom(topic, scan, dets, pose)
-        kept = self._off_structure(topic, scan, pose, dets, xy)
+        place, mid = self._placer(topic, scan, pose)
+        xy = place(np.array([(d.x, d.y) for d in dets], dtype=np.float64).reshape(-1, 2))
+        kept = self._off_structure(topic, scan, mid, place, dets, xy)
         every = [Detection(float(p[0]), float(p[1]), d.score, dict(d.probs), d.cls)
                  for p, d in zip(xy, dets)]
         odom = [d for d, k in zip(every, kept) if k]
@@ -283,13 +284,14 @@ class Pipeline:
         tracks = self.tracker.step(scan.stamp, odom, False, (pose[0], pose[1]), source=topic,
                                    field_of_view=fov)
         self.counters["tracked"] += 1
-        if self.config.static_structure.enabled:
-            self.static.add(topic, scan, pose)
+        if self.config.static_structure.enabled:  # the masked body is seen through by none
+            self.static.add(topic, scan, mid, place, blind=raw.valid & ~scan.valid)
         self._tracks = tracks
         return StepResult(topic, scan, pose, dets, odom, tracks,
                           tuple(d for d, k in zip(every, kept) if not k))
 
-    def _off_structure(self, topic: str, scan: Scan, pose: Pose, dets: list[LaserDetection],
+    def _off_structure(self, topic: str, scan: Scan, pose: Pose,
+                       place: Callable[[np.ndarray], np.ndarray], dets: list[LaserDetection],
                        xy: np.ndarray) -> np.ndarray:
         """Which detections go to the tracker: all but those that stand on static structure
         (`fusion.static_structure`) away from every published track's predicted position
@@ -306,7 +308,7 @@ class Pipeline:
         if not len(rows):
             return kept
         static = self.static.judge(topic, scan, pose,
-                                   np.array([(dets[i].x, dets[i].y) for i in rows])).static
+                                   np.array([(dets[i].x, dets[i].y) for i in rows]), place).static
         kept[rows[static]] = False
         self.counters["static_withheld"] += int(static.sum())
         return kept
@@ -350,34 +352,44 @@ class Pipeline:
             self.counters["self_masked_returns"] += n
         return scan
 
-    def _to_odom(self, topic: str, scan: Scan, dets: list[LaserDetection], pose: Pose
-                 ) -> np.ndarray:
-        """Detections' positions (N, 2) in odom. De-skewed (`deskew`, a moving robot, a scan
-        with `time_increment`): each with the laser pose at its own beam's time, the base pose
-        interpolated between the scan's first and last beam."""
-        xy = np.array([(d.x, d.y) for d in dets], dtype=np.float64).reshape(-1, 2)
+    def _placer(self, topic: str, scan: Scan, pose: Pose
+                ) -> tuple[Callable[[np.ndarray], np.ndarray], Pose]:
+        """How laser-frame points (N, 2) of `scan` go to odom, and the laser's pose in odom
+        at mid-sweep. De-skewed (`deskew`, a moving robot, a scan with `time_increment`): each
+        point with the laser pose at its own beam's time, the base pose interpolated between
+        the scan's first and last beam; else every point with `pose`."""
+        plain = (lambda xy: transform_points(pose, xy)), pose
         if not (self.config.deskew and not self.stationary and scan.time_increment != 0
-                and len(dets) and scan.n_beams > 1):
-            return transform_points(pose, xy)
+                and scan.n_beams > 1):
+            return plain
         sweep = (scan.n_beams - 1) * scan.time_increment
         first, _ = self.odom.pose_at(scan.stamp)
         last, why = self.odom.pose_at(scan.stamp + sweep)
         if first is None or last is None:
             self.drop("deskew_unavailable", f"{topic} scan at stamp {scan.stamp:.6f}: no "
                                              f"odometry over its sweep ({why}); not de-skewed")
-            return transform_points(pose, xy)
-        frac = np.clip(scan.beam_index(np.arctan2(xy[:, 1], xy[:, 0])) / (scan.n_beams - 1),
-                       0.0, 1.0)
-        # per detection the base pose at its beam's time, then base <- laser <- detection
-        bx = first[0] + frac * (last[0] - first[0])
-        by = first[1] + frac * (last[1] - first[1])
-        bphi = first[2] + frac * math.remainder(last[2] - first[2], 2 * math.pi)
+            return plain
         mx, my, myaw = self.mounts[topic]
-        c, s = np.cos(bphi), np.sin(bphi)
-        lx, ly = bx + c * mx - s * my, by + s * mx + c * my
-        cl, sl = np.cos(bphi + myaw), np.sin(bphi + myaw)
-        return np.stack([lx + cl * xy[:, 0] - sl * xy[:, 1],
-                         ly + sl * xy[:, 0] + cl * xy[:, 1]], axis=1)
+        turn = math.remainder(last[2] - first[2], 2 * math.pi)
+
+        def laser_at(frac: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            bx = first[0] + frac * (last[0] - first[0])  # the base at that beam's time
+            by = first[1] + frac * (last[1] - first[1])
+            bphi = first[2] + frac * turn
+            c, s = np.cos(bphi), np.sin(bphi)
+            return bx + c * mx - s * my, by + s * mx + c * my, bphi + myaw
+
+        def place(xy: np.ndarray) -> np.ndarray:
+            xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+            frac = np.clip(scan.beam_index(np.arctan2(xy[:, 1], xy[:, 0])) / (scan.n_beams - 1),
+                           0.0, 1.0)
+            lx, ly, lphi = laser_at(frac)  # base <- laser <- point, per point
+            cl, sl = np.cos(lphi), np.sin(lphi)
+            return np.stack([lx + cl * xy[:, 0] - sl * xy[:, 1],
+                             ly + sl * xy[:, 0] + cl * xy[:, 1]], axis=1)
+
+        mid = laser_at(np.array(0.5))
+        return place, (float(mid[0]), float(mid[1]), float(mid[2]))
 
     def _detect(self, topic: str, scan: Scan, pose: Pose) -> list[LaserDetection]:
         det = self.detector

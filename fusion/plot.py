@@ -53,7 +53,8 @@ class RunPicture:
         if self.withheld:
             w = np.array(self.withheld)
             ax.scatter(w[:, 0], w[:, 1], s=6, c="0.2", marker="x", lw=0.5,
-                       label=f"detections on static structure ({len(w)}), no track started")
+                       label=f"detections on static structure ({len(w)}"
+                             f"{'+' if len(w) >= self.max_withheld else ''}), no track started")
         seen: set[str] = set()
         for tid, pts in sorted(self.paths.items()):
             x, y, vx, vy, cls = self.last[tid]

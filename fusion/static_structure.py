@@ -18,12 +18,15 @@ least `min_views` views spanning `min_span_s`.
 What it cannot tell: a person who stood still in view for `min_span_s` before the detector
 found them, or a parked wheelchair seen from afar that long, looks static too. The pipeline
 therefore lets a static detection update a published track near it and only keeps it from
-starting one (`fusion.Pipeline`); see `StaticStructureConfig` for the measured trade-off.
+starting one (`fusion.Pipeline`); the README gives the measured trade-off. By the same rule a
+ghost confirmed before its clutter could look static (in a laser's first `min_span_s`) is fed
+on by its own detections.
 """
 
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,6 +35,12 @@ from scipy.spatial import cKDTree
 from drow_detect.poses import Pose, transform_points
 from drow_detect.scan import Scan
 from fusion.config import StaticStructureConfig
+
+Placer = Callable[[np.ndarray], np.ndarray]
+"""Laser-frame points (N, 2) of one scan to odom (the pipeline's de-skew)."""
+MIN_RETURN_SHARE = 0.05
+"""A scan with returns on fewer of its beams than this (a dropout, a blinded laser) is no view:
+it would say every place it saw through was free."""
 
 
 @dataclass(frozen=True)
@@ -44,8 +53,8 @@ class _View:
     angle_increment: float
     range_min: float
     range_max: float
-    ranges: np.ndarray  # no return read as +inf: the beam saw nothing nearer than its range
-    returns: cKDTree | None  # its returns in odom (None: it had none)
+    ranges: np.ndarray  # no return: +inf (nothing nearer than its range); blind: -inf
+    returns: cKDTree  # its returns in odom
 
 
 @dataclass(frozen=True)
@@ -68,40 +77,56 @@ class StaticStructure:
         """Forget every view (the odom frame jumped)."""
         self._views.clear()
 
-    def add(self, topic: str, scan: Scan, pose: Pose) -> bool:
-        """Keep `scan` (its laser at `pose` in odom) as a view when `view_step_s` has passed
-        since this laser's last one; views older than `window_s` go. Returns whether kept."""
+    def add(self, topic: str, scan: Scan, pose: Pose, place: Placer | None = None,
+            blind: np.ndarray | None = None) -> bool:
+        """Keep `scan` as a view when `view_step_s` has passed since this laser's last one;
+        views older than `window_s` go. `pose`: the laser in odom (at mid-sweep: what its
+        beams are looked up with); `place`: its laser-frame points to odom (the pipeline's
+        de-skew; default: all with `pose`); `blind`: beams that saw nothing the test may use
+        (the robot's own body, masked), never counted as seeing through a place. A scan with
+        returns on fewer than MIN_RETURN_SHARE of its beams (a dropout) is no view. Returns
+        whether kept."""
         cfg = self.config
         views = self._views.setdefault(topic, deque())
         while views and views[0].stamp < scan.stamp - cfg.window_s:
             views.popleft()
         if views and scan.stamp - views[-1].stamp < cfg.view_step_s:
             return False
-        pts = transform_points(pose, scan.points())
+        valid = scan.valid
+        if valid.mean() < MIN_RETURN_SHARE:
+            return False
+        ranges = np.where(valid, scan.ranges, np.inf)
+        if blind is not None:
+            ranges[np.asarray(blind, dtype=bool)] = -np.inf
+        laser = scan.points()
+        pts = place(laser) if place is not None else transform_points(pose, laser)
         views.append(_View(scan.stamp, pose, scan.angle_min, scan.angle_increment,
-                           scan.range_min, scan.range_max,
-                           np.where(scan.valid, scan.ranges, np.inf),
-                           cKDTree(pts) if len(pts) else None))
+                           scan.range_min, scan.range_max, ranges, cKDTree(pts)))
         return True
 
-    def judge(self, topic: str, scan: Scan, pose: Pose, laser_xy: np.ndarray) -> StaticVerdict:
+    def judge(self, topic: str, scan: Scan, pose: Pose, laser_xy: np.ndarray,
+              place: Placer | None = None) -> StaticVerdict:
         """The static verdict of detections at `laser_xy` (N, 2; laser frame) in `scan`, its
-        laser at `pose` in odom, against this laser's views before `scan`."""
+        laser at `pose` in odom (`place`: its points to odom, as in `add`), against this
+        laser's views before `scan`. A detection at a non-finite position is not judged."""
         cfg = self.config
+        laser_xy = np.asarray(laser_xy, dtype=float).reshape(-1, 2)
         n = len(laser_xy)
         unjudged = StaticVerdict(np.zeros(n, dtype=bool), np.full(n, np.nan),
                                  np.zeros(n, dtype=np.int64))
         views = [v for v in self._views.get(topic, ())
                  if scan.stamp - cfg.window_s <= v.stamp < scan.stamp]
         pts = scan.points()
-        if not (n and views and len(pts)):
+        finite = np.isfinite(laser_xy).all(axis=1)
+        if not (finite.any() and views and len(pts)):
             return unjudged
-        near = cKDTree(pts).query_ball_point(np.asarray(laser_xy, dtype=float).reshape(-1, 2),
-                                             cfg.support_radius_m)
+        near = [cKDTree(pts).query_ball_point(p, cfg.support_radius_m) if ok else []
+                for p, ok in zip(laser_xy, finite)]
         owner = np.concatenate([np.full(len(ix), i) for i, ix in enumerate(near)]).astype(np.int64)
         if not len(owner):
             return unjudged
-        support = transform_points(pose, pts[np.concatenate(near).astype(np.int64)])
+        mine_xy = pts[np.concatenate(near).astype(np.int64)]
+        support = place(mine_xy) if place is not None else transform_points(pose, mine_xy)
         visible, occupied = self._look(views, support)  # (V, K) each
         mine = np.zeros((len(owner), n))
         mine[np.arange(len(owner)), owner] = 1.0  # support return -> its detection
@@ -146,7 +171,7 @@ class StaticStructure:
         tol = cfg.match_m + r * np.abs(inc)  # the beams' spacing at that range too
         for k, v in enumerate(views):
             cols = np.nonzero(visible[k])[0]
-            if v.returns is None or not len(cols):
+            if not len(cols):
                 continue
             dist, _ = v.returns.query(xy[cols], distance_upper_bound=float(tol[k, cols].max()))
             occupied[k, cols] = dist <= tol[k, cols]

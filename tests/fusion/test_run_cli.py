@@ -158,3 +158,10 @@ def test_plot_draws_the_tracks_over_the_map(sim_log, tmp_path, capsys):
     scan = Scan(np.array([1.0, 1.0]), 0.0, np.pi / 2)  # returns at (1, 0) and (0, 1)
     pic.add(StepResult("/s", scan, (2.0, 3.0, np.pi / 2), [], [], []))
     assert np.allclose(pic.map_xy[0], [[2.0, 4.0], [1.0, 3.0]])
+    # detections withheld as static structure are collected (odom) and drawn as crosses
+    from drow_track.types import Detection as OdomDetection
+    pic.add(StepResult("/s", scan, (2.0, 3.0, np.pi / 2), [], [], [],
+                       (OdomDetection(5.0, 6.0, 0.9),)))
+    assert pic.withheld == [(5.0, 6.0)]
+    pic.draw(tmp_path / "withheld.png")
+    assert (tmp_path / "withheld.png").stat().st_size > 0

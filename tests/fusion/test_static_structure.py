@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 from drow_detect.detection import Detection
 from drow_detect.detector import Detector
 from drow_detect.poses import Pose, compose, relative, transform_points
+from drow_detect.scan import Scan
 from fusion.config import FusionConfig, LaserConfig, OdometryConfig, StaticStructureConfig
 from fusion.pipeline import Pipeline
 from fusion.static_structure import StaticStructure
@@ -98,7 +99,23 @@ def test_views_that_could_not_see_the_spot_do_not_count_against_it():
     assert u.share[0] < v.share[0] - 0.1  # counting the hidden views as free lowers the share
 
 
-def test_a_person_who_stops_becomes_static_only_after_min_span():
+def test_a_person_standing_still_is_static_only_after_min_span():
+    """Standing from t = 0 (every view occupied): at 2.9 s the views span less than 3 s."""
+    def stander(t):
+        return (2.0, -1.0)
+    origin = (0.0, 0.0, 0.0)
+    verdicts = {}
+    for span in (CFG.min_span_s, 0.0):
+        s = StaticStructure(CFG.model_copy(update={"min_span_s": span}))
+        _feed(s, 2.9, laser=lambda t: origin, people=(stander,), posts=())
+        v = s.judge("/scan", _scene(2.9, origin, people=(stander,), posts=()), origin,
+                    np.array([stander(2.9)]))
+        assert v.share[0] == 1.0 and v.views[0] >= CFG.min_views
+        verdicts[span] = bool(v.static[0])
+    assert verdicts == {CFG.min_span_s: False, 0.0: True}
+
+
+def test_a_person_who_walked_in_and_stopped_becomes_static_later():
     def stopper(t):  # walks in, stands still from t = 1 s
         return (2.0, -1.0 + 0.8 * min(t, 1.0))
     origin = (0.0, 0.0, 0.0)
@@ -109,13 +126,63 @@ def test_a_person_who_stops_becomes_static_only_after_min_span():
         assert s.judge("/scan", scan, origin, np.array([stopper(until)])).static[0] == expected
 
 
+def test_a_laser_with_a_negative_increment_judges_the_same():
+    """The MiR's scanners sweep right to left (increment -0.5 deg): the same scene, beams reversed."""
+    def flipped(scan):
+        return Scan(scan.ranges[::-1].copy(), scan.angle_max, -scan.angle_increment,
+                    scan.range_min, scan.range_max, stamp=scan.stamp, frame_id=scan.frame_id)
+    a, b = StaticStructure(CFG), StaticStructure(CFG)
+    for k in range(75):
+        t = k * PERIOD
+        scan = _scene(t, moving_laser(t), seq=k)
+        a.add("/scan", scan, moving_laser(t))
+        b.add("/scan", flipped(scan), moving_laser(t))
+    t = 75 * PERIOD
+    scan, dets = _scene(t, moving_laser(t)), _in_laser(moving_laser(t), [POST, walker(t)])
+    va = a.judge("/scan", scan, moving_laser(t), dets)
+    vb = b.judge("/scan", flipped(scan), moving_laser(t), dets)
+    assert va.static.tolist() == vb.static.tolist() == [True, False]
+    np.testing.assert_allclose(vb.share, va.share, atol=1e-9)
+
+
+def test_blind_beams_and_blank_scans_see_nothing():
+    """Beams masked as the robot's own body never count as having seen a place, and a scan
+    with (almost) no returns is no view; otherwise both would call the post's place free."""
+    origin = (0.0, 0.0, 0.0)
+    scan0 = _scene(0.0, origin)
+    post_beams = np.abs(scan0.angles - math.atan2(POST[1], POST[0])) < math.radians(5)
+    s = StaticStructure(CFG)
+    for k in range(int(6.0 / PERIOD)):
+        t = k * PERIOD
+        if k % 2:  # every other view: blind where the post is, and the post not there
+            s.add("/scan", _scene(t, origin, posts=(), seq=k), origin, blind=post_beams)
+        else:
+            s.add("/scan", _scene(t, origin, seq=k), origin)
+    v = s.judge("/scan", _scene(6.0, origin), origin, np.array([POST]))
+    assert v.static[0] and v.share[0] > 0.95
+    blank = Scan(np.full(scan0.n_beams, np.nan), scan0.angle_min, scan0.angle_increment,
+                 scan0.range_min, scan0.range_max, stamp=7.0)
+    assert not s.add("/scan", blank, origin)
+
+
+def test_settings_that_can_never_be_static_are_refused():
+    with pytest.raises(ValueError, match="min_span_s"):
+        StaticStructureConfig(min_span_s=9.0, window_s=8.0)
+    with pytest.raises(ValueError, match="min_views"):
+        StaticStructureConfig(min_views=40, window_s=8.0, view_step_s=0.25)
+
+
 def test_views_age_out_and_come_at_most_every_view_step():
     s = StaticStructure(CFG)
     origin = (0.0, 0.0, 0.0)
     assert s.add("/scan", _scene(0.0, origin), origin)
     assert not s.add("/scan", _scene(0.1, origin), origin)  # within view_step_s
     _feed(s, 6.0, laser=lambda t: origin)
-    late = CFG.window_s + 7.0  # past the window: nothing left to judge by
+    for k in range(int(20.0 / PERIOD)):  # 20 s: the views kept are bounded by the window
+        s.add("/scan", _scene(6.0 + k * PERIOD, origin), origin)
+    held = len(s._views["/scan"])
+    assert held <= CFG.window_s / CFG.view_step_s + 1
+    late = 26.0 + CFG.window_s + 1.0  # past the window: nothing left to judge by
     v = s.judge("/scan", _scene(late, origin), origin, np.array([POST]))
     assert v.views[0] == 0 and not v.static[0] and math.isnan(v.share[0])
     v = s.judge("/other", _scene(6.0, origin), origin, np.array([POST]))  # another laser's
@@ -186,3 +253,17 @@ def test_the_shipped_fusion_yaml_is_the_code_defaults_with_the_test_on():
 
     shipped = load_fusion_config(default_fusion_config_path())
     assert shipped == FusionConfig() and shipped.static_structure.enabled
+
+
+def test_pipeline_views_go_with_a_reset_and_low_scores_are_not_judged(detector):
+    """An odometry jump (reset) forgets the views; a ghost scored under the tracker's floor
+    is not judged (the tracker ignores it anyway), so it is never counted as withheld."""
+    origin = (0.0, 0.0, 0.0)
+    pipe = _pipe(detector)
+    low = Detection(POST[0], POST[1], 0.1, "person", {"person": 0.1})
+    for k in range(int(6.0 / PERIOD)):
+        pipe.scan("/scan", _scene(k * PERIOD, origin, people=(), seq=k), [low])
+    pipe.flush()
+    assert pipe.static._views["/scan"] and pipe.counters["static_withheld"] == 0
+    pipe.reset()
+    assert not pipe.static._views
