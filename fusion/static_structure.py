@@ -120,8 +120,10 @@ class StaticStructure:
         finite = np.isfinite(laser_xy).all(axis=1)
         if not (finite.any() and views and len(pts)):
             return unjudged
-        near = [cKDTree(pts).query_ball_point(p, cfg.support_radius_m) if ok else []
-                for p, ok in zip(laser_xy, finite)]
+        near = [[] for _ in range(n)]  # per detection, its support returns' indices
+        for i, ix in zip(np.nonzero(finite)[0],
+                         cKDTree(pts).query_ball_point(laser_xy[finite], cfg.support_radius_m)):
+            near[i] = ix
         owner = np.concatenate([np.full(len(ix), i) for i, ix in enumerate(near)]).astype(np.int64)
         if not len(owner):
             return unjudged
@@ -140,7 +142,7 @@ class StaticStructure:
         total = looks.sum(axis=0)
         share = np.full(n, np.nan)
         np.divide(hits.sum(axis=0), total, out=share, where=total > 0)
-        static = ((n_views >= cfg.min_views) & (n_views > 0) & (span >= cfg.min_span_s)
+        static = ((n_views >= cfg.min_views) & (span >= cfg.min_span_s)
                   & (np.nan_to_num(share) >= cfg.min_share))
         return StaticVerdict(static, share, n_views)
 
@@ -162,17 +164,15 @@ class StaticStructure:
         inside = ((idx >= 0) & (idx < beams)
                   & (r >= np.array([v.range_min for v in views])[:, None])
                   & (r <= np.array([v.range_max for v in views])[:, None]))
-        ranges = np.full((len(views), int(beams.max())), np.inf)
-        for k, v in enumerate(views):
-            ranges[k, :len(v.ranges)] = v.ranges
-        measured = ranges[np.arange(len(views))[:, None], np.clip(idx, 0, ranges.shape[1] - 1)]
-        visible = inside & (measured >= r - cfg.occlusion_margin_m)
-        occupied = np.zeros_like(visible)
+        visible = np.zeros_like(inside)
+        occupied = np.zeros_like(inside)
         tol = cfg.match_m + r * np.abs(inc)  # the beams' spacing at that range too
         for k, v in enumerate(views):
-            cols = np.nonzero(visible[k])[0]
+            cols = np.nonzero(inside[k])[0]
+            cols = cols[v.ranges[idx[k, cols]] >= r[k, cols] - cfg.occlusion_margin_m]
             if not len(cols):
                 continue
+            visible[k, cols] = True
             dist, _ = v.returns.query(xy[cols], distance_upper_bound=float(tol[k, cols].max()))
             occupied[k, cols] = dist <= tol[k, cols]
         return visible, occupied
