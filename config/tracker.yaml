@@ -44,7 +44,7 @@ lifecycle:
   confirmed_score_drop: 60.0    # the same for confirmed tracks
   coast_young_s: 0.6            # delete a confirmed track unseen for this long (s) ...
   coast_mature_s: 2.0           # ... or this long once it has mature_hits hits
-  coast_tentative_s: 0.25       # delete a tentative track unseen for this long (s): ~3 scan periods, the 2 misses that drop its score by tentative_score_drop plus one lost scan. All coast times apply before prediction too, so no gap revives a track
+  coast_tentative_s: 0.25       # delete a tentative track unseen for this long (s): ~3 scan periods of scan_period_s, the 2 misses that drop its score by tentative_score_drop plus one lost scan; a slower laser (the slowest measured period) stretches it to as many of its scans. All coast times apply before prediction too, so no gap revives a track
   scan_period_s: 0.077          # nominal scan period (s; the S300's 13 Hz) until the lasers' are measured from their stamps (drow_track/periods.py): a gap of k periods between scans counts k - 1 misses (misses, age; not the score; the fastest laser's period), the confidence's h lasts 0.75 of a period (the slowest laser's)
   mature_hits: 15               # hits after which a track counts as mature: it coasts longer and also gates on each IMM model
   max_position_std: 1.5         # delete when sqrt of the largest position-covariance eigenvalue exceeds this (m)

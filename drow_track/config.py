@@ -95,7 +95,7 @@ class LifecycleConfig(_Frozen):
     confirmed_score_drop: float = Field(60.0, gt=0)
     coast_young_s: float = Field(0.6, gt=0)
     coast_mature_s: float = Field(2.0, gt=0)
-    coast_tentative_s: float = Field(0.25, gt=0)
+    coast_tentative_s: float = Field(0.25, gt=0)  # in scans of scan_period_s: a slower laser stretches it
     # until the lasers' periods are measured (Tracker.scan_period / gap_period): h's period,
     # and a gap of k periods counts k - 1 misses
     scan_period_s: float = Field(0.077, gt=0)

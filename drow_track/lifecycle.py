@@ -44,17 +44,32 @@ def max_position_std(P: np.ndarray) -> np.ndarray:
     return np.sqrt(lam)
 
 
-def coast_limit(leaves: Leaves, cfg: LifecycleConfig) -> np.ndarray:
-    """Longest time (s) each leaf may go unseen: tentative, young confirmed, mature confirmed."""
+def tentative_coast_s(cfg: LifecycleConfig, period_s: float | None = None) -> float:
+    """How long (s) a tentative track may go unseen: `coast_tentative_s`, set in scans of the
+    nominal period (`scan_period_s`), stretched to the same number of scans of a slower laser
+    (`period_s`: the slowest measured period, `Tracker.scan_period`), never shortened. At 7.5 Hz
+    the 13-Hz 0.25 s is less than two scans, so one missed scan would delete every tentative
+    track; the confirmed tracks' coast times are times (how long an object may stay hidden)."""
+    if period_s is None or not period_s > cfg.scan_period_s:
+        return cfg.coast_tentative_s
+    return cfg.coast_tentative_s * period_s / cfg.scan_period_s
+
+
+def coast_limit(leaves: Leaves, cfg: LifecycleConfig, period_s: float | None = None
+                ) -> np.ndarray:
+    """Longest time (s) each leaf may go unseen: tentative (`tentative_coast_s` at `period_s`),
+    young confirmed, mature confirmed."""
     confirmed = np.where(leaves.hits >= cfg.mature_hits, cfg.coast_mature_s, cfg.coast_young_s)
-    return np.where(leaves.confirmed, confirmed, cfg.coast_tentative_s)
+    return np.where(leaves.confirmed, confirmed, tentative_coast_s(cfg, period_s))
 
 
-def stale(leaves: Leaves, stamp: float, cfg: LifecycleConfig) -> np.ndarray:
-    """Leaves unseen for longer than their coast limit at `stamp` (an overflowing gap is inf: stale)."""
+def stale(leaves: Leaves, stamp: float, cfg: LifecycleConfig, period_s: float | None = None
+          ) -> np.ndarray:
+    """Leaves unseen for longer than their coast limit at `stamp` (an overflowing gap is inf:
+    stale); `period_s` as `coast_limit`."""
     with np.errstate(over="ignore"):
         unseen = stamp - leaves.last_hit
-    return unseen > coast_limit(leaves, cfg)
+    return unseen > coast_limit(leaves, cfg, period_s)
 
 
 def gap_scans(dt: float, period: float) -> int:
@@ -80,13 +95,15 @@ def count_gap(leaves: Leaves, n: int) -> None:
     leaves.age = leaves.age + n
 
 
-def dead(leaves: Leaves, P: np.ndarray, stamp: float, cfg: LifecycleConfig) -> np.ndarray:
-    """Which leaves are deleted now (P: combined covariances (h, 4, 4))."""
+def dead(leaves: Leaves, P: np.ndarray, stamp: float, cfg: LifecycleConfig,
+         period_s: float | None = None) -> np.ndarray:
+    """Which leaves are deleted now (P: combined covariances (h, 4, 4); `period_s` as
+    `coast_limit`)."""
     drop = leaves.max_score - leaves.score
     by_score = np.where(
         leaves.confirmed, drop > cfg.confirmed_score_drop, drop > cfg.tentative_score_drop
     )
-    by_time = stale(leaves, stamp, cfg)
+    by_time = stale(leaves, stamp, cfg, period_s)
     by_cov = max_position_std(P) > cfg.max_position_std
     return by_score | by_time | by_cov
 

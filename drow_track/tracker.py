@@ -155,7 +155,7 @@ class Tracker:
     def _age_out(self, stamp: float, dt: float) -> None:
         """Before predicting: delete leaves unseen too long at `stamp`, book the gap's lost scans."""
         lc = self.config.lifecycle
-        gone = lifecycle.stale(self.leaves, stamp, lc)
+        gone = lifecycle.stale(self.leaves, stamp, lc, self.scan_period())
         if gone.any():
             self.leaves, self.hyps = collect(self.leaves, drop_leaves(self.leaves, self.hyps, gone))
         lifecycle.count_gap(self.leaves, lifecycle.gap_scans(dt, self.gap_period()))
@@ -299,7 +299,7 @@ class Tracker:
         lc = self.config.lifecycle
         lifecycle.confirm(leaves, lc)
         _, P = leaves.combined()
-        hyps = drop_leaves(leaves, hyps, lifecycle.dead(leaves, P, stamp, lc))
+        hyps = drop_leaves(leaves, hyps, lifecycle.dead(leaves, P, stamp, lc, self.scan_period()))
         return collect(leaves, hyps)
 
     def _report(self) -> None:

@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+from drow_track import lifecycle
 from drow_track.config import TrackerConfig, default_config_path, load_config
 from drow_track.tracker import Tracker
 from drow_track.types import Detection, TrackStatus
@@ -151,6 +152,33 @@ def test_young_and_tentative_tracks_follow_elapsed_time():
     assert young and young[0].hits < cfg.mature_hits
     t = 5 * PERIOD + cfg.coast_young_s + 0.01
     assert all(x.id != young[0].id for x in tr.step(t, [D], include_tentative=True))
+
+
+def test_tentative_coast_time_is_in_scans_of_the_slowest_laser():
+    """`coast_tentative_s` is ~3 scans of the nominal 13-Hz period: a slower laser stretches it to as
+    many of its own scans (hand-worked: 0.25 s x 0.1333 / 0.077), a faster one never shortens it."""
+    lc = TrackerConfig().lifecycle
+    assert lifecycle.tentative_coast_s(lc) == lc.coast_tentative_s
+    assert lifecycle.tentative_coast_s(lc, 0.05) == lc.coast_tentative_s
+    assert lifecycle.tentative_coast_s(lc, 0.1333) == pytest.approx(0.25 * 0.1333 / 0.077)
+
+
+@pytest.mark.parametrize("hz", [3.0, 7.5, 13.0])
+def test_tentative_track_survives_one_missed_scan_at_any_rate(hz):
+    """A second object seen, missed once, seen again keeps its tentative track at 7.5 Hz as at
+    13 Hz (at 7.5 Hz the 13-Hz 0.25 s was under two scans: one miss deleted it, and the object
+    started over)."""
+    period = 1.0 / hz
+    far = Detection(6.0, 3.0, 0.9, {"person": 0.9})
+    seen = [True, True, True, False, True]  # steps 2-4: far's birth, its miss, its return
+    tr = Tracker()
+    for k in range(2):  # D alone: two steps measure the laser's period
+        tr.step(k * period, [D])
+    for k, on in enumerate(seen[2:], start=2):
+        out = tr.step(k * period, [D, far] if on else [D], include_tentative=True)
+    assert tr.scan_period() == pytest.approx(period)
+    (trk,) = [t for t in out if np.hypot(t.position[0] - 6.0, t.position[1] - 3.0) < 0.5]
+    assert trk.hits == 2  # the birth's track took the return: one track, two hits
 
 
 def test_lifecycle_time_fields_in_yaml_and_consistent():
