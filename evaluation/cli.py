@@ -214,9 +214,15 @@ def run(args: argparse.Namespace) -> int:
                  " inside the evaluation region" if frames.region.applied else
                  " over the whole scan (region ignored)")
         print(f"drow-eval: {result.n_frames} frames, loading {t1 - t0:.1f} s, evaluation "
-              f"{t2 - t1:.2f} s; agnostic at {cfg.headline_radius:g} m{where}: AP {head['ap']}, "
-              f"peak-F1 {head['peak_f1']}, EER {head['eer']}; wrote {args.out}")
+              f"{t2 - t1:.2f} s; agnostic at {cfg.headline_radius:g} m{where}: AP "
+              f"{_three(head['ap'])}, peak-F1 {_three(head['peak_f1'])}, EER "
+              f"{_three(head['eer'])}; wrote {args.out}")
     return 0
+
+
+def _three(v: float | None) -> str:
+    """A metric for the summary line, to three decimals (metrics.json keeps every digit)."""
+    return "-" if v is None else f"{v:.3f}"
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -579,17 +579,19 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _logs(data: Path) -> list[Path]:
+def _logs(data: Path, command: str = "compare") -> list[Path]:
+    """The MCAP logs at `data` (a log, or a folder of them) that `command` replays through the
+    pipeline; EvalDataError naming `data` where there are none."""
     if data.is_dir():
         logs = mcap_folder(data)
         if not logs:
-            raise EvalDataError(f"{data}: no MCAP logs in this folder (compare replays logs "
+            raise EvalDataError(f"{data}: no MCAP logs in this folder ({command} replays logs "
                                 f"through the pipeline: drow-sim --format mcap writes them)")
         return logs
     if not data.exists():
         raise EvalDataError(f"{data}: no such file or folder")
     if not is_mcap(data):
-        raise EvalDataError(f"{data}: compare reads MCAP logs (the pipeline replays a log's "
+        raise EvalDataError(f"{data}: {command} reads MCAP logs (the pipeline replays a log's "
                             f"lasers and odometry); a DROW folder has no such log")
     return [data]
 

@@ -191,7 +191,7 @@ def run(args: argparse.Namespace) -> int:
             detectors[key] = Detector.load(model, precision=fcfg.precision)
         runs = [run_log(p, fcfg, detectors[key], tracker_cfg, cfg.stamp_tolerance_s,
                         progress=not args.quiet, whole_scan=args.whole_scan, gnn=False)
-                for p in _logs(data)]
+                for p in _logs(data, "calibrate-tracks")]
         samples.append(track_samples(str(data), runs, radius, tracker_cfg, args.whole_scan))
     coef = fit_track_calibration(samples, balance=not args.pooled)
     snippet = yaml.safe_dump({"confidence": {"calibration": [round(v, 6) for v in coef]}},

@@ -13,6 +13,7 @@ from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 
 from drow_detect.data import ros_convert as rc
+from drow_detect.data.sources import PIPELINE_TOPIC_PREFIX
 from drow_detect.data.mcap_io import (LASER_SCAN, ODOMETRY, TF_MESSAGE, McapLog, McapLogWriter,
                                       McapReadError, odometry_pose, transform_poses)
 from drow_detect.poses import Pose, pose_in_tree
@@ -25,10 +26,10 @@ from fusion.pipeline import Pipeline, StepResult
 log = logging.getLogger(__name__)
 
 BASE_FRAMES = ("base_link", "base_footprint")
-TRACKS_TOPIC = "/drow/tracks"
-TRACK_POSES_TOPIC = "/drow/tracks/poses"
-TRACK_MARKERS_TOPIC = "/drow/tracks/markers"
-DETECTIONS_PREFIX = "/drow/detections"
+TRACKS_TOPIC = PIPELINE_TOPIC_PREFIX + "tracks"  # "/drow/tracks"
+TRACK_POSES_TOPIC = TRACKS_TOPIC + "/poses"
+TRACK_MARKERS_TOPIC = TRACKS_TOPIC + "/markers"
+DETECTIONS_PREFIX = PIPELINE_TOPIC_PREFIX + "detections"  # + the laser's topic
 DIAGNOSTICS_TOPIC = "/diagnostics"
 DIAGNOSTICS_PERIOD_S = 1.0
 

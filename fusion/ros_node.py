@@ -62,15 +62,12 @@ from drow_detect.scan import Scan
 from fusion import messages as msgs
 from fusion.config import FusionConfig, LaserConfig, load_fusion_config
 from fusion.heap_trim import HeapTrimmer
+from fusion.replay import (DETECTIONS_PREFIX, DIAGNOSTICS_TOPIC, TRACK_MARKERS_TOPIC,
+                           TRACK_POSES_TOPIC, TRACKS_TOPIC)
 from fusion.ros_messages import to_ros
 
 NODE_NAME = "drow_node"
-TRACKS_TOPIC = "/drow/tracks"
-TRACK_POSES_TOPIC = "/drow/tracks/poses"
-TRACK_MARKERS_TOPIC = "/drow/tracks/markers"
-DETECTIONS_PREFIX = "/drow/detections"
-DIAGNOSTICS_TOPIC = "/diagnostics"
-"""The topics of `drow-run` (fusion.replay), so a planner reads a replay and the node alike."""
+# The topics are drow-run's (fusion.replay), so a planner reads a replay and the node alike.
 
 RESTART_BACK_S = 2.0
 """An input stamp this far behind the newest one seen means the clock restarted: new pipeline."""

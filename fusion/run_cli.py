@@ -56,6 +56,15 @@ def _config(args: argparse.Namespace) -> FusionConfig:
     return cfg.model_copy(update=update) if update else cfg
 
 
+def odometry_source(plan) -> str:
+    """Where the base poses came from, for the summary line: the Odometry topic, /tf, or none."""
+    if plan.odometry == "odometry":
+        return f"Odometry topic {plan.odometry_topic}"
+    if plan.odometry == "tf":
+        return "/tf"
+    return "none (stationary: odom = base)"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
@@ -128,7 +137,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     noted = {k: c[k] for k in NOTED_COUNTERS if c[k]}
     print(f"drow-run: {c['scans']} scans, {c['tracked']} tracked in {wall:.1f} s "
           f"({c['tracked'] / max(wall, 1e-9):.0f} scans/s, detector in "
-          f"{pipe.detector.precision}); odometry: {plan.odometry}; "
+          f"{pipe.detector.precision}); odometry: {odometry_source(plan)}; "
           f"dropped/reset: {dropped or 'none'}{f'; noted: {noted}' if noted else ''} "
           f"-> {args.out}")
     return 0

@@ -51,7 +51,8 @@ def tracker_scan(item: ScanDetections, assume_fixed: bool = False) -> ScanRecord
         raise ValueError(
             f"detections are in frame '{item.frame_id}' and the line has no 'pose' of that "
             f"frame in '{FIXED_FRAME}'; tracking must happen in the fixed frame (add the pose, "
-            f"or pass --assume-fixed-frame if the sensor never moved)")
+            f"pass --assume-fixed-frame if the sensor never moved, or run the log through "
+            f"drow-run, which takes the poses from its odometry)")
     return ScanRecord(item.seq, item.stamp, item.frame_id,
                       to_fixed_frame(item.detections, item.pose), item.pose)
 
@@ -124,12 +125,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                                 args.assume_fixed_frame)
         tracker = Tracker(cfg)
         records, kept = [], []
+        confirmed: set[int] = set()  # public ids (tentative ones are negative)
         with atomic_output(out, inputs) as f:
             for scan in tqdm(scans, desc="tracking", unit="scan", mininterval=1.0,
                              disable=None):
                 sensor = scan.pose[:2] if scan.pose is not None else None
                 tracks = tracker.step(scan.stamp, scan.detections, args.include_tentative, sensor,
                                       source=scan.frame_id)
+                confirmed.update(t.id for t in tracks if t.id > 0)
                 rec = track_record(scan.seq, scan.stamp, tracks)
                 write_jsonl(f, rec)
                 n += 1
@@ -154,6 +157,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"drow-track: error: {name}: {reason}" if exc.strerror else
               f"drow-track: error: {reason}", file=sys.stderr)
         return 2
+    print(f"drow-track: {n} scans, {len(confirmed)} confirmed tracks -> {args.out}")
     return 0
 
 

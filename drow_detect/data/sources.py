@@ -7,6 +7,7 @@ odometry, `drow_detect.temporal`).
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Iterator
@@ -24,6 +25,8 @@ from drow_detect.poses import IDENTITY, Pose
 from drow_detect.scan import Scan
 from drow_detect.temporal import ScanHistory
 
+log = logging.getLogger(__name__)
+
 ODOMETRY_SCHEMA = "nav_msgs/msg/Odometry"
 
 StreamItem = tuple[Scan, "Pose | None", "Annotations | None"]
@@ -33,12 +36,35 @@ STAMP_TOLERANCE_S = 1e-3
 """An MCAP annotation belongs to the scan whose stamp is within this many seconds."""
 
 
+PIPELINE_TOPIC_PREFIX = "/drow/"
+"""The topics `drow-run` writes beside a log's own (`fusion.replay`): a log that carries them is
+a pipeline output, a copy of its input log plus detections and tracks."""
+
+
+def is_pipeline_output(path: Path) -> bool:
+    """Whether the MCAP log at `path` is a `drow-run` output (it has `PIPELINE_TOPIC_PREFIX`
+    topics); False where it cannot be read (reading it later says why)."""
+    try:
+        return any(t.startswith(PIPELINE_TOPIC_PREFIX) for t in McapLog(path).topics())
+    except (RuntimeError, ValueError, OSError):
+        return False
+
+
 def mcap_folder(path: Path) -> list[Path]:
     """The MCAP logs of a split folder that holds no DROW recordings (`drow-sim --format
-    mcap` writes such folders), sorted; empty for a DROW folder."""
+    mcap` writes such folders), sorted; empty for a DROW folder. A `drow-run` output in the
+    folder is left out with a warning: it copies an input log, whose scans and labels would
+    count twice."""
     if any(path.glob(f"*{CSV_SUFFIX}")):
         return []
-    return sorted(path.glob("*.mcap"))
+    logs = []
+    for f in sorted(path.glob("*.mcap")):
+        if is_pipeline_output(f):
+            log.warning("%s: left out: a drow-run output (it has %s* topics), a copy of an "
+                        "input log; give it by its own path to read it", f, PIPELINE_TOPIC_PREFIX)
+            continue
+        logs.append(f)
+    return logs
 
 
 def annotated_scans(path: str | Path, scan_topic: str | None = None

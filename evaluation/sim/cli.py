@@ -41,7 +41,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--batch-every", type=int, default=None, metavar="N",
                    help="annotate every Nth batch of scans (default: protocol.batch_every of the config, "
                         "4 as in DROW; 1 annotates every 5th scan of every batch, for training data)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     return p
 
 

@@ -61,7 +61,7 @@ def test_unknown_class_can_be_dropped(tmp_path):
     assert len(read_detections(p, CLASSES, drop_unknown=True)[0].detections) == 1
 
 
-def test_cli_end_to_end_with_plot(tmp_path):
+def test_cli_end_to_end_with_plot(tmp_path, capsys):
     sc = scenario("crossing", seed=1)
     det = tmp_path / "d.jsonl"
     write_scenario(det, sc, pose=[0.0, 0.0, 0.0])
@@ -71,6 +71,8 @@ def test_cli_end_to_end_with_plot(tmp_path):
     assert len(recs) == len(sc.stamps)
     ids = {t["id"] for r in recs for t in r["tracks"]}
     assert 2 <= len(ids) <= 4
+    assert (capsys.readouterr().out.strip()
+            == f"drow-track: {len(sc.stamps)} scans, {len(ids)} confirmed tracks -> {out}")
     t = recs[-1]["tracks"][0]
     assert recs[-1]["frame_id"] == "odom" and len(t["cov"]) == 4 and len(t["cov"][0]) == 4
     assert t["status"] in ("confirmed", "coasting") and t["class"] in CLASSES
@@ -95,7 +97,7 @@ def test_laser_frame_detections_without_pose_are_refused(tmp_path, capsys):
                    '[{"x": 1.0, "y": 0.0, "score": 0.9, "class": "person"}]}\n')
     assert main(["--detections", str(det), "--out", str(tmp_path / "t.jsonl")]) == 2
     err = capsys.readouterr().err
-    assert f"{det}:1" in err and "frame 'laser'" in err and "pose" in err
+    assert f"{det}:1" in err and "frame 'laser'" in err and "pose" in err and "drow-run" in err
     out = tmp_path / "new" / "dir" / "t.jsonl"  # parent folders are created
     assert main(["--detections", str(det), "--out", str(out), "--assume-fixed-frame"]) == 0
     assert out.is_file()

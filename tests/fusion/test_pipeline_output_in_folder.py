@@ -1,0 +1,42 @@
+"""A `drow-run` output beside its input log in a split folder is not read as a second log: it
+copies the input's scans and labels, which would count twice in `drow-eval`, `compare`,
+`tune` and training."""
+
+import logging
+
+import numpy as np
+
+from drow_detect.data.ground_truth import Annotations
+from drow_detect.data.mcap_io import POSE_ARRAY, McapLogWriter
+from drow_detect.data.sources import PIPELINE_TOPIC_PREFIX, annotated_scans, mcap_folder
+from drow_detect.scan import Scan
+from fusion import replay
+from fusion import ros_node
+
+
+def _log(path, pipeline_output: bool) -> None:
+    with McapLogWriter(path) as w:
+        for k in range(3):
+            t = 10.0 + 0.1 * k
+            w.write_scan("/scan", Scan.drow(np.full(450, 5.0), seq=k, stamp=t, frame_id="laser"))
+            w.write_annotations(t, "laser", Annotations(k, {"person": [(2.0, 0.0)]}))  # (r, phi)
+            if pipeline_output:
+                w.write(replay.TRACK_POSES_TOPIC, POSE_ARRAY,
+                        {"header": {"stamp": {"sec": 10, "nanosec": 0}, "frame_id": "odom"},
+                         "poses": []}, t)
+
+
+def test_drow_run_output_is_left_out_of_a_folder_with_a_warning(tmp_path, caplog):
+    _log(tmp_path / "a.mcap", pipeline_output=False)
+    _log(tmp_path / "a_tracked.mcap", pipeline_output=True)
+    with caplog.at_level(logging.WARNING):
+        assert mcap_folder(tmp_path) == [tmp_path / "a.mcap"]
+    assert "a_tracked.mcap: left out: a drow-run output" in caplog.text
+    assert len(list(annotated_scans(tmp_path))) == 3  # not 6
+    assert len(list(annotated_scans(tmp_path / "a_tracked.mcap"))) == 3  # by its own path: read
+
+
+def test_every_topic_drow_run_and_the_node_write_carries_the_prefix():
+    for mod in (replay, ros_node):
+        for name in ("TRACKS_TOPIC", "TRACK_POSES_TOPIC", "TRACK_MARKERS_TOPIC", "DETECTIONS_PREFIX"):
+            assert getattr(mod, name).startswith(PIPELINE_TOPIC_PREFIX), (mod.__name__, name)
