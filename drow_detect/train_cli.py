@@ -21,7 +21,7 @@ def main(argv: list[str] | None = None) -> int:
                    help="folder for last.pt, best.pt, train_state.pt and history.json")
     p.add_argument("--resume", action="store_true", help="continue from OUT/train_state.pt")
     p.add_argument("--epochs", type=int, help="override the config's number of epochs")
-    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     try:

@@ -58,9 +58,13 @@ def tentative_coast_s(cfg: LifecycleConfig, period_s: float | None = None) -> fl
 def coast_limit(leaves: Leaves, cfg: LifecycleConfig, period_s: float | None = None
                 ) -> np.ndarray:
     """Longest time (s) each leaf may go unseen: tentative (`tentative_coast_s` at `period_s`),
-    young confirmed, mature confirmed."""
-    confirmed = np.where(leaves.hits >= cfg.mature_hits, cfg.coast_mature_s, cfg.coast_young_s)
-    return np.where(leaves.confirmed, confirmed, tentative_coast_s(cfg, period_s))
+    young confirmed, mature confirmed; a confirmed track never less than a tentative one (below
+    ~5 Hz the stretched tentative time passes `coast_young_s`)."""
+    tentative = tentative_coast_s(cfg, period_s)
+    young = max(cfg.coast_young_s, tentative)
+    mature = max(cfg.coast_mature_s, young)
+    confirmed = np.where(leaves.hits >= cfg.mature_hits, mature, young)
+    return np.where(leaves.confirmed, confirmed, tentative)
 
 
 def stale(leaves: Leaves, stamp: float, cfg: LifecycleConfig, period_s: float | None = None

@@ -38,7 +38,14 @@ from typing import Any, Protocol
 import numpy as np
 
 from drow_detect.data.ros_convert import CLASS_COLOURS, header, quaternion_from_yaw
+from drow_detect.data.sources import PIPELINE_TOPIC_PREFIX
 from drow_track.types import TrackStatus
+
+TRACKS_TOPIC = PIPELINE_TOPIC_PREFIX + "tracks"  # "/drow/tracks"
+TRACK_POSES_TOPIC = TRACKS_TOPIC + "/poses"
+TRACK_MARKERS_TOPIC = TRACKS_TOPIC + "/markers"
+DETECTIONS_PREFIX = PIPELINE_TOPIC_PREFIX + "detections"  # + the laser's topic
+DIAGNOSTICS_TOPIC = "/diagnostics"
 
 POINT_CLOUD2 = "sensor_msgs/msg/PointCloud2"
 POSE_ARRAY = "geometry_msgs/msg/PoseArray"

@@ -13,24 +13,20 @@ from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 
 from drow_detect.data import ros_convert as rc
-from drow_detect.data.sources import PIPELINE_TOPIC_PREFIX
 from drow_detect.data.mcap_io import (LASER_SCAN, ODOMETRY, TF_MESSAGE, McapLog, McapLogWriter,
                                       McapReadError, odometry_pose, transform_poses)
 from drow_detect.poses import Pose, pose_in_tree
 from drow_detect.scan import Scan
 from drow_track.io_jsonl import track_record, write_jsonl
 from fusion import messages as msgs
+from fusion.messages import (DETECTIONS_PREFIX, DIAGNOSTICS_TOPIC, TRACK_MARKERS_TOPIC,  # noqa: F401
+                             TRACK_POSES_TOPIC, TRACKS_TOPIC)  # replay.TRACKS_TOPIC etc. stay importable
 from fusion.config import FusionConfig
 from fusion.pipeline import Pipeline, StepResult
 
 log = logging.getLogger(__name__)
 
 BASE_FRAMES = ("base_link", "base_footprint")
-TRACKS_TOPIC = PIPELINE_TOPIC_PREFIX + "tracks"  # "/drow/tracks"
-TRACK_POSES_TOPIC = TRACKS_TOPIC + "/poses"
-TRACK_MARKERS_TOPIC = TRACKS_TOPIC + "/markers"
-DETECTIONS_PREFIX = PIPELINE_TOPIC_PREFIX + "detections"  # + the laser's topic
-DIAGNOSTICS_TOPIC = "/diagnostics"
 DIAGNOSTICS_PERIOD_S = 1.0
 
 

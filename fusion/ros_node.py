@@ -60,14 +60,14 @@ from drow_detect.data.mcap_io import odometry_pose, transform_poses
 from drow_detect.poses import Pose, pose_in_tree
 from drow_detect.scan import Scan
 from fusion import messages as msgs
+from fusion.messages import (DETECTIONS_PREFIX, DIAGNOSTICS_TOPIC, TRACK_MARKERS_TOPIC,
+                             TRACK_POSES_TOPIC, TRACKS_TOPIC)
 from fusion.config import FusionConfig, LaserConfig, load_fusion_config
 from fusion.heap_trim import HeapTrimmer
-from fusion.replay import (DETECTIONS_PREFIX, DIAGNOSTICS_TOPIC, TRACK_MARKERS_TOPIC,
-                           TRACK_POSES_TOPIC, TRACKS_TOPIC)
 from fusion.ros_messages import to_ros
 
 NODE_NAME = "drow_node"
-# The topics are drow-run's (fusion.replay), so a planner reads a replay and the node alike.
+# The topics are drow-run's (fusion.messages), so a planner reads a replay and the node alike.
 
 RESTART_BACK_S = 2.0
 """An input stamp this far behind the newest one seen means the clock restarted: new pipeline."""

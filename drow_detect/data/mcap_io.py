@@ -136,8 +136,8 @@ class McapLog:
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
-        if self.path.is_dir():
-            raise IsADirectoryError(f"{self.path}: is a folder; give the path of one MCAP log")
+        if self.path.is_dir():  # FileNotFoundError: what every caller catches for a missing log
+            raise FileNotFoundError(f"{self.path}: is a folder; give the path of one MCAP log")
         if not self.path.is_file():
             raise FileNotFoundError(f"{self.path}: no such MCAP file")
         self._summary = None

@@ -54,16 +54,20 @@ def mcap_folder(path: Path) -> list[Path]:
     """The MCAP logs of a split folder that holds no DROW recordings (`drow-sim --format
     mcap` writes such folders), sorted; empty for a DROW folder. A `drow-run` output in the
     folder is left out with a warning: it copies an input log, whose scans and labels would
-    count twice."""
+    count twice (a folder of nothing else is a ValueError saying so)."""
     if any(path.glob(f"*{CSV_SUFFIX}")):
         return []
+    found = sorted(path.glob("*.mcap"))
     logs = []
-    for f in sorted(path.glob("*.mcap")):
+    for f in found:
         if is_pipeline_output(f):
             log.warning("%s: left out: a drow-run output (it has %s* topics), a copy of an "
                         "input log; give it by its own path to read it", f, PIPELINE_TOPIC_PREFIX)
             continue
         logs.append(f)
+    if found and not logs:
+        raise ValueError(f"{path}: every MCAP log in this folder is a drow-run output (it has "
+                         f"{PIPELINE_TOPIC_PREFIX}* topics); give one by its own path to read it")
     return logs
 
 
@@ -76,8 +80,9 @@ def annotated_scans(path: str | Path, scan_topic: str | None = None
     such logs.
     """
     path = Path(path)
-    if path.is_dir() and mcap_folder(path):
-        for f in mcap_folder(path):
+    logs = mcap_folder(path) if path.is_dir() else []
+    if logs:
+        for f in logs:
             yield from _mcap_annotated_scans(McapLog(f), scan_topic)
     elif path.is_dir():
         for rec in read_split(path):
@@ -180,8 +185,9 @@ def scan_streams(path: str | Path, with_odometry: bool, scan_topic: str | None =
     `stationary`) and its annotations if any (an MCAP log without annotation topics is an
     error with `require_annotations`)."""
     path = Path(path)
-    if path.is_dir() and mcap_folder(path):
-        for f in mcap_folder(path):
+    logs = mcap_folder(path) if path.is_dir() else []
+    if logs:
+        for f in logs:
             yield from scan_streams(f, with_odometry, scan_topic, odom_topic, require_annotations,
                                     stationary)
     elif path.is_dir():

@@ -181,6 +181,23 @@ def test_tentative_track_survives_one_missed_scan_at_any_rate(hz):
     assert trk.hits == 2  # the birth's track took the return: one track, two hits
 
 
+@pytest.mark.parametrize("hz", [3.0, 7.5, 13.0])
+def test_a_young_confirmed_track_coasts_at_least_as_long_as_a_tentative_one(hz):
+    """Below ~5 Hz the stretched tentative coast time passes coast_young_s (0.6 s); a young
+    confirmed track missed once must not then be deleted where a tentative one would live."""
+    period = 1.0 / hz
+    tr = Tracker()
+    for k in range(5):  # confirmed, still young (5 hits < mature_hits)
+        out = tr.step(k * period, [D])
+    (young,) = out
+    assert young.status is TrackStatus.CONFIRMED and young.hits < tr.config.lifecycle.mature_hits
+    tr.step(5 * period, [])  # one missed scan
+    (back,) = tr.step(6 * period, [D])
+    assert back.id == young.id and back.hits == young.hits + 1
+    lc = tr.config.lifecycle
+    assert lifecycle.tentative_coast_s(lc, 1 / 3.0) > lc.coast_young_s  # the case this guards
+
+
 def test_lifecycle_time_fields_in_yaml_and_consistent():
     """The new fields ship in config/tracker.yaml; the tentative coast time is about 3 nominal scans."""
     text = default_config_path().read_text()

@@ -5,13 +5,13 @@ copies the input's scans and labels, which would count twice in `drow-eval`, `co
 import logging
 
 import numpy as np
+import pytest
 
 from drow_detect.data.ground_truth import Annotations
 from drow_detect.data.mcap_io import POSE_ARRAY, McapLogWriter
 from drow_detect.data.sources import PIPELINE_TOPIC_PREFIX, annotated_scans, mcap_folder
 from drow_detect.scan import Scan
-from fusion import replay
-from fusion import ros_node
+from fusion import messages, replay
 
 
 def _log(path, pipeline_output: bool) -> None:
@@ -36,7 +36,19 @@ def test_drow_run_output_is_left_out_of_a_folder_with_a_warning(tmp_path, caplog
     assert len(list(annotated_scans(tmp_path / "a_tracked.mcap"))) == 3  # by its own path: read
 
 
-def test_every_topic_drow_run_and_the_node_write_carries_the_prefix():
-    for mod in (replay, ros_node):
-        for name in ("TRACKS_TOPIC", "TRACK_POSES_TOPIC", "TRACK_MARKERS_TOPIC", "DETECTIONS_PREFIX"):
-            assert getattr(mod, name).startswith(PIPELINE_TOPIC_PREFIX), (mod.__name__, name)
+def test_a_folder_of_drow_run_outputs_alone_says_so(tmp_path):
+    _log(tmp_path / "a_tracked.mcap", pipeline_output=True)
+    with pytest.raises(ValueError, match="every MCAP log in this folder is a drow-run output"):
+        mcap_folder(tmp_path)
+
+
+def test_the_pipeline_topics_are_the_ones_drow_run_and_the_node_always_wrote():
+    """One definition (fusion.messages) for drow-run and drow-node (tests/ros checks the node's
+    publishers), each under the prefix that marks a pipeline output."""
+    assert (messages.TRACKS_TOPIC, messages.TRACK_POSES_TOPIC, messages.TRACK_MARKERS_TOPIC,
+            messages.DETECTIONS_PREFIX) == ("/drow/tracks", "/drow/tracks/poses",
+                                            "/drow/tracks/markers", "/drow/detections")
+    assert replay.TRACKS_TOPIC is messages.TRACKS_TOPIC
+    assert all(t.startswith(PIPELINE_TOPIC_PREFIX) for t in (
+        messages.TRACKS_TOPIC, messages.TRACK_POSES_TOPIC, messages.TRACK_MARKERS_TOPIC,
+        messages.DETECTIONS_PREFIX))
