@@ -38,16 +38,18 @@ def positive_number(text: str) -> float:
 
 
 def add_temporal_arguments(p: argparse.ArgumentParser) -> None:
-    """The options of temporal models: the odometry topic and the laser's mount on the base."""
+    """The options of temporal models (and of `drow-detect --poses`): the odometry topic and the
+    laser's mount on the base."""
     p.add_argument("--odom-topic", default=None,
-                   help="temporal models: the Odometry topic of an MCAP log (needed if it has "
-                        "several)")
+                   help="temporal models, drow-detect --poses: the Odometry topic of an MCAP "
+                        "log (needed if it has several)")
     p.add_argument("--laser-mount", type=float, nargs=3, metavar=("X", "Y", "YAW"),
-                   help="temporal models: the laser's pose on the robot base (m, m, rad), "
-                        "replacing the model's temporal.laser_mount")
+                   help="temporal models, drow-detect --poses: the laser's pose on the robot "
+                        "base (m, m, rad), replacing the model's temporal.laser_mount")
     p.add_argument("--stationary", action="store_true",
-                   help="temporal models: the robot stood still and the log has no odometry "
-                        "(the real labelled recordings): the base is at the origin throughout")
+                   help="temporal models, drow-detect --poses: the robot stood still and the "
+                        "log has no odometry (the real labelled recordings): the base is at the "
+                        "origin throughout")
 
 
 def apply_temporal_arguments(detector: Any, args: argparse.Namespace) -> Any:

@@ -50,9 +50,9 @@ def tracker_scan(item: ScanDetections, assume_fixed: bool = False) -> ScanRecord
     if item.pose is None and item.frame_id != FIXED_FRAME and not assume_fixed:
         raise ValueError(
             f"detections are in frame '{item.frame_id}' and the line has no 'pose' of that "
-            f"frame in '{FIXED_FRAME}'; tracking must happen in the fixed frame (add the pose, "
-            f"pass --assume-fixed-frame if the sensor never moved, or run the log through "
-            f"drow-run, which takes the poses from its odometry)")
+            f"frame in '{FIXED_FRAME}'; tracking must happen in the fixed frame (add the pose: "
+            f"drow-detect --poses writes it; pass --assume-fixed-frame if the sensor never "
+            f"moved; or run the log through drow-run)")
     return ScanRecord(item.seq, item.stamp, item.frame_id,
                       to_fixed_frame(item.detections, item.pose), item.pose)
 

@@ -232,3 +232,36 @@ def test_detections_reader_refuses_impossible_values(tmp_path, field, value, wor
         for line in read_jsonl(p):
             got.append(line.seq)
     assert got == [0]
+
+
+@pytest.mark.parametrize("temporal", [False, True])
+def test_poses_put_each_line_in_odom_so_drow_track_takes_a_moving_robot(tmp_path, temporal):
+    """`--poses`: each line carries the laser's pose in odom, the odometry at the scan's stamp
+    composed with the laser mount (hand-worked: base (x, 1, pi/2) with a mount 0.25 m forward
+    puts the laser at (x, 1.25, pi/2)); drow-track then tracks the lines without
+    --assume-fixed-frame. A temporal model's lines get the same poses."""
+    import math
+
+    from drow_detect.config import TemporalConfig
+    from fusion.track_cli import main as track_main
+
+    n_ch = 3 if temporal else 1
+    cfg = DetectorConfig(temporal=TemporalConfig(scans=3)) if temporal else DetectorConfig()
+    ckpt = save_checkpoint(tmp_path / "m.pt", random_net(3, in_channels=n_ch), cfg)
+    log = tmp_path / "moving.mcap"
+    with McapLogWriter(log) as w:
+        for k, s in enumerate(_scans(4)):
+            w.write_odometry("/odom", s.stamp, 0.1 * k, 1.0, math.pi / 2)
+            w.write_scan("/scan", s)
+    out = tmp_path / "d.jsonl"
+    assert main([str(log), "--out", str(out), "--model", str(ckpt), "--poses", "--all",
+                 "--laser-mount", "0.25", "0", "0"]) == 0
+    lines = list(read_jsonl(out))
+    assert len(lines) == 4
+    for k, line in enumerate(lines):
+        assert line.pose == pytest.approx((0.1 * k, 1.25, math.pi / 2), abs=1e-9)
+    assert track_main(["--detections", str(out), "--out", str(tmp_path / "t.jsonl")]) == 0
+    plain = tmp_path / "plain.jsonl"  # without --poses: laser-frame lines, no pose
+    assert main([str(log), "--out", str(plain), "--model", str(ckpt), "--all"]
+                + (["--laser-mount", "0.25", "0", "0"] if temporal else [])) == 0
+    assert all(line.pose is None for line in read_jsonl(plain))
