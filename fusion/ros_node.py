@@ -503,6 +503,9 @@ class DrowNode(Node):
             return
         classes = list(self.pipe.tracker.config.classes.names)
         odom, sizes = cfg.odometry.odom_frame, cfg.object_radius_m
+        with self._cv:
+            for r in results:
+                self.counts[f"tracked{r.topic}"] += 1
         for r in results:
             stamp = r.scan.stamp
             pubs[TRACKS_TOPIC].publish(to_ros(msgs.POINT_CLOUD2, msgs.tracks_cloud(
@@ -540,7 +543,7 @@ class DrowNode(Node):
         if work:
             values["work_ms_median"] = round(1e3 * statistics.median(work), 3)
         bad = sum(v for k, v in counts.items()
-                  if not k.startswith(("received", "superseded")))
+                  if not k.startswith(("received", "superseded", "tracked")))
         level, message = (1, f"{bad} bad messages so far") if bad else (0, "")
         now = self.get_clock().now().nanoseconds * 1e-9
         pub.publish(to_ros(msgs.DIAGNOSTIC_ARRAY, msgs.diagnostics(

@@ -90,11 +90,11 @@ def test_two_lasers_live_with_their_mounts_from_tf(ros, tmp_path) -> None:
     assert "/scan: mount from TF (laser in base_link): x 0.430 m, y 0.240 m" in node_err
     assert "/scan_back: mount from TF (back_laser in base_link): x -0.350 m, y -0.240 m" in node_err
     last = diags[-1]
-    # both lasers' scans reach the one tracker: it tracked more scans than either laser gave
-    # (a busy machine loses or supersedes some: best-effort sensor QoS, newest wins)
+    # both lasers' scans reach the one tracker, each counted per laser (a busy machine loses or
+    # supersedes some: best-effort sensor QoS, newest wins; so no total is asserted)
     front, back = int(last["received/scan"]), int(last["received/scan_back"])
     assert front >= 40 and back >= 40, last
-    assert int(last["tracked"]) > max(front, back), last
+    assert int(last["tracked/scan"]) >= 20 and int(last["tracked/scan_back"]) >= 20, last
     assert int(last.get("no_mount", 0)) == 0 and int(last.get("late", 0)) <= 2
     assert int(last["heap_trims"]) >= 1, last  # ~9 s of scans: trims between them, or overdue
     _check_tracks(clouds, node_err)
