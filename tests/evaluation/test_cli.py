@@ -83,7 +83,8 @@ def test_cli_drow_split_end_to_end(drow_split, tmp_path, capsys):
     for name in ("pr_curves.png", "pr_radii.png", "pr_distance.png"):
         data = (out / name).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
-    assert "4 frames" in capsys.readouterr().out
+    summary = capsys.readouterr().out
+    assert "4 frames" in summary and "AP 0.794, peak-F1 0.750, EER 0.667;" in summary  # 3 digits
 
 
 def test_cli_options(drow_split, tmp_path):

@@ -145,7 +145,7 @@ def test_compare_refuses_what_it_cannot_replay(sim_log, tmp_path, capsys):
     drow = tmp_path / "drow"
     drow.mkdir()
     assert main(["--data", str(drow), "--out", str(tmp_path / "o")]) == 2
-    assert "no MCAP logs" in capsys.readouterr().err
+    assert "no MCAP logs in this folder (compare replays" in capsys.readouterr().err
     assert main(["--data", str(sim_log), "--out", str(sim_log.parent)]) == 2
     err = capsys.readouterr().err
     assert "drow-eval compare: error:" in err and str(sim_log.parent) in err

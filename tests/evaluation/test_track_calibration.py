@@ -116,6 +116,13 @@ def test_calibrate_tracks_refuses_mismatched_configs(sim_log, tmp_path, capsys):
     assert "one per --data (2), not 3" in capsys.readouterr().err
 
 
+def test_calibrate_tracks_names_itself_on_a_folder_without_logs(tmp_path, capsys):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert main(["--data", str(empty), "--out", str(tmp_path / "o")]) == 2
+    assert "no MCAP logs in this folder (calibrate-tracks replays" in capsys.readouterr().err
+
+
 def test_fit_features_reproduce_the_calibrated_trackers_confidence(sim_log):
     """Independent paths to one number: the features the fit reads from an uncalibrated run's
     published tracks, mapped by the coefficients, equal what the calibrated tracker reports."""

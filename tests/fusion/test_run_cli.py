@@ -73,9 +73,11 @@ def test_tracks_are_published_in_odom_at_the_simulated_objects(run_output):
 
 
 def test_the_output_is_deterministic_and_the_input_copied_unchanged(sim_log, run_output,
-                                                                     tmp_path):
+                                                                     tmp_path, capsys):
     again = tmp_path / "again.mcap"
     assert run_main([str(sim_log), "--out", str(again), "-q"]) == 0
+    summary = capsys.readouterr().out
+    assert "80 scans, 80 tracked" in summary and "odometry: Odometry topic /odom;" in summary
     assert again.read_bytes() == run_output.read_bytes()
     from drow_detect.data import ros_convert as rc
     src = [(t, lt, rc.message_dict(m)) for t, lt, m in McapLog(sim_log).messages()]
