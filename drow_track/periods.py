@@ -16,7 +16,8 @@ STEPS = 9
 MIN_STEPS = 2
 """... once it has this many."""
 MAX_STEP_S = 1.0
-"""A stamp step longer than this is a gap in the data, not a period."""
+"""A stamp step longer than this is a gap in the data, not a period; a source silent this
+long while another still publishes has stopped, and its period no longer counts."""
 
 
 class StampPeriods:
@@ -26,6 +27,7 @@ class StampPeriods:
         self._last: dict[Hashable, float] = {}
         self._steps: dict[Hashable, deque[float]] = {}
         self._period: dict[Hashable, float] = {}
+        self._newest = -np.inf  # the latest stamp of any source
 
     def add(self, source: Hashable, stamp: float) -> None:
         """One stamp of `source`; an earlier or equal one, or a gap, measures nothing."""
@@ -37,15 +39,25 @@ class StampPeriods:
                 self._period[source] = float(np.median(steps))
         if last is None or stamp > last:
             self._last[source] = stamp
+        self._newest = max(self._newest, stamp)
 
     def period(self, source: Hashable) -> float | None:
         """The measured period of `source` (s), None until it has MIN_STEPS steps."""
         return self._period.get(source)
 
+    def live(self) -> list[float]:
+        """The measured periods of the sources still publishing: those heard within MAX_STEP_S
+        of the newest stamp. A laser that stopped (unplugged, crashed) thus stops setting the
+        slowest period once the others have gone on for a second without it, and counts again
+        with its first stamp back. If no measured source is live (only a source without a
+        period yet goes on), all measured periods count."""
+        on = [p for s, p in self._period.items() if self._newest - self._last[s] <= MAX_STEP_S]
+        return on or list(self._period.values())
+
     def slowest(self, default: float) -> float:
-        """The longest measured period, else `default`."""
-        return max(self._period.values(), default=default)
+        """The longest period of the live sources (`live`), else `default`."""
+        return max(self.live(), default=default)
 
     def fastest(self, default: float) -> float:
-        """The shortest measured period, else `default`."""
-        return min(self._period.values(), default=default)
+        """The shortest period of the live sources (`live`), else `default`."""
+        return min(self.live(), default=default)

@@ -34,3 +34,37 @@ def test_slowest_and_fastest_over_the_measured_sources_else_the_default():
         p.add("once", 0.0)  # never a step
     assert p.slowest(0.077) == pytest.approx(0.2) and p.fastest(0.077) == pytest.approx(0.05)
     assert p.period("once") is None
+
+
+def test_a_source_that_stops_publishing_stops_setting_the_slowest_and_fastest_period():
+    p = StampPeriods()
+    for k in range(5):  # a 13-Hz and a 5-Hz laser: slowest 0.2 s
+        p.add("fast", 0.077 * k)
+        p.add("slow", 0.2 * k)
+    assert p.slowest(0.1) == pytest.approx(0.2)
+    t, last_slow = 0.077 * 4, 0.8
+    while t < last_slow + MAX_STEP_S - 0.077:  # the slow one is silent, but not yet a second
+        t += 0.077
+        p.add("fast", t)
+    assert p.slowest(0.1) == pytest.approx(0.2)
+    t += 0.2  # now more than MAX_STEP_S: it has stopped
+    p.add("fast", t)
+    assert p.slowest(0.1) == p.fastest(0.1) == pytest.approx(0.077)
+    p.add("slow", t + 0.01)  # it is back: its period counts again at once
+    assert p.slowest(0.1) == pytest.approx(0.2)
+
+
+def test_after_a_pause_of_every_source_each_counts_again_as_it_returns():
+    p = StampPeriods()
+    for k in range(5):
+        p.add("fast", 0.077 * k)
+        p.add("slow", 0.2 * k)
+    p.add("fast", 30.0)  # a long gap: both were silent, the first back is live
+    assert p.slowest(0.1) == pytest.approx(0.077)  # only the one heard since counts ...
+    p.add("slow", 30.1)
+    assert p.slowest(0.1) == pytest.approx(0.2)  # ... until the other is back
+    p2 = StampPeriods()
+    for k in range(5):
+        p2.add("a", 0.1 * k)
+    p2.add("new", 30.0)  # ... but a source without a period yet is no reason to drop them
+    assert p2.slowest(0.05) == pytest.approx(0.1)

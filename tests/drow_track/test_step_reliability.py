@@ -208,3 +208,22 @@ def test_lifecycle_time_fields_in_yaml_and_consistent():
     assert lc == TrackerConfig().lifecycle
     assert 2 * lc.scan_period_s < lc.coast_tentative_s < 4 * lc.scan_period_s
     assert lc.coast_tentative_s < lc.coast_young_s < lc.coast_mature_s
+
+
+def test_a_laser_that_stops_publishing_no_longer_sets_the_scan_period():
+    """A 5-Hz laser beside a 13-Hz one sets the slowest period (and with it how long tentative
+    tracks coast); once it has been silent for over a second (unplugged), the 13-Hz laser's
+    period is the tracker's again, not the dead laser's."""
+    tr = Tracker()
+    for k in range(6):
+        tr.step(k * 0.2, [], source="slow")
+        for j in range(1, 3):
+            tr.step(k * 0.2 + j * PERIOD, [], source="fast")
+    assert tr.scan_period() == pytest.approx(0.2)
+    t = 5 * 0.2 + 2 * PERIOD
+    while t < 5 * 0.2 + 1.2:  # the slow laser is gone
+        t += PERIOD
+        tr.step(t, [D], source="fast")
+    assert tr.scan_period() == pytest.approx(PERIOD)
+    lc = tr.config.lifecycle
+    assert lifecycle.tentative_coast_s(lc, tr.scan_period()) == lc.coast_tentative_s
