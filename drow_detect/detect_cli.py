@@ -29,7 +29,7 @@ from drow_detect.data.sources import scan_streams, stream_inputs
 from drow_detect.detections_io import ScanDetections, dumps_line
 from drow_detect.detector import Detector
 from drow_detect.outputs import (atomic_output, check_output_file, check_output_folder, one_line,
-                                 os_error)
+                                 os_error, summary_stream)
 from drow_detect.poses import Pose, compose
 from drow_detect.scan import Scan
 
@@ -140,7 +140,8 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as exc:
         print(f"drow-detect: error: {os_error(exc, args.out)}", file=sys.stderr)
         return 2
-    print(f"drow-detect: {n} scans, {n_det} detections -> {args.out}")
+    print(f"drow-detect: {n} scans, {n_det} detections -> {args.out}",
+          file=summary_stream(args.out))
     return 0
 
 

@@ -10,8 +10,11 @@ Every command of the project writes its files this way (issue 12's rules):
   run early (a `ValueError` or `RuntimeError` from a reader), what was written is still renamed
   into place and the caller says the output is partial; any other failure removes the
   temporary file;
-- an existing non-regular target (a device such as ``/dev/null``, a pipe) is written directly: it
-  cannot be replaced by renaming, and must not be.
+- an existing non-regular target (a device such as ``/dev/null``, a pipe), and any path under
+  ``/dev`` or ``/proc`` (``--out /dev/stdout`` with stdout sent to a file is a link to a regular
+  file), is written directly: it cannot be replaced by renaming, and must not be;
+- a command's closing summary goes to stderr when its output is the command's own stdout
+  (`summary_stream`), so that ``--out /dev/stdout | ...`` carries nothing but the output.
 
 Every command uses it, `drow-track` too since it moved to `fusion` (`drow_track`, which
 cannot import this package, writes no files).
@@ -120,12 +123,39 @@ def prepare_output_folder(out: Path | str, inputs: Iterable[Path | str | None] =
     return out
 
 
+def writes_in_place(out: Path | str) -> bool:
+    """Whether `out` is written directly rather than renamed into place: an existing device,
+    pipe or socket, or a path under /dev or /proc (the links /dev/stdout, /dev/fd/N, ...)."""
+    out = Path(out)
+    if Path(os.path.abspath(out)).parts[1:2] in (("dev",), ("proc",)):
+        return True
+    return out.exists() and not stat.S_ISREG(out.stat().st_mode)
+
+
+def summary_stream(*outs: Path | str | None, stdout: IO | None = None) -> IO:
+    """Where a command prints its closing summary: stderr if one of `outs` is the file behind
+    `stdout` (default `sys.stdout`; `--out /dev/stdout`, piped or redirected), else stdout."""
+    stdout = sys.stdout if stdout is None else stdout
+    try:
+        mine = os.fstat(stdout.fileno())
+    except (AttributeError, OSError, ValueError):  # a captured or closed stdout: no file
+        return stdout
+    for out in outs:
+        try:
+            st = os.stat(out) if out is not None else None
+        except OSError:
+            continue
+        if st is not None and (st.st_dev, st.st_ino) == (mine.st_dev, mine.st_ino):
+            return sys.stderr
+    return stdout
+
+
 @contextmanager
 def atomic_output(out: Path | str, inputs: Iterable[Path | str | None] = (),
                   mode: str = "w") -> Iterator[IO]:
     """Open `out` for writing through a temporary file in its folder (see the module doc)."""
     out = check_output_file(out, inputs)
-    if out.exists() and not stat.S_ISREG(out.stat().st_mode):
+    if writes_in_place(out):
         with open(out, mode) as fp:  # a device or a pipe: written in place
             yield fp
         return

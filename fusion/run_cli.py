@@ -25,7 +25,7 @@ from tqdm import tqdm
 
 from drow_detect.data.mcap_io import McapLog, McapLogWriter
 from drow_detect.outputs import (atomic_output, check_distinct, check_output_file, one_line,
-                                 os_error)
+                                 os_error, summary_stream)
 from drow_track.config import default_config_path as default_tracker_config
 from fusion.config import FusionConfig, default_fusion_config_path, load_fusion_config
 
@@ -139,7 +139,7 @@ def main(argv: Sequence[str] | None = None) -> int:
           f"({c['tracked'] / max(wall, 1e-9):.0f} scans/s, detector in "
           f"{pipe.detector.precision}); odometry: {odometry_source(plan)}; "
           f"dropped/reset: {dropped or 'none'}{f'; noted: {noted}' if noted else ''} "
-          f"-> {args.out}")
+          f"-> {args.out}", file=summary_stream(args.out, args.jsonl))
     return 0
 
 

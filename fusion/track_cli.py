@@ -25,7 +25,7 @@ from drow_detect.detections_io import (FIXED_FRAME, DetectionsFormatError, ScanD
 from drow_detect.poses import Pose, transform_points
 from drow_track.config import TrackerConfig, default_config_path, load_config
 from drow_track.io_jsonl import ScanRecord, track_record, write_jsonl
-from drow_detect.outputs import OutputError, atomic_output, check_output_file
+from drow_detect.outputs import OutputError, atomic_output, check_output_file, summary_stream
 from drow_track.tracker import Tracker
 from drow_track.types import Detection
 
@@ -157,7 +157,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"drow-track: error: {name}: {reason}" if exc.strerror else
               f"drow-track: error: {reason}", file=sys.stderr)
         return 2
-    print(f"drow-track: {n} scans, {len(confirmed)} confirmed tracks -> {args.out}")
+    print(f"drow-track: {n} scans, {len(confirmed)} confirmed tracks -> {args.out}",
+          file=summary_stream(args.out))
     return 0
 
 

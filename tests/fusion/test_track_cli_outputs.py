@@ -111,3 +111,48 @@ def test_a_class_without_probs_is_that_class(tmp_path):
     assert main(["--detections", str(p), "--out", str(out)]) == 0
     last = read_tracks(out)[-1]["tracks"]
     assert len(last) == 1 and last[0]["class"] == "person"
+
+
+@pytest.mark.parametrize("to", ["pipe", "file"])
+def test_tracks_to_stdout_carry_no_summary_and_leave_dev_stdout_alone(tmp_path, to):
+    """`--out /dev/stdout` into a pipe or redirected to a file: stdout holds the tracks lines
+    only (the summary goes to stderr), and the output is written in place, never renamed over
+    /dev/stdout (a link to the redirect's file)."""
+    import json
+    import subprocess
+    import sys
+
+    d = tmp_path / "d.jsonl"
+    n = _detections(d, 1.0)
+    cmd = [sys.executable, "-c", "import sys; from fusion.track_cli import main; "
+           "sys.exit(main(sys.argv[1:]))", "--detections", str(d), "--out", "/dev/stdout"]
+    if to == "pipe":
+        run = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+        text = run.stdout
+    else:
+        sink = tmp_path / "redirected.jsonl"
+        with open(sink, "w") as fp:
+            run = subprocess.run(cmd, stdout=fp, stderr=subprocess.PIPE, text=True, timeout=120)
+        text = sink.read_text()
+    assert run.returncode == 0, run.stderr
+    lines = text.splitlines()
+    assert len(lines) == n and [json.loads(x)["seq"] for x in lines] == list(range(n))
+    assert f"drow-track: {n} scans" in run.stderr
+    assert os.path.islink("/dev/stdout")  # still the link to /proc/self/fd/1
+
+
+def test_the_summary_goes_to_stderr_only_when_the_output_is_stdout(tmp_path):
+    import sys
+
+    from drow_detect.outputs import summary_stream, writes_in_place
+
+    mine, other = tmp_path / "stdout.txt", tmp_path / "out.jsonl"
+    mine.write_text("")
+    other.write_text("")
+    with open(mine, "w") as fp:
+        assert summary_stream(mine, stdout=fp) is sys.stderr
+        assert summary_stream(None, other, mine, stdout=fp) is sys.stderr
+        assert summary_stream(other, tmp_path / "missing", stdout=fp) is fp
+    assert writes_in_place("/dev/stdout") and writes_in_place("/proc/self/fd/1")
+    assert writes_in_place(os.devnull) and not writes_in_place(other)
+    assert not writes_in_place(tmp_path / "new.jsonl")
