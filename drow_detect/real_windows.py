@@ -48,6 +48,10 @@ class StaticModel:
         with np.errstate(invalid="ignore"):
             return scan.valid & np.isfinite(self.depth) & (np.abs(r - self.depth) <= tol)
 
+    def decimated(self, k: int, phase: int = 0) -> "StaticModel":
+        """The model of the beams `scan.decimated(k, phase)` keeps."""
+        return StaticModel(self.depth[phase::k], self.tolerance_m)
+
 
 def static_model(scans: list[Scan], tolerance_m: float, min_static_share: float,
                  where: str) -> StaticModel:
@@ -100,16 +104,52 @@ def _refuse_moving_robot(log: McapLog, path: Path, max_move_m: float = 0.05,
                              f"beam's median over the recording)")
 
 
+def _scan_windows(scan: Scan, ann: Annotations | None, model: StaticModel, region,
+                  config: DetectorConfig, clear_m: float):
+    """One scan's kept windows, labels, offsets, in-region flags and (region, near-label,
+    static) beam counts; None if it keeps none (see `recording_windows`)."""
+    cut = config.cutout
+    r = scan.filled(cut.padding_depth)
+    valid = scan.valid
+    annotated = ann is not None
+    ann = ann if annotated else Annotations(scan.seq or 0, {})
+    lab, off = window_targets(r, scan.angles, ann, config.classes, config.labels.radius)
+    pts = np.stack([r * np.cos(scan.angles), r * np.sin(scan.angles)], axis=1)
+    # only an annotated scan's region is labelled; elsewhere only static background counts
+    inside = (region.contains(pts) & valid if region is not None and annotated
+              else np.zeros(scan.n_beams, bool))
+    static = model.is_static(scan)
+    moving = valid & ~static
+    clear = static.copy()
+    if moving.any() and static.any():
+        near = cKDTree(pts[moving]).query_ball_point(pts[static], clear_m, return_length=True)
+        clear[np.flatnonzero(static)] = near == 0
+    near_label = valid & (lab > 0) & ~inside
+    bg = clear & ~inside & ~near_label
+    keep = inside | near_label | bg
+    if not keep.any():
+        return None
+    lab = np.where(bg, 0, lab)
+    w = scan_cutouts(scan, cut)
+    return (w[keep], lab[keep], np.where(bg[:, None], 0.0, off)[keep].astype(np.float32),
+            (inside | near_label)[keep],
+            (int(inside.sum()), int(near_label.sum()), int(bg.sum())))
+
+
 def recording_windows(path: str | Path, config: DetectorConfig, tolerance_m: float = 0.08,
                       clear_m: float = 0.6, min_static_share: float = 0.5,
-                      dtype: str = "float32", topic: str | None = None) -> RealWindows:
+                      dtype: str = "float32", topic: str | None = None,
+                      decimate: tuple[int, ...] = ()) -> RealWindows:
     """Windows of one stationary MCAP recording (labelled with a region, or unlabelled).
 
     Kept: valid beams inside the region (labels as in simulation), valid beams near a labelled
     person (a label's windows that reach out of the region), and static beams with no non-static
     return within `clear_m` (background). Everything else (possibly an unlabelled person) is left
     out. Temporal models are not supported here (single-scan inputs). `topic`: the LaserScan
-    topic of a log with several; a log whose odometry moves is refused.
+    topic of a log with several; a log whose odometry moves is refused. `decimate`: each scan
+    also enters once per factor k, at every k-th beam (`Scan.decimated`; the phase cycles
+    with the scan): real persons and structure as a k times coarser laser sees them, each
+    person with the returns of one k times as far.
     """
     path = Path(path)
     if config.temporal.scans > 1:
@@ -127,40 +167,22 @@ def recording_windows(path: str | Path, config: DetectorConfig, tolerance_m: flo
         raise ValueError(f"{path}: labelled, but without a /ground_truth/region; labels "
                          f"complete over the whole scan belong in train_data instead")
     model = static_model([s for s, _ in items], tolerance_m, min_static_share, str(path))
-    cut = config.cutout
     wins, labs, offs, inreg = [], [], [], []
     n_region = n_static = n_near = 0
-    for scan, ann in items:
-        r = scan.filled(cut.padding_depth)
-        valid = scan.valid
-        annotated = ann is not None
-        ann = ann if annotated else Annotations(scan.seq or 0, {})
-        lab, off = window_targets(r, scan.angles, ann, config.classes, config.labels.radius)
-        pts = np.stack([r * np.cos(scan.angles), r * np.sin(scan.angles)], axis=1)
-        # only an annotated scan's region is labelled; elsewhere only static background counts
-        inside = (region.contains(pts) & valid if region is not None and annotated
-                  else np.zeros(scan.n_beams, bool))
-        static = model.is_static(scan)
-        moving = valid & ~static
-        clear = static.copy()
-        if moving.any() and static.any():
-            near = cKDTree(pts[moving]).query_ball_point(pts[static], clear_m,
-                                                         return_length=True)
-            clear[np.flatnonzero(static)] = near == 0
-        near_label = valid & (lab > 0) & ~inside
-        bg = clear & ~inside & ~near_label
-        keep = inside | near_label | bg
-        if not keep.any():
+    views = [(scan, ann, model) for scan, ann in items]
+    for k in decimate:  # the same scans as a laser of k times the angular increment sees them
+        views += [(scan.decimated(k, i % k), ann, model.decimated(k, i % k))
+                  for i, (scan, ann) in enumerate(items) if scan.n_beams >= 2 * k]
+    for scan, ann, static_at in views:
+        part = _scan_windows(scan, ann, static_at, region, config, clear_m)
+        if part is None:
             continue
-        lab = np.where(bg, 0, lab)
-        w = scan_cutouts(scan, cut)
-        wins.append(w[keep].astype(dtype, copy=False))
-        labs.append(lab[keep])
-        offs.append(np.where(bg[:, None], 0.0, off)[keep].astype(np.float32))
-        inreg.append((inside | near_label)[keep])
-        n_region += int(inside.sum())
-        n_near += int(near_label.sum())
-        n_static += int(bg.sum())
+        w, lab, off, inside_or_near, (a, b, c) = part
+        wins.append(w.astype(dtype, copy=False))
+        labs.append(lab)
+        offs.append(off)
+        inreg.append(inside_or_near)
+        n_region, n_near, n_static = n_region + a, n_near + b, n_static + c
     if not wins:
         raise ValueError(f"{path}: no usable windows (no region, no static background)")
     labels = np.concatenate(labs)
@@ -172,11 +194,12 @@ def recording_windows(path: str | Path, config: DetectorConfig, tolerance_m: flo
 
 def real_windows(paths: list[str] | tuple[str, ...], config: DetectorConfig,
                  tolerance_m: float = 0.08, clear_m: float = 0.6, min_static_share: float = 0.5,
-                 dtype: str = "float32", topics: dict[str, str] | None = None) -> RealWindows:
+                 dtype: str = "float32", topics: dict[str, str] | None = None,
+                 decimate: tuple[int, ...] = ()) -> RealWindows:
     """`recording_windows` of several recordings, concatenated (`topics`: a file's scan topic)."""
     topics = topics or {}
     parts = [recording_windows(p, config, tolerance_m, clear_m, min_static_share, dtype,
-                               topics.get(str(p)))
+                               topics.get(str(p)), decimate)
              for p in paths]
     if not parts:
         raise ValueError("no real recordings given")

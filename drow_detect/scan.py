@@ -109,6 +109,18 @@ class Scan:
         kwargs.update(changes)
         return Scan(**kwargs)
 
+    def decimated(self, k: int, phase: int = 0) -> "Scan":
+        """This scan as a laser with k times its angular increment sees it: every k-th beam
+        from `phase` (a 0.35 deg scan at k = 3 is a 1.05 deg scan; an object keeps 1/k of its
+        returns, as one k times as far would)."""
+        if k < 1 or not 0 <= phase < k or phase >= self.n_beams:
+            raise ValueError(f"decimation by {k} at phase {phase} of {self.n_beams} beams: "
+                             f"need k >= 1 and 0 <= phase < min(k, beams)")
+        return self.replace(ranges=self.ranges[phase::k],
+                            angle_min=self.angle_min + phase * self.angle_increment,
+                            angle_increment=k * self.angle_increment,
+                            time_increment=k * self.time_increment)
+
     # -- derived values -----------------------------------------------------------------
 
     @property

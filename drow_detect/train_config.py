@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
@@ -50,6 +50,10 @@ class RealDataConfig(FrozenConfig):
     fragment_share: float = Field(0.0, ge=0, le=1)
     """Share of the real background draws cut into fragments (`fragment_windows`): real
     structure seen through gaps, as clutter and furniture legs look from a moving robot."""
+    decimate: tuple[Annotated[int, Field(ge=2, le=8)], ...] = ()
+    """Each real training scan also enters at every k-th beam, once per factor k here
+    (`Scan.decimated`): as a laser k times coarser sees it, where a person
+    keeps 1/k of the returns, as one k times as far would. The validation files are not."""
     static_tolerance_m: float = Field(0.08, gt=0)
     """A reading within this (+ 1 % of the range) of its beam's median is static structure."""
     static_clear_m: float = Field(0.6, gt=0)

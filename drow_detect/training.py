@@ -291,7 +291,8 @@ def _real_sets(cfg: TrainConfig, det_cfg: DetectorConfig, progress: bool
             out.append(None)
             continue
         rw = real_windows(files, det_cfg, r.static_tolerance_m, r.static_clear_m,
-                          r.min_static_share, cfg.window_dtype, r.topics)
+                          r.min_static_share, cfg.window_dtype, r.topics,
+                          r.decimate if what == "training" else ())
         for f, c in rw.counts.items():
             log.info("real %s windows of %s: %s", what, f, c)
         out.append(WindowSet(rw.windows, rw.labels, rw.offsets, rw.n_scans))

@@ -97,6 +97,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="ignore the MCAP log's evaluation region (/ground_truth/region) and score "
                         "labels and detections over the whole scan (outside the region nothing "
                         "is labelled, so people there count as false positives)")
+    p.add_argument("--decimate", type=int, default=1, metavar="K",
+                   help="run the model on every K-th beam of each scan (phase cycling with the "
+                        "scan): the same annotated scans as a laser K times coarser sees them, "
+                        "with each person as sparse as one K times as far (single-scan models)")
     add_temporal_arguments(p)
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress output")
@@ -124,11 +128,12 @@ def build_frames(data: Path, frames: list[AnnotatedFrame], dets, classes: tuple[
 def detector_frames(detector, data: Path, cfg, wanted: tuple[str, ...] | None = None,
                     scan_topic: str | None = None, progress: bool = False,
                     odom_topic: str | None = None, whole_scan: bool = False,
-                    stationary: bool = False) -> EvalFrames:
+                    stationary: bool = False, decimate: int = 1) -> EvalFrames:
     """Annotated frames of `data` with the detections `detector` computes on their scans.
 
     `wanted` defaults to the configured classes the detector knows. The data's evaluation region
-    is applied unless `whole_scan`.
+    is applied unless `whole_scan`. `decimate` K > 1: the detector sees every K-th beam of each
+    scan (`Scan.decimated`, phase = frame index mod K), the labels stay as they are.
     """
     tol = cfg.stamp_tolerance_s
     mcap = is_mcap(data)
@@ -145,6 +150,11 @@ def detector_frames(detector, data: Path, cfg, wanted: tuple[str, ...] | None = 
         scans = list(zip(found, inputs))
     else:
         scans = drow_scans(recordings, frames, temporal)
+    if decimate > 1:
+        if temporal is not None:
+            raise EvalDataError(f"{data}: --decimate works with single-scan models only (the "
+                                f"temporal inputs are cut from full scans)")
+        scans = ((s.decimated(decimate, i % decimate), x) for i, (s, x) in enumerate(scans))
     dets = run_detector(detector, scans, len(frames), cfg.detector_batch_scans,
                         progress=progress)
     classes = annotated_classes(frames, wanted)
@@ -159,12 +169,15 @@ def load_frames(args: argparse.Namespace, cfg) -> tuple[EvalFrames, str, dict[st
         from drow_detect.detector import Detector  # lazily: only this path needs torch
         detector = apply_temporal_arguments(Detector.load(args.model), args)
         source = str(args.model) if args.model is not None else "default model"
+        if args.decimate > 1:
+            source += f" on 1 beam in {args.decimate}"
         calibration = getattr(getattr(detector, "config", None), "calibration", None)
         thresholds = dict(calibration.thresholds) if calibration is not None else {}
         logs = mcap_folder(args.data) if args.data.is_dir() else []
         parts = [detector_frames(detector, d, cfg, wanted, args.scan_topic,
                                  progress=not args.quiet, odom_topic=args.odom_topic,
-                                 stationary=args.stationary, whole_scan=args.whole_scan)
+                                 stationary=args.stationary, whole_scan=args.whole_scan,
+                                 decimate=args.decimate)
                  for d in (logs or [args.data])]
         return pooled(parts), source, thresholds
     if args.data.is_dir() and mcap_folder(args.data):
@@ -182,6 +195,11 @@ def load_frames(args: argparse.Namespace, cfg) -> tuple[EvalFrames, str, dict[st
 
 def run(args: argparse.Namespace) -> int:
     check_output_folder(args.out, [args.data, args.model, args.detections, args.config])
+    if args.decimate < 1:
+        raise EvalDataError(f"--decimate {args.decimate}: give K >= 1 (1: every beam)")
+    if args.decimate > 1 and args.detections is not None:
+        raise EvalDataError("--decimate runs the model on fewer beams; detections from a file "
+                            "were made on whole scans")
     cfg = load_evaluation_config(args.config)
     overrides = cfg.model_dump(mode="json")
     if args.threshold is not None:

@@ -55,3 +55,53 @@ def test_model_path_equals_jsonl_path(tmp_path):
     assert n_det > 0 and m["radius_0.5"]["agnostic"]["n_det"] == n_det
     for key in ("radius_0.1", "radius_0.5", "radius_0.9"):
         assert m[key] == j[key]
+
+
+def test_decimate_runs_the_model_on_every_kth_beam_of_the_annotated_scans(tmp_path, capsys):
+    """--decimate 2 scores what the model finds on each annotated scan's every other beam
+    (phase = the frame's index mod 2) against the unchanged labels: the same numbers as those
+    detections given as a file; refused with --detections or K < 1."""
+    from drow_detect.checkpoint import save_checkpoint
+    from drow_detect.config import DetectorConfig
+    from drow_detect.network import DrowNet
+
+    cfg = DetectorConfig()
+    ckpt = save_checkpoint(tmp_path / "m.pt", DrowNet.from_config(cfg), cfg)
+    rng = np.random.default_rng(1)
+    split = tmp_path / "test"
+    annotated = []
+    with DrowRecordingWriter(split, "a") as w:
+        for seq in range(6):
+            r = np.full(450, 6.0)
+            r[rng.integers(0, 440, 3)[:, None] + np.arange(8)] = rng.uniform(1.5, 4.0, (3, 1))
+            scan = Scan.drow(np.round(r, 3), stamp=10.0 + 0.077 * seq, seq=seq)
+            ann = HAND_FRAMES[seq % 3][1] if seq % 2 == 0 else None
+            w.add(scan, None, ann)
+            if ann is not None:
+                annotated.append(scan)
+    det = detector_mod.Detector.load(ckpt)
+    found = det.detect_batch([s.decimated(2, i % 2) for i, s in enumerate(annotated)])
+    whole = det.detect_batch(annotated)
+    assert any(len(a) != len(b) or any(x.x != y.x for x, y in zip(a, b))
+               for a, b in zip(found, whole))  # the case differs from whole scans
+    jsonl = tmp_path / "d.jsonl"
+    jsonl.write_text("".join(json.dumps({"seq": s.seq, "stamp": s.stamp, "frame_id": "laser",
+                                         "detections": [d.to_json() for d in ds]}) + "\n"
+                             for s, ds in zip(annotated, found)))
+    out_m, out_j = tmp_path / "m", tmp_path / "j"
+    assert main(["--data", str(split), "--out", str(out_m), "--model", str(ckpt),
+                 "--decimate", "2", "--no-plots", "-q"]) == 0
+    assert main(["--data", str(split), "--out", str(out_j), "--detections", str(jsonl),
+                 "--no-plots", "-q"]) == 0
+    m = json.loads((out_m / "metrics.json").read_text())
+    j = json.loads((out_j / "metrics.json").read_text())
+    assert m["model"] == f"{ckpt} on 1 beam in 2"
+    for key in ("radius_0.1", "radius_0.5", "radius_0.9"):
+        assert m[key] == j[key]
+    capsys.readouterr()
+    assert main(["--data", str(split), "--out", str(tmp_path / "x"), "--detections",
+                 str(jsonl), "--decimate", "2", "-q"]) == 2
+    assert "--decimate" in capsys.readouterr().err
+    assert main(["--data", str(split), "--out", str(tmp_path / "y"), "--decimate", "0",
+                 "-q"]) == 2
+    assert "--decimate 0" in capsys.readouterr().err

@@ -10,6 +10,7 @@ from drow_detect.data.ground_truth import Annotations
 from drow_detect.data.mcap_io import McapLogWriter
 from drow_detect.data.region import POLYGON_STAMPED, REGION_TOPIC, Region
 from drow_detect.data import ros_convert as rc
+from drow_detect.cutout import scan_cutouts
 from drow_detect.real_windows import recording_windows, static_model
 from drow_detect.scan import Scan
 
@@ -238,3 +239,35 @@ def test_sampler_fragments_only_real_background():
     assert not cut[~is_real].any() and not cut[is_real & (lab > 0)].any()
     with pytest.raises(ValueError):
         RealDataConfig(fragment_share=1.5)
+
+
+def test_a_decimated_scan_is_every_kth_beam_of_the_same_geometry():
+    s = _scan(0, None, 90)
+    for k, phase in ((2, 0), (3, 1), (3, 2)):
+        d = s.decimated(k, phase)
+        np.testing.assert_array_equal(d.ranges, s.ranges[phase::k])
+        np.testing.assert_allclose(d.angles, s.angles[phase::k], atol=1e-12)
+        assert d.angle_increment == pytest.approx(k * INC)
+    with pytest.raises(ValueError, match="phase"):
+        s.decimated(2, 2)
+
+
+def test_decimation_adds_the_same_scans_as_coarser_lasers_see_them(tmp_path):
+    """decimate=(2,): each scan enters again at every other beam, the phase alternating with
+    the scan, so the person's 5 beams (88-92) give 3 windows at phase 0 and 2 at phase 1."""
+    path = tmp_path / "real.mcap"
+    _write(path, labelled=True)
+    cfg = DetectorConfig()
+    person = cfg.classes.index("person") + 1
+    plain = recording_windows(path, cfg)
+    both = recording_windows(path, cfg, decimate=(2,))
+    assert (both.labels == person).sum() == 5 * 30 + 15 * 3 + 15 * 2
+    assert both.in_region[both.labels > 0].all() and (both.labels[~both.in_region] == 0).all()
+    bg, bg2 = (plain.counts[str(path)]["static_background"],
+               both.counts[str(path)]["static_background"])
+    assert 1.4 * bg < bg2 < 1.6 * bg  # about half as many beams again
+    # the first scan's decimated person windows are the cutouts of its phase-0 half
+    first = _scan(0, 20, 90).decimated(2, 0)
+    want = scan_cutouts(first, cfg.cutout)[[44, 45, 46]]  # beams 88, 90, 92
+    got = both.windows[len(plain.windows):][both.labels[len(plain.windows):] == person][:3]
+    np.testing.assert_allclose(got, want, atol=1e-6)
