@@ -132,6 +132,22 @@ def writes_in_place(out: Path | str) -> bool:
     return out.exists() and not stat.S_ISREG(out.stat().st_mode)
 
 
+def _standard_fd(out: Path | str) -> int | None:
+    """1 or 2 if `out` is the file behind this process's stdout or stderr, else None."""
+    try:
+        st = os.stat(out)
+    except OSError:
+        return None
+    for fd in (1, 2):
+        try:
+            mine = os.fstat(fd)
+        except OSError:
+            continue
+        if (st.st_dev, st.st_ino) == (mine.st_dev, mine.st_ino):
+            return fd
+    return None
+
+
 def summary_stream(*outs: Path | str | None, stdout: IO | None = None) -> IO:
     """Where a command prints its closing summary: stderr if one of `outs` is the file behind
     `stdout` (default `sys.stdout`; `--out /dev/stdout`, piped or redirected), else stdout."""
@@ -155,8 +171,11 @@ def atomic_output(out: Path | str, inputs: Iterable[Path | str | None] = (),
                   mode: str = "w") -> Iterator[IO]:
     """Open `out` for writing through a temporary file in its folder (see the module doc)."""
     out = check_output_file(out, inputs)
-    if writes_in_place(out):
-        with open(out, mode) as fp:  # a device or a pipe: written in place
+    if writes_in_place(out):  # a device or a pipe: written in place
+        fd = _standard_fd(out)
+        # this process's own stdout/stderr: through its descriptor, keeping the shell's append
+        # mode and position (reopening /proc/self/fd/1 for "w" would empty a `>>` file)
+        with (os.fdopen(os.dup(fd), mode) if fd is not None else open(out, mode)) as fp:
             yield fp
         return
     try:

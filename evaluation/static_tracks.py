@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drow_detect.outputs import atomic_output, check_output_file, report_errors
+from drow_detect.outputs import atomic_output, check_output_file, report_errors, summary_stream
 from drow_track.io_jsonl import read_tracks
 
 REPORTED = ("confirmed", "coasting")
@@ -91,7 +91,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 fp.write(json.dumps(result.to_json(), indent=2, allow_nan=False) + "\n")
         print(f"drow-eval static-tracks: {result.static} of {result.tracks} confirmed tracks "
               f"never moved more than {result.max_move_m:g} m over {result.duration_s:.0f} s: "
-              f"{result.static_per_min:.1f} per minute {result.by_class}")
+              f"{result.static_per_min:.1f} per minute {result.by_class}",
+              file=summary_stream(args.out))
         return 0
 
     return report_errors("drow-eval static-tracks", body, args.out)

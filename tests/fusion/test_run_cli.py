@@ -167,3 +167,16 @@ def test_plot_draws_the_tracks_over_the_map(sim_log, tmp_path, capsys):
     assert pic.withheld == [(5.0, 6.0)]
     pic.draw(tmp_path / "withheld.png")
     assert (tmp_path / "withheld.png").stat().st_size > 0
+
+
+def test_an_mcap_output_to_a_pipe_is_refused_before_anything_is_written(sim_log):
+    """The MCAP writer asks its stream for positions, which a pipe cannot give: drow-run
+    --out /dev/stdout into a pipe says so at once instead of failing after the whole run."""
+    import subprocess
+    import sys
+
+    run = subprocess.run([sys.executable, "-c", "import sys; from fusion.run_cli import main; "
+                          "sys.exit(main(sys.argv[1:]))", str(sim_log), "--out", "/dev/stdout",
+                          "-q"], capture_output=True, timeout=300)
+    assert run.returncode == 2 and run.stdout == b""
+    assert b"an MCAP log must be written to a file" in run.stderr

@@ -113,7 +113,7 @@ def test_a_class_without_probs_is_that_class(tmp_path):
     assert len(last) == 1 and last[0]["class"] == "person"
 
 
-@pytest.mark.parametrize("to", ["pipe", "file"])
+@pytest.mark.parametrize("to", ["pipe", "file", "append"])
 def test_tracks_to_stdout_carry_no_summary_and_leave_dev_stdout_alone(tmp_path, to):
     """`--out /dev/stdout` into a pipe or redirected to a file: stdout holds the tracks lines
     only (the summary goes to stderr), and the output is written in place, never renamed over
@@ -124,18 +124,29 @@ def test_tracks_to_stdout_carry_no_summary_and_leave_dev_stdout_alone(tmp_path, 
 
     d = tmp_path / "d.jsonl"
     n = _detections(d, 1.0)
-    cmd = [sys.executable, "-c", "import sys; from fusion.track_cli import main; "
-           "sys.exit(main(sys.argv[1:]))", "--detections", str(d), "--out", "/dev/stdout"]
+    # a regression must not rename a file over this machine's /dev/stdout: refuse any rename
+    # into /dev in the child
+    guard = ("import os, sys; _r = os.replace\n"
+             "def _no_dev(a, b, **k):\n"
+             "    if str(b).startswith('/dev'): raise RuntimeError(f'renamed over {b}')\n"
+             "    return _r(a, b, **k)\n"
+             "os.replace = _no_dev\n"
+             "from fusion.track_cli import main; sys.exit(main(sys.argv[1:]))")
+    cmd = [sys.executable, "-c", guard, "--detections", str(d), "--out", "/dev/stdout"]
+    old = ""
     if to == "pipe":
         run = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
         text = run.stdout
     else:
         sink = tmp_path / "redirected.jsonl"
-        with open(sink, "w") as fp:
+        old = "a line already there\n" if to == "append" else ""
+        sink.write_text(old)
+        with open(sink, "a" if to == "append" else "w") as fp:
             run = subprocess.run(cmd, stdout=fp, stderr=subprocess.PIPE, text=True, timeout=120)
         text = sink.read_text()
     assert run.returncode == 0, run.stderr
-    lines = text.splitlines()
+    assert text.startswith(old)  # `>>` keeps what the file held (no reopening for "w")
+    lines = text[len(old):].splitlines()
     assert len(lines) == n and [json.loads(x)["seq"] for x in lines] == list(range(n))
     assert f"drow-track: {n} scans" in run.stderr
     assert os.path.islink("/dev/stdout")  # still the link to /proc/self/fd/1

@@ -271,3 +271,17 @@ def test_decimation_adds_the_same_scans_as_coarser_lasers_see_them(tmp_path):
     want = scan_cutouts(first, cfg.cutout)[[44, 45, 46]]  # beams 88, 90, 92
     got = both.windows[len(plain.windows):][both.labels[len(plain.windows):] == person][:3]
     np.testing.assert_allclose(got, want, atol=1e-6)
+
+
+def test_a_decimated_static_model_holds_the_beams_of_the_decimated_scan():
+    scans = [_scan(i, None, None) for i in range(5)]
+    model = static_model(scans, 0.08, 0.5, "test")
+    for k, phase in ((2, 1), (3, 2)):
+        d = model.decimated(k, phase)
+        np.testing.assert_array_equal(d.depth, model.depth[phase::k])
+        np.testing.assert_array_equal(d.is_static(scans[0].decimated(k, phase)),
+                                      model.is_static(scans[0])[phase::k])
+    neg = Scan(scans[0].ranges, math.radians(90.0), -INC, 0.05, 29.0, time_increment=1e-4)
+    d = neg.decimated(3, 1)  # a negative increment (the MiR lasers) and the beam times
+    np.testing.assert_allclose(d.angles, neg.angles[1::3], atol=1e-12)
+    assert d.angle_increment == pytest.approx(-3 * INC) and d.time_increment == pytest.approx(3e-4)
