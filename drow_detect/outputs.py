@@ -10,9 +10,13 @@ Every command of the project writes its files this way (issue 12's rules):
   run early (a `ValueError` or `RuntimeError` from a reader), what was written is still renamed
   into place and the caller says the output is partial; any other failure removes the
   temporary file;
-- an existing non-regular target (a device such as ``/dev/null``, a pipe), and any path under
-  ``/dev`` or ``/proc`` (``--out /dev/stdout`` with stdout sent to a file is a link to a regular
-  file), is written directly: it cannot be replaced by renaming, and must not be;
+- an existing non-regular target (a device such as ``/dev/null``, a pipe) and a descriptor link
+  (``/dev/stdout``, ``/dev/stderr``, ``/dev/fd/N``, anything under ``/proc``: ``--out
+  /dev/stdout`` with stdout sent to a file is a link to a regular file) are written directly:
+  they cannot be replaced by renaming, and must not be. This process's own stdout or stderr is
+  written through its descriptor, so a shell's ``>>`` keeps the file's contents. A new name
+  right under ``/dev`` (a typo such as ``/dev/stdot``) is refused; ``/dev/shm`` is a folder like
+  any other;
 - a command's closing summary goes to stderr when its output is the command's own stdout
   (`summary_stream`), so that ``--out /dev/stdout | ...`` carries nothing but the output.
 
@@ -123,47 +127,72 @@ def prepare_output_folder(out: Path | str, inputs: Iterable[Path | str | None] =
     return out
 
 
+def _descriptor_link(out: Path | str) -> bool:
+    """Whether `out`, as written (links not followed), names a file descriptor: /dev/stdout,
+    /dev/stderr, /dev/fd/N or a path under /proc (/proc/self/fd/N)."""
+    a = os.path.abspath(out)
+    return (a in ("/dev/stdout", "/dev/stderr") or a.startswith("/dev/fd/")
+            or a.startswith("/proc/"))
+
+
 def writes_in_place(out: Path | str) -> bool:
-    """Whether `out` is written directly rather than renamed into place: an existing device,
-    pipe or socket, or a path under /dev or /proc (the links /dev/stdout, /dev/fd/N, ...)."""
+    """Whether `out` is written directly rather than renamed into place: a descriptor link
+    (`_descriptor_link`), or an existing device, pipe or socket."""
     out = Path(out)
-    if Path(os.path.abspath(out)).parts[1:2] in (("dev",), ("proc",)):
+    if _descriptor_link(out):
         return True
-    return out.exists() and not stat.S_ISREG(out.stat().st_mode)
+    try:
+        return not stat.S_ISREG(out.stat().st_mode)
+    except OSError:  # not there (yet): a new file
+        return False
+
+
+def _on_fd(out: Path | str | None, fd: int) -> bool:
+    """Whether `out` is the file open on descriptor `fd` (same device and inode)."""
+    if out is None:
+        return False
+    try:
+        st, mine = os.stat(out), os.fstat(fd)
+    except (OSError, ValueError):
+        return False
+    return (st.st_dev, st.st_ino) == (mine.st_dev, mine.st_ino)
 
 
 def _standard_fd(out: Path | str) -> int | None:
     """1 or 2 if `out` is the file behind this process's stdout or stderr, else None."""
-    try:
-        st = os.stat(out)
-    except OSError:
-        return None
-    for fd in (1, 2):
-        try:
-            mine = os.fstat(fd)
-        except OSError:
-            continue
-        if (st.st_dev, st.st_ino) == (mine.st_dev, mine.st_ino):
-            return fd
-    return None
+    return next((fd for fd in (1, 2) if _on_fd(out, fd)), None)
 
 
 def summary_stream(*outs: Path | str | None, stdout: IO | None = None) -> IO:
     """Where a command prints its closing summary: stderr if one of `outs` is the file behind
-    `stdout` (default `sys.stdout`; `--out /dev/stdout`, piped or redirected), else stdout."""
+    `stdout` (default `sys.stdout`; `--out /dev/stdout`, piped or redirected), else stdout.
+    A stdout sent to /dev/null stays where the user sent it."""
     stdout = sys.stdout if stdout is None else stdout
     try:
-        mine = os.fstat(stdout.fileno())
+        fd = stdout.fileno()
     except (AttributeError, OSError, ValueError):  # a captured or closed stdout: no file
         return stdout
-    for out in outs:
-        try:
-            st = os.stat(out) if out is not None else None
-        except OSError:
-            continue
-        if st is not None and (st.st_dev, st.st_ino) == (mine.st_dev, mine.st_ino):
-            return sys.stderr
-    return stdout
+    if _on_fd(os.devnull, fd):
+        return stdout
+    return sys.stderr if any(_on_fd(out, fd) for out in outs) else stdout
+
+
+def refuse_appending(fp: IO, out: Path | str, what: str) -> None:
+    """An `OutputError` naming `out` where `fp` (written in place) would not start a new file:
+    opened for appending (a shell's ``>>``) or already holding data. A format that records byte
+    offsets (an MCAP log) must begin at byte 0 of its file."""
+    import fcntl
+
+    try:
+        appending = bool(fcntl.fcntl(fp.fileno(), fcntl.F_GETFL) & os.O_APPEND)
+        size = os.fstat(fp.fileno()).st_size
+        at = fp.tell()
+    except (OSError, ValueError):
+        return
+    if appending or at != 0 or (size > 0 and stat.S_ISREG(os.fstat(fp.fileno()).st_mode)):
+        raise OutputError(f"{out}: opened for appending or already holding {size} bytes; "
+                          f"{what} must start a file of its own (use > instead of >>, or "
+                          f"give a file name)")
 
 
 @contextmanager
@@ -171,6 +200,9 @@ def atomic_output(out: Path | str, inputs: Iterable[Path | str | None] = (),
                   mode: str = "w") -> Iterator[IO]:
     """Open `out` for writing through a temporary file in its folder (see the module doc)."""
     out = check_output_file(out, inputs)
+    if (Path(os.path.abspath(out)).parent == Path("/dev") and not out.exists()
+            and not _descriptor_link(out)):
+        raise OutputError(f"{out}: no such device; /dev holds devices, not output files")
     if writes_in_place(out):  # a device or a pipe: written in place
         fd = _standard_fd(out)
         # this process's own stdout/stderr: through its descriptor, keeping the shell's append

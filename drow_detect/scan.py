@@ -112,11 +112,13 @@ class Scan:
     def decimated(self, k: int, phase: int = 0) -> "Scan":
         """This scan as a laser with k times its angular increment sees it: every k-th beam
         from `phase` (a 0.35 deg scan at k = 3 is a 1.05 deg scan; an object keeps 1/k of its
-        returns, as one k times as far would)."""
+        returns, as one k times as far would). The stamp moves to the new beam 0's time
+        (original beam `phase`), as `time_increment` counts from it."""
         if k < 1 or not 0 <= phase < k or phase >= self.n_beams:
             raise ValueError(f"decimation by {k} at phase {phase} of {self.n_beams} beams: "
                              f"need k >= 1 and 0 <= phase < min(k, beams)")
         return self.replace(ranges=self.ranges[phase::k],
+                            stamp=self.stamp + phase * self.time_increment,
                             angle_min=self.angle_min + phase * self.angle_increment,
                             angle_increment=k * self.angle_increment,
                             time_increment=k * self.time_increment)

@@ -136,6 +136,9 @@ def detector_frames(detector, data: Path, cfg, wanted: tuple[str, ...] | None = 
     scan (`Scan.decimated`, phase = frame index mod K), the labels stay as they are.
     """
     tol = cfg.stamp_tolerance_s
+    if decimate > 1 and detector.temporal:  # before reading anything
+        raise EvalDataError(f"{data}: --decimate works with single-scan models only (the "
+                            f"temporal inputs are cut from full scans)")
     mcap = is_mcap(data)
     recordings = None if mcap else drow_recordings(data)
     frames = mcap_frames(data) if mcap else drow_frames(recordings)
@@ -151,14 +154,21 @@ def detector_frames(detector, data: Path, cfg, wanted: tuple[str, ...] | None = 
     else:
         scans = drow_scans(recordings, frames, temporal)
     if decimate > 1:
-        if temporal is not None:
-            raise EvalDataError(f"{data}: --decimate works with single-scan models only (the "
-                                f"temporal inputs are cut from full scans)")
-        scans = ((s.decimated(decimate, i % decimate), x) for i, (s, x) in enumerate(scans))
+        scans = _decimated(data, scans, decimate)
     dets = run_detector(detector, scans, len(frames), cfg.detector_batch_scans,
                         progress=progress)
     classes = annotated_classes(frames, wanted)
     return build_frames(data, frames, dets, classes, whole_scan)
+
+
+def _decimated(data: Path, scans, k: int):
+    """Each (scan, inputs) with every k-th beam of the scan (phase: its index mod k); a scan
+    too short for that is an error naming `data`."""
+    for i, (s, x) in enumerate(scans):
+        try:
+            yield s.decimated(k, i % k), x
+        except ValueError as exc:
+            raise EvalDataError(f"{data}: scan {i} (stamp {s.stamp:.6f}): {exc}") from None
 
 
 def load_frames(args: argparse.Namespace, cfg) -> tuple[EvalFrames, str, dict[str, float]]:

@@ -25,7 +25,7 @@ from tqdm import tqdm
 
 from drow_detect.data.mcap_io import McapLog, McapLogWriter
 from drow_detect.outputs import (OutputError, atomic_output, check_distinct, check_output_file,
-                                 one_line, os_error, summary_stream)
+                                 one_line, os_error, refuse_appending, summary_stream)
 from drow_track.config import default_config_path as default_tracker_config
 from fusion.config import FusionConfig, default_fusion_config_path, load_fusion_config
 
@@ -101,6 +101,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             if not fp.seekable():  # the MCAP writer asks for positions (its index, summary)
                 raise OutputError(f"{args.out}: a pipe or terminal; an MCAP log must be "
                                   f"written to a file (--jsonl /dev/stdout streams the tracks)")
+            refuse_appending(fp, args.out, "an MCAP log (its index holds byte offsets)")
             jfp = (stack.enter_context(atomic_output(args.jsonl, [*inputs, args.out]))
                    if args.jsonl is not None else None)
             bar = stack.enter_context(tqdm(total=total or None, unit="scan", desc="drow-run",

@@ -68,3 +68,25 @@ def test_after_a_pause_of_every_source_each_counts_again_as_it_returns():
         p2.add("a", 0.1 * k)
     p2.add("new", 30.0)  # ... but a source without a period yet is no reason to drop them
     assert p2.slowest(0.05) == pytest.approx(0.1)
+
+
+def test_a_fast_source_that_stops_stops_setting_the_tracker_gap_period():
+    """The fast laser stops: a second later the slow one's 0.2-s steps are no longer read as
+    gaps of lost fast scans (before, every one of its steps counted two misses)."""
+    from drow_track.config import TrackerConfig
+    from drow_track.tracker import Tracker
+
+    trk = Tracker(TrackerConfig())
+    t = 0.0
+    for k in range(6):  # a 13-Hz and a 5-Hz laser
+        trk.step(0.2 * k, [], source="slow")
+        while t < 0.2 * k + 0.19:
+            t += 0.077
+            trk.step(t, [], source="fast")
+    assert trk.gap_period() == pytest.approx(0.077)
+    last_fast = t
+    k = 6
+    while 0.2 * k < last_fast + MAX_STEP_S + 0.2:  # only the slow laser, for over a second
+        trk.step(0.2 * k, [], source="slow")
+        k += 1
+    assert trk.gap_period() == pytest.approx(0.2) and trk.scan_period() == pytest.approx(0.2)

@@ -7,6 +7,7 @@ arbitrary but deterministic); skipped where the detector package is not importab
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -105,3 +106,16 @@ def test_decimate_runs_the_model_on_every_kth_beam_of_the_annotated_scans(tmp_pa
     assert main(["--data", str(split), "--out", str(tmp_path / "y"), "--decimate", "0",
                  "-q"]) == 2
     assert "--decimate 0" in capsys.readouterr().err
+
+
+def test_a_scan_too_short_to_decimate_is_an_error_naming_the_file_and_scan():
+    from evaluation.cli import _decimated
+    from evaluation.frames import EvalDataError
+
+    scans = [(Scan(np.ones(5), 0.0, 0.01, 0.0, 10.0, stamp=1.0), None),
+             (Scan(np.ones(1), 0.0, 0.01, 0.0, 10.0, stamp=2.0), None)]  # phase 1 of 1 beam
+    got = _decimated(Path("log.mcap"), iter(scans), 2)
+    first, _ = next(got)
+    assert first.ranges.size == 3
+    with pytest.raises(EvalDataError, match=r"log\.mcap: scan 1 \(stamp 2\.000000\): decimation"):
+        next(got)

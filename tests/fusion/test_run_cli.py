@@ -180,3 +180,20 @@ def test_an_mcap_output_to_a_pipe_is_refused_before_anything_is_written(sim_log)
                           "-q"], capture_output=True, timeout=300)
     assert run.returncode == 2 and run.stdout == b""
     assert b"an MCAP log must be written to a file" in run.stderr
+
+
+def test_an_mcap_output_appended_to_a_file_is_refused(sim_log, tmp_path):
+    """`drow-run --out /dev/stdout >> f`: the writer's offsets would start at 0 while its bytes
+    land after f's old contents, a corrupt log; refused, f kept as it was."""
+    import subprocess
+    import sys
+
+    f = tmp_path / "old.mcap"
+    f.write_bytes(b"not empty")
+    with open(f, "ab") as fp:
+        run = subprocess.run([sys.executable, "-c", "import sys; from fusion.run_cli import main; "
+                              "sys.exit(main(sys.argv[1:]))", str(sim_log), "--out",
+                              "/dev/stdout", "-q"], stdout=fp, stderr=subprocess.PIPE,
+                             timeout=300)
+    assert run.returncode == 2 and b"opened for appending" in run.stderr
+    assert f.read_bytes() == b"not empty"

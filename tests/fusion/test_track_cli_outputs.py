@@ -1,6 +1,7 @@
 """drow-track never destroys an input, streams what it could read, and fails in one line."""
 
 import os
+from pathlib import Path
 
 import pytest
 
@@ -167,3 +168,59 @@ def test_the_summary_goes_to_stderr_only_when_the_output_is_stdout(tmp_path):
     assert writes_in_place("/dev/stdout") and writes_in_place("/proc/self/fd/1")
     assert writes_in_place(os.devnull) and not writes_in_place(other)
     assert not writes_in_place(tmp_path / "new.jsonl")
+
+
+def test_dev_shm_files_are_renamed_into_place_and_typos_under_dev_refused(tmp_path):
+    """Only descriptor links and existing devices are written in place: a regular file in a
+    folder under /dev (/dev/shm, a tmpfs) keeps the rename's promise that a failed run leaves
+    the old file as it was, and a new name right under /dev is refused, not created there."""
+    from drow_detect.outputs import OutputError, atomic_output, writes_in_place
+
+    shm = Path("/dev/shm")
+    if not shm.is_dir() or not os.access(shm, os.W_OK):
+        pytest.skip("this machine has no writable /dev/shm")
+    f = shm / f"drow_outputs_test_{os.getpid()}.jsonl"
+    try:
+        f.write_text("the old contents\n")
+        assert not writes_in_place(f)
+        with pytest.raises(KeyboardInterrupt):
+            with atomic_output(f) as fp:
+                fp.write("half a new file")
+                raise KeyboardInterrupt
+        assert f.read_text() == "the old contents\n"
+    finally:
+        f.unlink(missing_ok=True)
+    typo = Path(f"/dev/stdot_drow_{os.getpid()}")
+    with pytest.raises(OutputError, match="no such device"):
+        with atomic_output(typo):
+            pass
+    assert not typo.exists()
+    assert writes_in_place("/dev/fd/1") and writes_in_place("/dev/stderr")
+
+
+def test_a_summary_stays_on_a_stdout_sent_to_dev_null():
+    """`drow-track --out /dev/null > /dev/null`: the user silenced stdout, the summary too."""
+    from drow_detect.outputs import summary_stream
+
+    with open(os.devnull, "w") as fp:
+        assert summary_stream(os.devnull, stdout=fp) is fp
+
+
+@pytest.mark.parametrize("how", ["append", "after_data"])
+def test_an_in_place_output_that_would_not_start_a_file_is_refused(tmp_path, how):
+    """An MCAP log records byte offsets from its first byte: written in place to a descriptor
+    opened for appending, or positioned after data, it would be corrupt."""
+    from drow_detect.outputs import OutputError, refuse_appending
+
+    f = tmp_path / "log.mcap"
+    f.write_bytes(b"old")
+    with open(f, "ab" if how == "append" else "r+b") as fp:
+        if how == "after_data":
+            fp.seek(3)
+        with pytest.raises(OutputError, match="log.mcap: opened for appending or already"):
+            refuse_appending(fp, f, "an MCAP log")
+    new = tmp_path / "new.mcap"
+    with open(new, "wb") as fp:
+        refuse_appending(fp, new, "an MCAP log")  # a new file: fine
+    with open(os.devnull, "wb") as fp:
+        refuse_appending(fp, os.devnull, "an MCAP log")  # a device: fine

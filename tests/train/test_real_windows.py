@@ -285,3 +285,7 @@ def test_a_decimated_static_model_holds_the_beams_of_the_decimated_scan():
     d = neg.decimated(3, 1)  # a negative increment (the MiR lasers) and the beam times
     np.testing.assert_allclose(d.angles, neg.angles[1::3], atol=1e-12)
     assert d.angle_increment == pytest.approx(-3 * INC) and d.time_increment == pytest.approx(3e-4)
+    # the stamp is the new beam 0's: original beam 1, one time_increment after the scan's stamp
+    timed = neg.replace(stamp=5.0)
+    assert timed.decimated(3, 1).stamp == pytest.approx(5.0 + 1e-4, abs=1e-12)
+    assert timed.decimated(3, 0).stamp == 5.0
