@@ -24,8 +24,9 @@ from drow_detect.cli_options import (add_temporal_arguments, apply_temporal_argu
 from drow_detect.config import DetectorConfig
 from drow_detect.data.drow_dataset import CSV_SUFFIX, read_recording, read_split
 from drow_detect.data.ground_truth import Annotations
+from drow_detect.data import ros_convert as rc
 from drow_detect.data.mcap_io import McapLog
-from drow_detect.data.sources import scan_streams, stream_inputs
+from drow_detect.data.sources import STAMP_TOLERANCE_S, scan_streams, stream_inputs
 from drow_detect.detections_io import ScanDetections, dumps_line
 from drow_detect.detector import Detector
 from drow_detect.outputs import (atomic_output, check_output_file, check_output_folder, one_line,
@@ -36,6 +37,28 @@ from drow_detect.scan import Scan
 
 ScanItem = tuple[Scan, "Annotations | None", "np.ndarray | None", "Pose | None"]
 """A scan, its annotations, a temporal model's input ranges, its odometry (base) pose."""
+
+
+def _annotation_finder(log: McapLog):
+    """scan -> the log's annotations of that scan (same laser frame, stamp within
+    STAMP_TOLERANCE_S: stamps round-trip through float seconds), or None."""
+    by_frame: dict[str, list[tuple[int, Annotations]]] = {}
+    for stamp, frame, ann in log.annotations():
+        by_frame.setdefault(frame, []).append((rc.stamp_to_ns(stamp), ann))
+    index = {f: (np.array(sorted(t for t, _ in v), dtype=np.int64),
+                 [a for _, a in sorted(v, key=lambda p: p[0])]) for f, v in by_frame.items()}
+    tol = int(STAMP_TOLERANCE_S * 1e9)
+
+    def find(scan: Scan) -> Annotations | None:
+        got = index.get(scan.frame_id)
+        if got is None or not len(got[0]):
+            return None
+        t = rc.stamp_to_ns(scan.stamp)
+        i = int(np.clip(np.searchsorted(got[0], t), 1, len(got[0])) - 1)
+        j = min((i, i + 1), key=lambda k: abs(int(got[0][k]) - t) if k < len(got[0]) else tol + 1)
+        return got[1][j] if abs(int(got[0][j]) - t) <= tol else None
+
+    return find
 
 
 def iter_scans(path: Path, topic: str | None, config: DetectorConfig | None = None,
@@ -63,8 +86,10 @@ def iter_scans(path: Path, topic: str | None, config: DetectorConfig | None = No
                 yield scan, ann, None, pose
         return
     if path.suffix == ".mcap":
-        for scan in McapLog(path).scans(topic):
-            yield scan, None, None, None
+        log = McapLog(path)
+        find = _annotation_finder(log)
+        for scan in log.scans(topic):  # with the annotations of this laser's scans (--plot)
+            yield scan, find(scan), None, None
         return
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such file or folder")

@@ -176,6 +176,17 @@ def scored_frames(log_path: Path, annotated_only: bool = False
     return frames, [None] * len(frames)
 
 
+def _refuse_untracked(log_path: Path, counters: dict) -> None:
+    """A log none of whose scans reached the tracker is an error, not a report of zeros (as
+    `drow-run`): the single-scan side would score nothing either."""
+    if counters.get("scans") and not counters.get("tracked"):
+        why = {k: v for k, v in sorted(counters.items()) if k not in ("scans", "tracked") and v}
+        raise ValueError(f"{log_path}: none of the {counters['scans']} scans could be tracked "
+                         f"(dropped: {why}); give the lasers' mounts (and odometry.source: "
+                         f"stationary for a standing robot) in --fusion-config, as "
+                         f"config/fusion_labelled.yaml does for the real labelled files")
+
+
 def run_log(log_path: Path, fusion_cfg, detector, tracker_cfg, tolerance: float,
             progress: bool = False, annotated_only: bool = False,
             whole_scan: bool = False, gnn: bool = True) -> LogRun:
@@ -194,6 +205,7 @@ def run_log(log_path: Path, fusion_cfg, detector, tracker_cfg, tolerance: float,
             results, counters[mode] = _pipeline(log_path, fusion_cfg, detector, cfg,
                                                 known if mode != "tracked" else None, bar)
         if mode == "tracked":
+            _refuse_untracked(log_path, counters[mode])
             known = {(r.topic, r.scan.stamp): r.detections for r in results}
         runs[mode] = results
     by_frame: dict[str, list] = {}

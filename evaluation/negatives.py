@@ -105,6 +105,7 @@ def count_detections(detector: Detector, log_path: Path, topic: str, threshold: 
             scores.extend(d.score for d in dets)
         pending.clear()
 
+    topic = mlog.resolve_scan_topic(topic)  # a wrong name: the error lists the file's topics
     total = mlog.topics()[topic].count
     masked = 0
     for scan in tqdm(mlog.scans(topic), total=total, desc=topic, unit="scan",

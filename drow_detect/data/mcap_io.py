@@ -72,6 +72,10 @@ class _Decoders:
         return decoder(message.data)
 
 
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+"""The 8 bytes every MCAP file starts (and ends) with."""
+
+
 class McapReadError(RuntimeError):
     """An MCAP file could not be read to its end; the message names the file and position."""
 
@@ -142,6 +146,19 @@ class McapLog:
             raise FileNotFoundError(f"{self.path}: no such MCAP file")
         self._summary = None
         self._summary_corrupt = False
+        with self.path.open("rb") as f:
+            head = f.read(len(MCAP_MAGIC))
+            f.seek(max(f.seek(0, 2) - len(MCAP_MAGIC), 0))
+            ends = f.read(len(MCAP_MAGIC)) == MCAP_MAGIC
+        if not head:
+            raise McapReadError(f"{self.path}: empty file (0 bytes), not an MCAP log")
+        if head != MCAP_MAGIC[:len(head)]:  # a shorter prefix of the magic: truncated, below
+            raise McapReadError(f"{self.path}: not an MCAP file (it starts with {head!r}, "
+                                f"not the MCAP magic {MCAP_MAGIC!r})")
+        if not ends:  # no footer to seek the summary by: do not read a chunk's bytes as one
+            log.warning("%s: does not end with the MCAP magic: truncated (or still being "
+                        "written); reading what is there by streaming", self.path)
+            return
         try:
             with self.path.open("rb") as f:
                 summary = SeekingReader(f).get_summary()
@@ -151,6 +168,7 @@ class McapLog:
                 self._summary = summary
         except (McapError, struct.error, ValueError, OSError) as exc:
             log.warning("%s: no readable summary (%s); reading by streaming", self.path, exc)
+            return
         if self._summary is None:
             log.warning("%s: file has no summary section: it may be truncated", self.path)
 
@@ -260,7 +278,9 @@ class McapLog:
 
     # -- typed readers --------------------------------------------------------------------
 
-    def _resolve_scan_topic(self, topic: str | None) -> str:
+    def resolve_scan_topic(self, topic: str | None) -> str:
+        """`topic` if it is a LaserScan topic of the file, or the file's only LaserScan topic
+        for None; else a ValueError naming the file and the LaserScan topics it has."""
         scan_topics = self.scan_topics()
         if self._summary is None and (topic not in scan_topics if topic is not None
                                       else not scan_topics):
@@ -281,7 +301,7 @@ class McapLog:
 
     def scans(self, topic: str | None = None) -> Iterator[Scan]:
         """Scans of one LaserScan topic, `seq` = index on that topic."""
-        topic = self._resolve_scan_topic(topic)
+        topic = self.resolve_scan_topic(topic)
         for i, (_, _, msg) in enumerate(self.messages([topic])):
             try:
                 yield Scan.from_ros(msg, seq=i)

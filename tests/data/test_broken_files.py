@@ -15,7 +15,7 @@ import pytest
 
 from drow_detect.data.drow_dataset import DrowFormatError, DrowRecordingWriter, read_recording
 from drow_detect.data.ground_truth import Annotations, GtObject
-from drow_detect.data.mcap_io import McapLog, McapLogWriter, McapReadError
+from drow_detect.data.mcap_io import MCAP_MAGIC, McapLog, McapLogWriter, McapReadError
 from drow_detect.scan import DROW_N_BEAMS, Scan
 from drow_detect.detections_io import DetectionsFormatError
 from drow_track.io_jsonl import write_jsonl
@@ -402,17 +402,20 @@ def test_mcap_flipped_bytes(mcap_log):
     assert _scans_then(bad, _exact(
         f"{bad}: summary section fails its CRC (the file is corrupt); read {N_SCANS} messages "
         f"before its end")) == list(range(N_SCANS))
-    # the leading magic
+    # the leading magic: refused when the log is opened
     bad.write_bytes(_flip(data, 0, xor=0x01))
-    assert _scans_then(bad, _truncated(
-        bad, 0, len(data), "InvalidMagic: not a valid MCAP file, invalid magic: "
-        "(136, 77, 67, 65, 80, 48, 13, 10)", at=8)) == []
+    assert _scans_then(bad, _not_mcap(bad, b"\x88MCAP0\r\n")) == []
+
+
+def _not_mcap(path, head):
+    return _exact(f"{path}: not an MCAP file (it starts with {head!r}, not the MCAP magic "
+                  f"{MCAP_MAGIC!r})")
 
 
 def test_mcap_empty(tmp_path):
     path = tmp_path / "empty.mcap"
     path.write_bytes(b"")
-    assert _scans_then(path, _truncated(path, 0, 0)) == []
+    assert _scans_then(path, _exact(f"{path}: empty file (0 bytes), not an MCAP log")) == []
 
 
 @pytest.mark.parametrize("garbage, magic", [
@@ -422,9 +425,7 @@ def test_mcap_empty(tmp_path):
 def test_mcap_binary_garbage(tmp_path, garbage, magic):
     path = tmp_path / "garbage.mcap"
     path.write_bytes(garbage)
-    assert _scans_then(path, _truncated(
-        path, 0, len(garbage), f"InvalidMagic: not a valid MCAP file, invalid magic: {magic}",
-        at=8)) == []
+    assert _scans_then(path, _not_mcap(path, garbage[:8])) == []
 
 
 def test_mcap_wrong_files(tmp_path):
@@ -434,13 +435,10 @@ def test_mcap_wrong_files(tmp_path):
     _mcap(log)
     assert [s.seq for s in McapLog(log).scans("/scan")] == list(range(N_SCANS))
     csv = _drow(tmp_path / "drow")
-    assert _scans_then(csv, _truncated(
-        csv, 0, csv.stat().st_size, "InvalidMagic: not a valid MCAP file, invalid magic: "
-        "(49, 48, 44, 49, 48, 48, 46, 48)", at=8)) == []
+    assert _scans_then(csv, _not_mcap(csv, csv.read_bytes()[:8])) == []
     det, _ = _jsonl(tmp_path)
-    assert _scans_then(det, _truncated(
-        det, 0, det.stat().st_size, "InvalidMagic: not a valid MCAP file, invalid magic: "
-        "(123, 34, 115, 101, 113, 34, 58, 48)", at=8)) == []
+    assert _scans_then(det, _not_mcap(det, det.read_bytes()[:8])) == []
+    assert det.read_bytes()[:2] == b'{"' and csv.read_bytes()[:1].isdigit()
     with pytest.raises(FileNotFoundError, match=_exact(
             f"{tmp_path / 'missing.mcap'}: no such MCAP file")):
         McapLog(tmp_path / "missing.mcap")

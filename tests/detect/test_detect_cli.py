@@ -48,6 +48,24 @@ def test_detect_cli_on_drow_folder_matches_the_library(tmp_path):
         "laser_000000.png", "laser_000002.png", "laser_000004.png"]  # every 4th + annotated
 
 
+def test_plot_draws_every_annotated_scan_of_an_mcap_log_with_its_own_laser(tmp_path):
+    ckpt = save_checkpoint(tmp_path / "m.pt", random_net(3), DetectorConfig())
+    log = tmp_path / "ann.mcap"
+    empty = {c: np.zeros((0, 2)) for c in ("wheelchair", "walker", "person")}
+    with McapLogWriter(log) as w:
+        for s in _scans(7):
+            w.write_scan("/front", s)
+            w.write_scan("/back", s.replace(frame_id="back"))
+            if s.seq in (1, 3, 6):  # stamps a little off, as float seconds round-trip them
+                w.write_annotations(s.stamp + 3e-7, "laser", Annotations(s.seq, empty))
+            if s.seq == 5:  # another laser's annotation is not this one's
+                w.write_annotations(s.stamp, "back", Annotations(s.seq, empty))
+    assert main([str(log), "--topic", "/front", "--out", str(tmp_path / "d.jsonl"), "--model",
+                 str(ckpt), "--plot", str(tmp_path / "png"), "--plot-every", "100"]) == 0
+    assert sorted(p.name for p in (tmp_path / "png").iterdir()) == [
+        "laser_000000.png", "laser_000001.png", "laser_000003.png", "laser_000006.png"]
+
+
 def test_detect_cli_on_mcap_needs_a_topic_when_several(tmp_path, capsys):
     ckpt = save_checkpoint(tmp_path / "m.pt", random_net(3), DetectorConfig())
     log = tmp_path / "two.mcap"

@@ -152,6 +152,24 @@ def test_compare_refuses_what_it_cannot_replay(sim_log, tmp_path, capsys):
     assert sim_log.is_file()  # the input is left as it was
 
 
+def test_compare_refuses_a_log_none_of_whose_scans_reach_the_tracker(sim_log, tmp_path, capsys):
+    import yaml
+
+    from fusion.config import default_fusion_config_path
+
+    cfg = yaml.safe_load(default_fusion_config_path().read_text())
+    cfg["base_frame"] = "no_such_base"  # no laser has a mount: every scan is dropped
+    cfg["odometry"]["source"] = "stationary"
+    path = tmp_path / "fusion.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    out = tmp_path / "o"
+    assert main(["--data", str(sim_log), "--out", str(out), "--fusion-config", str(path),
+                 "--no-plots", "-q"]) == 2
+    err = capsys.readouterr().err
+    assert f"{sim_log}: none of the 120 scans could be tracked" in err and "no_mount" in err
+    assert not (out / "metrics.json").exists()  # no report of zeros
+
+
 def test_mot_frames_hold_laser_frame_positions_velocities_and_the_region():
     from drow_detect.data.region import Region
 

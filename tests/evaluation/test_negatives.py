@@ -82,3 +82,17 @@ def test_the_worst_false_positives_are_the_highest_scores_with_their_scan_points
     assert main(["negatives", "--data", str(log), "--model", str(tmp_path / "m.pt"), "--out",
                  str(tmp_path / "o"), "-q"]) == 0
     assert (tmp_path / "o" / "negatives_worst.png").stat().st_size > 10_000
+
+
+def test_a_topic_the_log_lacks_is_named_with_the_topics_it_has(tmp_path, capsys):
+    ckpt = save_checkpoint(tmp_path / "m.pt", random_net(3), DetectorConfig())
+    log = tmp_path / "empty.mcap"
+    with McapLogWriter(log) as w:
+        for s in _scans(3, 0):
+            w.write_scan("/left_scan", s)
+    for wrong in ("/scan", "left_scan"):  # another name; the leading slash left out
+        assert main(["negatives", "--data", str(log), "--model", str(ckpt), "--topics", wrong,
+                     "--out", str(tmp_path / "o"), "-q"]) == 2
+        err = capsys.readouterr().err
+        assert f"no LaserScan topic '{wrong}'" in err and "['/left_scan']" in err
+        assert "Traceback" not in err

@@ -128,7 +128,7 @@ def check_damaged_log(kind: str, data: st.DataObject) -> None:
         assert str(err).startswith(f"{path}: ")
         assert re.match(r"(truncated or corrupt after \d+ messages|no summary section|summary "
                         r"section fails its CRC|topic /scan: summary lists|no LaserScan topic "
-                        r"'/scan' in the part that could be read)",
+                        r"'/scan' in the part that could be read|empty file \(0 bytes\)|not an MCAP file)",
                         str(err)[len(str(path)) + 2:]), str(err)
         assert len(got) >= _scans_before(first)
     assert other in ("ok", "McapReadError")
