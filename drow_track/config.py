@@ -81,6 +81,13 @@ class LifecycleConfig(_Frozen):
     # (the detector's calibrated score is about the probability that the object is real); such a
     # track coasts, is published and occludes as any confirmed one. None: off.
     confirm_detection_score: float | None = Field(None, gt=0, le=1)
+    # Start-up: for warmup_s after the tracker's first scan, or after a step longer than
+    # warmup_gap_s (the scans stopped), a detection scored at least warmup_confirm_score
+    # confirms as confirm_detection_score does: every object then in view is new to the
+    # tracker, and the scans its score needs would leave a planner blind. None: off.
+    warmup_s: float | None = Field(0.5, gt=0)
+    warmup_gap_s: float = Field(1.0, gt=0)
+    warmup_confirm_score: float = Field(0.5, gt=0, le=1)
     score_cap: float = 12.0
     # Reported confidence only (not association or confirmation): each hit also adds
     # w * clip(logit(s) - logit(prior), +-clip) of its detection's score s, so tracks fed by

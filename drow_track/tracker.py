@@ -71,6 +71,7 @@ class Tracker:
         self._public: dict[int, int] = {}  # internal tid -> public id
         self._next_gid = 0
         self._shown: Leaves | None = None  # the reported leaves, made into Tracks on demand
+        self._warm_from: float | None = None  # the stamp the latest start-up began at
         self._tracks: dict[bool, list[Track]] = {True: [], False: []}
 
     # ------------------------------------------------------------------ the loop
@@ -105,6 +106,8 @@ class Tracker:
         if self._refuse(stamp, source):
             return self._select(include_tentative)
         dt = 0.0 if self.stamp is None else stamp - self.stamp
+        if self.stamp is None or dt > self.config.lifecycle.warmup_gap_s:
+            self._warm_from = stamp
         z, lik, gid, amp, llr, scores = self._measurements(detections)
         cfg = self.config
         self._age_out(stamp, dt)
@@ -257,7 +260,7 @@ class Tracker:
         self._next_tid += len(bd)
         born = births(z[bd], lik[bd], gid[bd], tids, stamp, self.motion, self.config, amp[bd],
                       scores[bd])
-        sure_at = self.config.lifecycle.confirm_detection_score
+        sure_at = self._sure_score(stamp)
         free = scores >= sure_at if sure_at is not None else None
         if free is not None and free.any():  # sure, away from every confirmed track: confirmed
             free[pairs.det[pred.confirmed[pairs.leaf]]] = False
@@ -276,6 +279,16 @@ class Tracker:
         first_lone = nk + nb0 + len(fast.birth_det)
         solo_rows = np.concatenate([nk0 + fast.solo, first_lone + np.arange(len(lone))])
         return Leaves.concat([kids, born]), Hyps(solo_rows.astype(np.int64), multi)
+
+    def _sure_score(self, stamp: float) -> float | None:
+        """The detector score that confirms at once now: `confirm_detection_score`, or within
+        `warmup_s` of the latest start-up `warmup_confirm_score` if lower (None: none does)."""
+        lc = self.config.lifecycle
+        sure = lc.confirm_detection_score
+        if lc.warmup_s is not None and self._warm_from is not None and \
+                stamp - self._warm_from <= lc.warmup_s:
+            sure = lc.warmup_confirm_score if sure is None else min(sure, lc.warmup_confirm_score)
+        return sure
 
     def _oversized(self, tid: np.ndarray, leaf_cl: np.ndarray, n_det: np.ndarray) -> np.ndarray:
         """Clusters to solve by one best assignment: too big for Murty, or beyond the step's budget.

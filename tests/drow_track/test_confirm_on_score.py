@@ -4,6 +4,7 @@ track at once (its birth included); weaker hits confirm by the LLR score as befo
 from drow_track.config import LifecycleConfig, TrackerConfig
 from drow_track.tracker import Tracker
 from drow_track.types import Detection, TrackStatus
+from tests.drow_track.helpers import steady
 
 PROBS = {"wheelchair": 0.1, "walker": 0.1, "person": 0.8}
 
@@ -19,12 +20,13 @@ def _scores_until_confirmed(cfg: TrackerConfig, scores: list[float]) -> int | No
 
 
 def _with(threshold: float | None) -> TrackerConfig:
-    return TrackerConfig(lifecycle=LifecycleConfig(confirm_detection_score=threshold))
+    return TrackerConfig(lifecycle=LifecycleConfig(confirm_detection_score=threshold,
+                                                   warmup_s=None))
 
 
 def test_off_by_default_and_then_the_llr_confirms_on_the_third_hit():
     assert TrackerConfig().lifecycle.confirm_detection_score is None  # config/tracker.yaml
-    assert _scores_until_confirmed(TrackerConfig(), [0.99] * 6) == 2
+    assert _scores_until_confirmed(steady(), [0.99] * 6) == 2  # past the start-up warm-up
 
 
 def test_a_sure_birth_is_confirmed_at_once_a_less_sure_one_is_not():

@@ -9,6 +9,7 @@ import pytest
 from drow_track.config import AssociationConfig, TrackerConfig
 from drow_track.tracker import Tracker
 from drow_track.types import Detection, TrackStatus
+from tests.drow_track.helpers import steady
 
 PROBS = {"wheelchair": 0.1, "walker": 0.1, "person": 0.8}
 
@@ -26,10 +27,10 @@ def test_weak_detections_confirm_later_or_never_and_strong_ones_sooner():
     """A detection at the same spot every scan gains about 6 per hit from geometry alone (the
     confirmation threshold): the score term has to be weighed against that."""
     every = AssociationConfig(min_detection_score=0.0)  # the score floor would hide them
-    off = TrackerConfig(association=every)
+    off = steady(TrackerConfig(association=every))  # past the start-up warm-up
     base = _first_confirmed(off, 0.2)
     assert base is not None and _first_confirmed(off, 0.95) == base  # the score plays no part
-    on = TrackerConfig(association=every.model_copy(update={"score_llr_weight": 4.0}))
+    on = steady(TrackerConfig(association=every.model_copy(update={"score_llr_weight": 4.0})))
     assert _first_confirmed(on, 0.95) < base  # 4 logit(0.95) = +11.8 per hit: sooner
     assert _first_confirmed(on, 0.2, scans=12) is None  # 4 logit(0.2) = -5.5 per hit: not soon
 

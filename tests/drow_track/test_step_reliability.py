@@ -10,6 +10,7 @@ from drow_track import lifecycle
 from drow_track.config import TrackerConfig, default_config_path, load_config
 from drow_track.tracker import Tracker
 from drow_track.types import Detection, TrackStatus
+from tests.drow_track.helpers import STEADY
 
 D = Detection(2.0, 0.0, 0.9, {"walker": 0.9})
 PERIOD = 1.0 / 13.0
@@ -17,7 +18,7 @@ PERIOD = 1.0 / 13.0
 
 def confirmed_tracker(scans: int = 20) -> tuple[Tracker, float]:
     """A tracker holding one mature confirmed track at D; returns it and the last stamp."""
-    tr = Tracker()
+    tr = Tracker(STEADY)
     t = 0.0
     for k in range(scans):
         t = k * PERIOD
@@ -29,14 +30,14 @@ def confirmed_tracker(scans: int = 20) -> tuple[Tracker, float]:
 # ------------------------------------------------------------------ item 1: repeated stamps
 def test_repeated_stamp_is_no_new_evidence(caplog):
     """Four copies of one scan at one stamp do not confirm a track; three are refused."""
-    tr = Tracker()
+    tr = Tracker(STEADY)
     with caplog.at_level(logging.WARNING):
         outs = [tr.step(1.0, [D], include_tentative=True) for _ in range(4)]
     assert tr.out_of_order == 3 and "out-of-order" in caplog.text
     assert all(len(o) == 1 and o[0].status is TrackStatus.TENTATIVE and o[0].hits == 1 for o in outs)
     assert tr.step(1.0, [D]) == [] and tr.out_of_order == 4
     # the same four scans at distinct stamps do confirm: the refusal is what keeps it tentative
-    fresh = Tracker()
+    fresh = Tracker(STEADY)
     assert [fresh.step(1.0 + k * PERIOD, [D]) for k in range(4)][-1]
 
 
@@ -55,7 +56,7 @@ def test_repeat_counted_like_a_stamp_going_back():
 
 def test_two_sources_may_share_a_stamp():
     """An equal stamp from another source is a second update at dt = 0; each source repeats are refused."""
-    tr = Tracker()
+    tr = Tracker(STEADY)
     for k in range(3):
         t = k * PERIOD
         a = tr.step(t, [D], source="laser_front")
@@ -73,7 +74,7 @@ def test_two_sources_may_share_a_stamp():
 
 def test_other_source_older_than_tracker_time_is_refused():
     """Time never goes back for prediction: a scan older than the latest of any source is refused."""
-    tr = Tracker()
+    tr = Tracker(STEADY)
     tr.step(1.0, [D], source="a")
     tr.step(1.1, [D], source="b")
     tr.step(1.05, [D], source="a")  # newer than a's last, older than the tracker's time
@@ -83,7 +84,7 @@ def test_other_source_older_than_tracker_time_is_refused():
 
 
 def test_positional_call_signature_unchanged():
-    tr = Tracker()
+    tr = Tracker(STEADY)
     out = tr.step(0.0, [D], True, (0.0, 0.0))
     assert len(out) == 1 and out[0].status is TrackStatus.TENTATIVE
 
@@ -130,7 +131,7 @@ def test_a_slower_laser_steady_scans_are_no_gap_but_its_lost_scans_are():
     """A 7.5-Hz laser with the 13-Hz default scan_period_s: once the tracker has measured the
     period (drow_track.periods), each steady 133-ms step is one scan (age +1), and a step of 3
     periods counts the 2 scans lost (the configured period alone books one per step)."""
-    period, tr, ages = 0.1333, Tracker(), []
+    period, tr, ages = 0.1333, Tracker(STEADY), []
     for k in range(20):
         (t,) = tr.step(k * period, [D]) or [None]
         ages.append(None if t is None else t.age)
@@ -142,11 +143,11 @@ def test_a_slower_laser_steady_scans_are_no_gap_but_its_lost_scans_are():
 
 def test_young_and_tentative_tracks_follow_elapsed_time():
     cfg = TrackerConfig().lifecycle
-    tr = Tracker()
+    tr = Tracker(STEADY)
     tr.step(0.0, [D])
     out = tr.step(cfg.coast_tentative_s + 0.01, [D], include_tentative=True)
     assert len(out) == 1 and out[0].hits == 1  # the tentative track did not bridge the gap
-    tr = Tracker()
+    tr = Tracker(STEADY)
     for k in range(6):
         young = tr.step(k * PERIOD, [D])
     assert young and young[0].hits < cfg.mature_hits
@@ -171,7 +172,7 @@ def test_tentative_track_survives_one_missed_scan_at_any_rate(hz):
     period = 1.0 / hz
     far = Detection(6.0, 3.0, 0.9, {"person": 0.9})
     seen = [True, True, True, False, True]  # steps 2-4: far's birth, its miss, its return
-    tr = Tracker()
+    tr = Tracker(STEADY)
     for k in range(2):  # D alone: two steps measure the laser's period
         tr.step(k * period, [D])
     for k, on in enumerate(seen[2:], start=2):
@@ -186,7 +187,7 @@ def test_a_young_confirmed_track_coasts_at_least_as_long_as_a_tentative_one(hz):
     """Below ~5 Hz the stretched tentative coast time passes coast_young_s (0.6 s); a young
     confirmed track missed once must not then be deleted where a tentative one would live."""
     period = 1.0 / hz
-    tr = Tracker()
+    tr = Tracker(STEADY)
     for k in range(5):  # confirmed, still young (5 hits < mature_hits)
         out = tr.step(k * period, [D])
     (young,) = out
@@ -214,7 +215,7 @@ def test_a_laser_that_stops_publishing_no_longer_sets_the_scan_period():
     """A 5-Hz laser beside a 13-Hz one sets the slowest period (and with it how long tentative
     tracks coast); once it has been silent for over a second (unplugged), the 13-Hz laser's
     period is the tracker's again, not the dead laser's."""
-    tr = Tracker()
+    tr = Tracker(STEADY)
     for k in range(6):
         tr.step(k * 0.2, [], source="slow")
         for j in range(1, 3):

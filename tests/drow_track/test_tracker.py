@@ -8,10 +8,11 @@ from evaluation.mot import mot_metrics
 from evaluation.scenarios import scenario
 from drow_track.tracker import Tracker
 from drow_track.types import Detection, TrackStatus
+from tests.drow_track.helpers import STEADY
 
 
 def run(sc, cfg=None):
-    tr = Tracker(cfg or TrackerConfig())
+    tr = Tracker(cfg or STEADY)
     return tr, [tr.step(t, d, sensor=(0.0, 0.0)) for t, d in zip(sc.stamps, sc.scans)]
 
 
@@ -21,7 +22,7 @@ def test_mht_fewer_id_switches_than_gnn(name):
     for seed in range(6):
         sc = scenario(name, seed=seed)
         mht += mot_metrics(sc, run(sc)[1])["num_switches"]
-        gnn += mot_metrics(sc, run(sc, TrackerConfig().gnn())[1])["num_switches"]
+        gnn += mot_metrics(sc, run(sc, STEADY.gnn())[1])["num_switches"]
     assert mht < gnn, (name, mht, gnn)
 
 
@@ -51,7 +52,7 @@ def test_stationary_object_confirmed_and_kept():
 
 
 def test_out_of_order_stamp_refused_and_counted(caplog):
-    tr = Tracker()
+    tr = Tracker(STEADY)
     for t in (0.0, 0.1, 0.2):
         tr.step(t, [Detection(1.0, 1.0)])
     before = tr.step(0.3, [Detection(1.0, 1.0)])
@@ -66,7 +67,7 @@ def test_out_of_order_stamp_refused_and_counted(caplog):
 
 
 def test_empty_scans_and_deletion_after_misses():
-    tr = Tracker()
+    tr = Tracker(STEADY)
     t = 0.0
     for _ in range(10):
         out = tr.step(t, [Detection(2.0, 0.0, 0.9, {"walker": 0.9})])
@@ -104,7 +105,7 @@ def test_track_fields():
 
 def test_cv_model_tracks_too():
     sc = scenario("crossing", seed=1)
-    cfg = TrackerConfig().model_copy(
+    cfg = STEADY.model_copy(
         update={"motion": TrackerConfig().motion.model_copy(update={"model": "cv"})})
     _, frames = run(sc, cfg)
     assert mot_metrics(sc, frames)["mota"] > 0.8
@@ -114,7 +115,7 @@ def test_nan_stamp_and_detection_rejected():
     with pytest.raises(ValueError, match="finite"):
         Detection(float("nan"), 0.0)
     with pytest.raises(ValueError, match="stamp"):
-        Tracker().step(float("nan"), [])
+        Tracker(STEADY).step(float("nan"), [])
 
 
 def test_public_ids_consecutive_in_confirmation_order():
@@ -122,7 +123,7 @@ def test_public_ids_consecutive_in_confirmation_order():
     from evaluation.scenarios import many_targets
 
     sc = many_targets(10, seed=1, clutter=20.0)
-    tr = Tracker()
+    tr = Tracker(STEADY)
     first_seen = []
     for t, d in zip(sc.stamps, sc.scans):
         everything = tr.step(t, d, include_tentative=True)
@@ -139,7 +140,7 @@ def test_public_ids_consecutive_in_confirmation_order():
 
 
 def test_tentative_id_replaced_at_confirmation():
-    tr = Tracker()
+    tr = Tracker(STEADY)
     ids = []
     for k in range(8):
         out = tr.step(0.08 * k, [Detection(2.0, 0.0)], include_tentative=True)
@@ -155,7 +156,7 @@ def test_mht_at_least_as_good_as_gnn_on_stop_and_go():
     tot = {"mht": np.zeros(3), "gnn": np.zeros(3)}
     for seed in range(10):
         sc = scenario("stop_and_go", seed=seed)
-        for label, cfg in (("mht", TrackerConfig()), ("gnn", TrackerConfig().gnn())):
+        for label, cfg in (("mht", STEADY), ("gnn", STEADY.gnn())):
             m = mot_metrics(sc, run(sc, cfg)[1])
             tot[label] += [m["num_switches"], m["mota"], m["idf1"]]
     (sw_m, mota_m, idf1_m), (sw_g, mota_g, idf1_g) = tot["mht"], tot["gnn"]
@@ -165,7 +166,7 @@ def test_mht_at_least_as_good_as_gnn_on_stop_and_go():
 
 
 def test_a_detection_class_without_probs_is_that_class_and_unknown_classes_are_refused():
-    tr = Tracker()
+    tr = Tracker(STEADY)
     for k in range(8):
         out = tr.step(0.08 * k, [Detection(2.0, 0.0, 0.9, cls="person")])
     assert len(out) == 1 and out[0].class_name == "person"
@@ -177,7 +178,7 @@ def test_a_detection_class_without_probs_is_that_class_and_unknown_classes_are_r
 
 
 def test_a_track_knows_when_it_was_last_seen():
-    tr = Tracker()
+    tr = Tracker(STEADY)
     for k in range(8):
         out = tr.step(0.1 * k, [Detection(2.0, 0.0, 0.9, {"person": 0.9})])
     assert out[0].last_seen == pytest.approx(0.7)

@@ -4,8 +4,10 @@ import json
 import math
 
 import pytest
+import yaml
 
 from drow_detect.detections_io import DetectionsFormatError
+from drow_track.config import default_config_path
 from drow_track.io_jsonl import read_tracks, write_jsonl
 from evaluation.scenarios import scenario
 from drow_track.types import Detection
@@ -66,7 +68,12 @@ def test_cli_end_to_end_with_plot(tmp_path, capsys):
     det = tmp_path / "d.jsonl"
     write_scenario(det, sc, pose=[0.0, 0.0, 0.0])
     out, png = tmp_path / "t.jsonl", tmp_path / "t.png"
-    assert main(["--detections", str(det), "--out", str(out), "--plot", str(png)]) == 0
+    steady = tmp_path / "steady.yaml"  # the scenario's clutter has no score (1.0), which the
+    cfg = yaml.safe_load(default_config_path().read_text())  # start-up warm-up would confirm
+    cfg["lifecycle"]["warmup_s"] = None
+    steady.write_text(yaml.safe_dump(cfg))
+    assert main(["--detections", str(det), "--out", str(out), "--plot", str(png), "--config",
+                 str(steady)]) == 0
     recs = read_tracks(out)
     assert len(recs) == len(sc.stamps)
     ids = {t["id"] for r in recs for t in r["tracks"]}
@@ -78,7 +85,8 @@ def test_cli_end_to_end_with_plot(tmp_path, capsys):
     assert t["status"] in ("confirmed", "coasting") and t["class"] in CLASSES
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     tent = tmp_path / "t2.jsonl"
-    assert main(["--detections", str(det), "--out", str(tent), "--include-tentative"]) == 0
+    assert main(["--detections", str(det), "--out", str(tent), "--include-tentative",
+                 "--config", str(steady)]) == 0
     n_all = sum(len(r["tracks"]) for r in read_tracks(tent))
     assert n_all > sum(len(r["tracks"]) for r in recs)
     assert any(t["status"] == "tentative" for r in read_tracks(tent) for t in r["tracks"])

@@ -40,16 +40,22 @@ def _check_tracks(clouds: list[dict], node_err: str) -> None:
     stamps = [c["stamp"] for c in clouds]
     assert stamps == sorted(stamps)
     # stable ids: a track keeps its id from cloud to cloud, moving little between (drow-run
-    # gives the same tracks offline, whose largest step on this log is 1.23 m)
+    # gives the same tracks offline, whose largest step on this log is 1.23 m); a busy machine
+    # loses scans (best-effort QoS), so two clouds far apart in time allow 2 m/s more (faster
+    # than anyone in the simulator) for the time beyond 0.2 s: an id given to another object
+    # metres away still fails
     last: dict[int, tuple[float, float]] = {}
+    last_stamp = None
     kept = 0
     for c in clouds:
         now = {t["id"]: (t["x"], t["y"]) for t in c["tracks"] if t["id"] >= 0}
+        allowed = 1.5 + 2.0 * max(0.0, c["stamp"] - (last_stamp or c["stamp"]) - 0.2)
         for tid, (x, y) in now.items():
             if tid in last:
-                assert math.dist(last[tid], (x, y)) < 1.5, f"track {tid} jumped"
+                step = math.dist(last[tid], (x, y))
+                assert step < allowed, f"track {tid} jumped {step:.2f} m (allowed {allowed:.2f})"
                 kept += 1
-        last = now
+        last, last_stamp = now, c["stamp"]
     assert kept >= 100, f"only {kept} id continuations"
     assert max(len(c["tracks"]) for c in clouds) >= 2
 
