@@ -124,7 +124,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         scans = iter_detections(args.detections, cfg.classes.names, args.drop_unknown_classes,
                                 args.assume_fixed_frame)
         tracker = Tracker(cfg)
-        records, kept = [], []
+        picture = None
+        if plot is not None:
+            from fusion.plot import RunPicture
+
+            picture = RunPicture(map_label="detections")
         confirmed: set[int] = set()  # public ids (tentative ones are negative)
         with atomic_output(out, inputs) as f:
             for scan in tqdm(scans, desc="tracking", unit="scan", mininterval=1.0,
@@ -136,17 +140,16 @@ def main(argv: Sequence[str] | None = None) -> int:
                 rec = track_record(scan.seq, scan.stamp, tracks)
                 write_jsonl(f, rec)
                 n += 1
-                if plot is not None:
-                    records.append(rec)
-                    kept.append(scan)
+                if picture is not None:
+                    picture.add_points(np.array([(d.x, d.y) for d in scan.detections]))
+                    picture.add_tracks(tracks)
         if tracker.out_of_order:
             print(f"drow-track: refused {tracker.out_of_order} scans that were out of order or "
                   f"repeated a stamp of their frame (their lines repeat the previous tracks)",
                   file=sys.stderr)
-        if plot is not None:
-            from drow_track.plot import plot_tracks
-
-            plot_tracks(records, plot, kept)
+        if picture is not None:
+            picture.draw(plot, f"{Path(args.detections).name}: {len(picture.paths)} tracks; "
+                               f"arrows: 1 s of motion")
     except ValueError as exc:  # ConfigError, DetectionsFormatError, OutputError and bad values
         partial = f"; the output is partial: {n} scans written to {args.out}" if n else ""
         print(f"drow-track: error: {exc}{partial}", file=sys.stderr)
