@@ -36,7 +36,7 @@ lifecycle:
   confirm_n: 4                  # N of M-of-N confirmation
   confirm_detection_score: null # a hit by a detection scored at least this confirms the track at once, its birth too, unless a confirmed track gates it (null: off; 0.95 measured: real Leigh 7 tracked AP +0.007, but ID switches 99 -> 113 on simulated seeds 11-14; a Detection without a score has 1.0)
   warmup_s: 0.5                 # start-up: this long (s) after the first scan or a step longer than warmup_gap_s, a detection scored >= warmup_confirm_score confirms at once as above (null: off; measured: README)
-  warmup_gap_s: 1.0             # a step this long (s) restarts the warm-up (the scans had stopped: every track is stale)
+  warmup_gap_s: 1.0             # a step longer than this (s) restarts the warm-up (the scans had stopped; a surviving confirmed track still gates its object)
   warmup_confirm_score: 0.5
   score_cap: 12.0               # existence evidence E <= score_cap (the LLR and the scores' log-odds added), capped so that coasting lowers it quickly
   score_evidence_weight: 1.0    # reported confidence only: each hit also adds w * clip(logit(score) - logit(prior), +-clip) of its detection's score (0: off)

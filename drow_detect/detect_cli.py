@@ -51,12 +51,13 @@ def _annotation_finder(log: McapLog):
 
     def find(scan: Scan) -> Annotations | None:
         got = index.get(scan.frame_id)
-        if got is None or not len(got[0]):
+        if got is None:
             return None
-        t = rc.stamp_to_ns(scan.stamp)
-        i = int(np.clip(np.searchsorted(got[0], t), 1, len(got[0])) - 1)
-        j = min((i, i + 1), key=lambda k: abs(int(got[0][k]) - t) if k < len(got[0]) else tol + 1)
-        return got[1][j] if abs(int(got[0][j]) - t) <= tol else None
+        stamps, t = got[0], rc.stamp_to_ns(scan.stamp)
+        i = int(np.searchsorted(stamps, t))  # stamps[i - 1] < t <= stamps[i]
+        near = [k for k in (i - 1, i) if 0 <= k < len(stamps)]
+        j = min(near, key=lambda k: abs(int(stamps[k]) - t))
+        return got[1][j] if abs(int(stamps[j]) - t) <= tol else None
 
     return find
 

@@ -83,8 +83,9 @@ class LifecycleConfig(_Frozen):
     confirm_detection_score: float | None = Field(None, gt=0, le=1)
     # Start-up: for warmup_s after the tracker's first scan, or after a step longer than
     # warmup_gap_s (the scans stopped), a detection scored at least warmup_confirm_score
-    # confirms as confirm_detection_score does: every object then in view is new to the
-    # tracker, and the scans its score needs would leave a planner blind. None: off.
+    # confirms as confirm_detection_score does (not beside a confirmed track, such as a mature
+    # one that coasted through the gap): every object then in view is new to the tracker, and
+    # the scans its score needs would leave a planner blind. None: off.
     warmup_s: float | None = Field(0.5, gt=0)
     warmup_gap_s: float = Field(1.0, gt=0)
     warmup_confirm_score: float = Field(0.5, gt=0, le=1)

@@ -37,15 +37,16 @@ class RunPicture:
     withheld: list[tuple[float, float]] = field(default_factory=list)
     max_withheld: int = 50_000
     _n: dict[str, int] = field(default_factory=dict)
+    _map_points: int = 0
 
     def add(self, r: StepResult) -> None:
         k = self._n.get(r.topic, 0)
         self._n[r.topic] = k + 1
-        if k % self.map_every == 0 and sum(len(m) for m in self.map_xy) < self.max_map_points:
+        if k % self.map_every == 0 and self._map_points < self.max_map_points:
             pts = r.scan.points()
             c, s = np.cos(r.laser_pose[2]), np.sin(r.laser_pose[2])
-            self.map_xy.append(np.stack([r.laser_pose[0] + c * pts[:, 0] - s * pts[:, 1],
-                                         r.laser_pose[1] + s * pts[:, 0] + c * pts[:, 1]], 1))
+            self.add_points(np.stack([r.laser_pose[0] + c * pts[:, 0] - s * pts[:, 1],
+                                      r.laser_pose[1] + s * pts[:, 0] + c * pts[:, 1]], 1))
         if len(self.withheld) < self.max_withheld:
             self.withheld += [(d.x, d.y) for d in r.withheld]
         self.add_tracks(r.tracks)
@@ -58,8 +59,9 @@ class RunPicture:
 
     def add_points(self, xy: np.ndarray) -> None:
         """Points (odom, (n, 2)) for the map: drow-track's detections, where it has no scans."""
-        if sum(len(m) for m in self.map_xy) < self.max_map_points and len(xy):
+        if self._map_points < self.max_map_points and len(xy):
             self.map_xy.append(np.asarray(xy, dtype=float).reshape(-1, 2))
+            self._map_points += len(self.map_xy[-1])
 
     def draw(self, path: str | Path, title: str = "") -> None:
         fig, ax = plt.subplots(figsize=(8, 8))

@@ -404,7 +404,8 @@ def test_mcap_flipped_bytes(mcap_log):
         f"before its end")) == list(range(N_SCANS))
     # the leading magic: refused when the log is opened
     bad.write_bytes(_flip(data, 0, xor=0x01))
-    assert _scans_then(bad, _not_mcap(bad, b"\x88MCAP0\r\n")) == []
+    with pytest.raises(McapReadError, match=_not_mcap(bad, b"\x88MCAP0\r\n")):
+        McapLog(bad)
 
 
 def _not_mcap(path, head):
@@ -418,14 +419,27 @@ def test_mcap_empty(tmp_path):
     assert _scans_then(path, _exact(f"{path}: empty file (0 bytes), not an MCAP log")) == []
 
 
-@pytest.mark.parametrize("garbage, magic", [
-    (PNG, "(137, 80, 78, 71, 13, 10, 26, 10)"),
-    (bytes(range(256)) * 4, "(0, 1, 2, 3, 4, 5, 6, 7)"),
+@pytest.mark.parametrize("garbage, head", [
+    (PNG, b"\x89PNG\r\n\x1a\n"),  # its first byte is the magic's: the rest is not
+    (bytes(range(256)) * 4, bytes(range(8))),
 ])
-def test_mcap_binary_garbage(tmp_path, garbage, magic):
+def test_mcap_binary_garbage(tmp_path, garbage, head):
     path = tmp_path / "garbage.mcap"
     path.write_bytes(garbage)
-    assert _scans_then(path, _not_mcap(path, garbage[:8])) == []
+    with pytest.raises(McapReadError, match=_not_mcap(path, head)):
+        McapLog(path)  # refused when opened, before any read
+
+
+def test_mcap_cut_inside_a_chunk_names_the_cut_not_a_footer_read_from_chunk_bytes(
+        mcap_log, caplog):
+    path, data, chunks = mcap_log
+    start, end, _ = chunks[4]
+    cut = path.with_name("cut_chunk.mcap")
+    cut.write_bytes(data[:start + (end - start) // 2])
+    with caplog.at_level(logging.WARNING, logger="drow_detect.data.mcap_io"):
+        McapLog(cut)
+    assert "does not end with the MCAP magic: truncated" in caplog.text
+    assert "record has length" not in caplog.text and "no readable summary" not in caplog.text
 
 
 def test_mcap_wrong_files(tmp_path):

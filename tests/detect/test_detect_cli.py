@@ -64,6 +64,16 @@ def test_plot_draws_every_annotated_scan_of_an_mcap_log_with_its_own_laser(tmp_p
                  str(ckpt), "--plot", str(tmp_path / "png"), "--plot-every", "100"]) == 0
     assert sorted(p.name for p in (tmp_path / "png").iterdir()) == [
         "laser_000000.png", "laser_000001.png", "laser_000003.png", "laser_000006.png"]
+    one = tmp_path / "one.mcap"  # one annotation: scans before and after it look it up too
+    with McapLogWriter(one) as w:
+        for s in _scans(7):
+            w.write_scan("/front", s)
+            if s.seq == 3:
+                w.write_annotations(s.stamp, "laser", Annotations(s.seq, empty))
+    assert main([str(one), "--out", str(tmp_path / "d1.jsonl"), "--model", str(ckpt), "--plot",
+                 str(tmp_path / "png1"), "--plot-every", "100"]) == 0
+    assert sorted(p.name for p in (tmp_path / "png1").iterdir()) == [
+        "laser_000000.png", "laser_000003.png"]
 
 
 def test_detect_cli_on_mcap_needs_a_topic_when_several(tmp_path, capsys):

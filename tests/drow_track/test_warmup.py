@@ -52,6 +52,20 @@ def test_the_warm_up_ends_after_warmup_s_and_starts_again_after_a_gap():
     assert _first_confirmed(short, 10 * T + 1.5, -3.0, 0.9) == 2  # 1.5 s is no gap under 2 s
 
 
+def test_someone_first_seen_later_in_the_warm_up_confirms_at_once_up_to_its_end():
+    trk = Tracker(_cfg())
+    for k in range(4):  # 0.23 s of one person at (2, 0)
+        trk.step(k * T, [Detection(2.0, 0.0, 0.9, dict(PROBS))])
+    assert _first_confirmed(trk, 4 * T, -3.0, 0.9) == 0  # a second person at 0.31 s
+    at_end = Tracker(_cfg(warmup_s=0.5))
+    at_end.step(0.0, [])
+    assert _first_confirmed(at_end, 0.5, 4.0, 0.9) == 0  # 0.5 s after the start: still in it
+    after = Tracker(_cfg(warmup_s=0.5))
+    after.step(0.0, [])
+    after.step(0.3, [])  # no gap: the start-up is still the one at 0
+    assert _first_confirmed(after, 0.5 + 1e-3, 4.0, 0.9) == 2  # just after it: the LLR
+
+
 def test_a_sure_detection_beside_a_confirmed_track_in_the_warm_up_confirms_no_second_track():
     trk = Tracker(_cfg())
     (t,) = trk.step(0.0, [Detection(2.0, 0.0, 0.9, dict(PROBS))])
