@@ -24,9 +24,7 @@ from drow_detect.cli_options import (add_temporal_arguments, apply_temporal_argu
 from drow_detect.config import DetectorConfig
 from drow_detect.data.drow_dataset import CSV_SUFFIX, read_recording, read_split
 from drow_detect.data.ground_truth import Annotations
-from drow_detect.data import ros_convert as rc
-from drow_detect.data.mcap_io import McapLog
-from drow_detect.data.sources import STAMP_TOLERANCE_S, scan_streams, stream_inputs
+from drow_detect.data.sources import scan_streams, stream_inputs
 from drow_detect.detections_io import ScanDetections, dumps_line
 from drow_detect.detector import Detector
 from drow_detect.outputs import (atomic_output, check_output_file, check_output_folder, one_line,
@@ -37,29 +35,6 @@ from drow_detect.scan import Scan
 
 ScanItem = tuple[Scan, "Annotations | None", "np.ndarray | None", "Pose | None"]
 """A scan, its annotations, a temporal model's input ranges, its odometry (base) pose."""
-
-
-def _annotation_finder(log: McapLog):
-    """scan -> the log's annotations of that scan (same laser frame, stamp within
-    STAMP_TOLERANCE_S: stamps round-trip through float seconds), or None."""
-    by_frame: dict[str, list[tuple[int, Annotations]]] = {}
-    for stamp, frame, ann in log.annotations():
-        by_frame.setdefault(frame, []).append((rc.stamp_to_ns(stamp), ann))
-    index = {f: (np.array(sorted(t for t, _ in v), dtype=np.int64),
-                 [a for _, a in sorted(v, key=lambda p: p[0])]) for f, v in by_frame.items()}
-    tol = int(STAMP_TOLERANCE_S * 1e9)
-
-    def find(scan: Scan) -> Annotations | None:
-        got = index.get(scan.frame_id)
-        if got is None:
-            return None
-        stamps, t = got[0], rc.stamp_to_ns(scan.stamp)
-        i = int(np.searchsorted(stamps, t))  # stamps[i - 1] < t <= stamps[i]
-        near = [k for k in (i - 1, i) if 0 <= k < len(stamps)]
-        j = min(near, key=lambda k: abs(int(stamps[k]) - t))
-        return got[1][j] if abs(int(stamps[j]) - t) <= tol else None
-
-    return find
 
 
 def iter_scans(path: Path, topic: str | None, config: DetectorConfig | None = None,
@@ -86,11 +61,10 @@ def iter_scans(path: Path, topic: str | None, config: DetectorConfig | None = No
             for scan, pose, ann in stream:
                 yield scan, ann, None, pose
         return
-    if path.suffix == ".mcap":
-        log = McapLog(path)
-        find = _annotation_finder(log)
-        for scan in log.scans(topic):  # with the annotations of this laser's scans (--plot)
-            yield scan, find(scan), None, None
+    if path.suffix == ".mcap":  # with the annotations of this laser's scans (--plot draws them)
+        for stream in scan_streams(path, False, topic):
+            for scan, _, ann in stream:
+                yield scan, ann, None, None
         return
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such file or folder")

@@ -103,30 +103,57 @@ def _mcap_annotated_scans(log: McapLog, scan_topic: str | None
             yield scan, ann
 
 
+class _AnnotationJoin:
+    """A log's annotations joined to its scans: same laser frame, stamp within
+    STAMP_TOLERANCE_S (stamps round-trip through float seconds), each annotation used once. The
+    frame keeps one laser's annotations off another laser's scans taken at the same time."""
+
+    def __init__(self, anns: Iterable[tuple[float, str, Annotations]]) -> None:
+        by_frame: dict[str, list[tuple[int, Annotations]]] = {}
+        for stamp, frame, ann in anns:
+            by_frame.setdefault(frame, []).append((rc.stamp_to_ns(stamp), ann))
+        self._index = {}
+        for frame, rows in by_frame.items():
+            rows.sort(key=lambda r: r[0])
+            self._index[frame] = (np.array([t for t, _ in rows], dtype=np.int64),
+                                  [a for _, a in rows], np.zeros(len(rows), dtype=bool))
+        self._frames: set[str] = set()  # the frames of the scans looked up
+
+    def find(self, scan: Scan) -> Annotations | None:
+        """The annotations of `scan` (seq: the scan's where it has one), or None."""
+        self._frames.add(scan.frame_id)
+        got = self._index.get(scan.frame_id)
+        if got is None:
+            return None
+        stamps, anns, used = got
+        t, tol = rc.stamp_to_ns(scan.stamp), int(STAMP_TOLERANCE_S * 1e9)
+        i = int(np.searchsorted(stamps, t))  # stamps[i - 1] < t <= stamps[i]
+        for j in sorted((k for k in (i - 1, i) if 0 <= k < len(stamps)),
+                        key=lambda k: abs(int(stamps[k]) - t)):
+            if abs(int(stamps[j]) - t) <= tol and not used[j]:
+                used[j] = True
+                return Annotations(scan.seq if scan.seq is not None else anns[j].seq,
+                                   anns[j].centres)
+        return None
+
+    def unmatched(self) -> int:
+        """Annotations of the scans' laser frames that no scan took (another laser's frame is
+        that laser's business)."""
+        return sum(int((~self._index[f][2]).sum()) for f in self._frames if f in self._index)
+
+
 def _mcap_stream(log: McapLog, scan_topic: str | None, odometry: OdometryTrack | None,
                  require_annotations: bool = False) -> Iterator[StreamItem]:
-    """Every scan of the topic with its odometry pose and (joined by stamp) annotations."""
+    """Every scan of the topic with its odometry pose and (joined by laser frame and stamp)
+    annotations."""
     anns = list(log.annotations())
     if not anns and require_annotations:
         raise ValueError(f"{log.path}: no /ground_truth/annotations/<class> topics")
-    stamps = np.array([rc.stamp_to_ns(s) for s, _, _ in anns], dtype=np.int64)
-    order = np.argsort(stamps)
-    stamps = stamps[order]
-    tol = int(STAMP_TOLERANCE_S * 1e9)
-    used = np.zeros(len(anns), dtype=bool)
+    join = _AnnotationJoin(anns)
     for scan in log.scans(scan_topic):
-        t = rc.stamp_to_ns(scan.stamp)
-        i = int(np.searchsorted(stamps, t))
-        found = None
-        for j in (i - 1, i):
-            if 0 <= j < len(stamps) and abs(int(stamps[j]) - t) <= tol and not used[j]:
-                used[j] = True
-                ann = anns[order[j]][2]
-                found = Annotations(scan.seq if scan.seq is not None else ann.seq, ann.centres)
-                break
-        yield scan, (odometry.at(scan.stamp) if odometry is not None else None), found
-    if not used.all():
-        raise ValueError(f"{log.path}: {int((~used).sum())} annotated stamps match no scan "
+        yield scan, (odometry.at(scan.stamp) if odometry is not None else None), join.find(scan)
+    if join.unmatched():
+        raise ValueError(f"{log.path}: {join.unmatched()} annotated stamps match no scan "
                          f"on topic {scan_topic or log.scan_topics()}")
 
 

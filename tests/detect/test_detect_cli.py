@@ -64,6 +64,11 @@ def test_plot_draws_every_annotated_scan_of_an_mcap_log_with_its_own_laser(tmp_p
                  str(ckpt), "--plot", str(tmp_path / "png"), "--plot-every", "100"]) == 0
     assert sorted(p.name for p in (tmp_path / "png").iterdir()) == [
         "laser_000000.png", "laser_000001.png", "laser_000003.png", "laser_000006.png"]
+    # the back laser's scans share the front's stamps: only their own frame's annotation joins
+    assert main([str(log), "--topic", "/back", "--out", str(tmp_path / "b.jsonl"), "--model",
+                 str(ckpt), "--plot", str(tmp_path / "pngb"), "--plot-every", "100"]) == 0
+    assert sorted(p.name for p in (tmp_path / "pngb").iterdir()) == [
+        "back_000000.png", "back_000005.png"]
     one = tmp_path / "one.mcap"  # one annotation: scans before and after it look it up too
     with McapLogWriter(one) as w:
         for s in _scans(7):
