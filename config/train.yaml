@@ -34,3 +34,7 @@ real:                             # real recordings of a standing robot in the m
   static_tolerance_m: 0.08        # a reading within this (+ 1 % of the range) of its beam's median is static structure
   static_clear_m: 0.6             # a static beam is background only if no moving return lies within this distance
   min_static_share: 0.5           # a beam must read its median in this share of scans to have a trusted background
+distill:                          # learning without forgetting: the simulated windows keep a teacher's class probabilities
+  teacher: null                   # checkpoint to distil from (e.g. init_weights); null: off
+  weight: 1.0                     # weight of T^2 KL(teacher || student) on the simulated windows against the class NLL
+  temperature: 2.0                # softmax temperature of teacher and student

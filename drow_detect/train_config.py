@@ -70,6 +70,20 @@ class RealDataConfig(FrozenConfig):
         return self
 
 
+class DistillConfig(FrozenConfig):
+    """Keep a teacher's answers on the simulated windows while fine-tuning on real ones
+    (learning without forgetting): the fine-tuned model should not unlearn the simulator."""
+
+    teacher: str | None = None
+    """Checkpoint whose class probabilities the simulated windows of every batch are pulled
+    towards (e.g. the model `init_weights` starts from); None: off."""
+    weight: float = Field(1.0, ge=0)
+    """Weight of the distillation term (T^2 KL(teacher || student)) against the class NLL."""
+    temperature: float = Field(2.0, gt=0)
+    """Softmax temperature T of both sides (> 1 softens them, so the teacher's ranking of the
+    unlikely classes counts too)."""
+
+
 class TrainConfig(FrozenConfig):
     """What to train on and how: data, batches, augmentation, budget, checkpoints."""
 
@@ -105,6 +119,7 @@ class TrainConfig(FrozenConfig):
     """Start from this checkpoint's weights (fine-tuning; its network must match
     `detector_config`'s); None: the paper's initialisation."""
     real: RealDataConfig = RealDataConfig()
+    distill: DistillConfig = DistillConfig()
 
 
 def default_train_config_path() -> Path:

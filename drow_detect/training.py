@@ -5,6 +5,8 @@ the RMSE of the offsets, counted only for windows near an object. Batches are sa
 fixed share comes from object windows; windows are flipped left-right at random (dx negated) and
 offset targets get small multiplicative noise. Each epoch ends with a validation pass and
 checkpoints (`last.pt`, `best.pt` by validation loss); `train_state.pt` allows resuming.
+Fine-tuning on real windows may also keep a teacher's class probabilities on the simulated windows
+of each batch (`distill`: learning without forgetting, Li and Hoiem 2016).
 """
 
 from __future__ import annotations
@@ -112,6 +114,17 @@ def drow_loss(out: torch.Tensor, labels: torch.Tensor, offsets: torch.Tensor, n_
     return nll + offset_weight * rmse, nll, rmse
 
 
+def distillation_loss(student: torch.Tensor, teacher: torch.Tensor, n_classes: int,
+                      temperature: float) -> torch.Tensor:
+    """T^2 KL(teacher || student) of the class softmaxes at temperature T, mean over windows
+    (Hinton et al.'s scaling keeps its gradients the size of the NLL's at any T)."""
+    s_logits, _ = split_outputs(student, n_classes)
+    t_logits, _ = split_outputs(teacher, n_classes)
+    log_s = F.log_softmax(s_logits / temperature, dim=1)
+    log_t = F.log_softmax(t_logits / temperature, dim=1)
+    return temperature ** 2 * F.kl_div(log_s, log_t, reduction="batchmean", log_target=True)
+
+
 def make_optimiser(model: torch.nn.Module, cfg: TrainConfig) -> torch.optim.Optimizer:
     o = cfg.optimiser
     if o.name == "adadelta":
@@ -188,6 +201,13 @@ class BatchSampler:
             raise ValueError(f"hard-negative weights must be {self.real_bg.shape} finite "
                              f"values >= 0, got {w.shape}")
         self.hard_p = w / w.sum() if w.sum() > 0 else None
+
+    @property
+    def n_from_train_data(self) -> int:
+        """How many windows of each batch come from `train_data` (the first ones; then real)."""
+        n_fg = int(round(self.cfg.batch_size * self.cfg.object_fraction))
+        return (self._counts(n_fg, self.real_fg)[0]
+                + self._counts(self.cfg.batch_size - n_fg, self.real_bg)[0])
 
     def _counts(self, n: int, pool: np.ndarray) -> tuple[int, int]:
         """(from train_data, from real) of n draws."""
@@ -299,17 +319,31 @@ def _real_sets(cfg: TrainConfig, det_cfg: DetectorConfig, progress: bool
     return out[0], out[1]
 
 
-def _load_init_weights(model: torch.nn.Module, path: str, det_cfg: DetectorConfig) -> None:
-    """Load a checkpoint's weights into `model` (fine-tuning); refuses another class set or net."""
+def _load_init_weights(model: torch.nn.Module, path: str, det_cfg: DetectorConfig,
+                       what: str = "init_weights") -> None:
+    """Load a checkpoint's weights into `model` (fine-tuning, a teacher); refuses another class
+    set or network."""
     state, stored = load_checkpoint(path, det_cfg.classes)
     if stored.network != det_cfg.network or stored.cutout != det_cfg.cutout or (
             stored.temporal.scans != det_cfg.temporal.scans):
-        raise ValueError(f"{path}: init_weights were trained with another cutout, network or "
+        raise ValueError(f"{path}: {what} were trained with another cutout, network or "
                          f"temporal input than detector_config asks for")
     try:
         model.load_state_dict(state)
     except RuntimeError as exc:
-        raise ValueError(f"{path}: init_weights do not fit the network: {exc}") from None
+        raise ValueError(f"{path}: {what} do not fit the network: {exc}") from None
+
+
+def _teacher(cfg: TrainConfig, det_cfg: DetectorConfig) -> torch.nn.Module | None:
+    """The frozen network of `cfg.distill.teacher` in eval mode (None: no distillation)."""
+    if cfg.distill.teacher is None:
+        return None
+    teacher = build_network(det_cfg)
+    _load_init_weights(teacher, cfg.distill.teacher, det_cfg, "distill.teacher")
+    teacher.eval()
+    for p in teacher.parameters():
+        p.requires_grad_(False)
+    return teacher
 
 
 def train(cfg: TrainConfig, out_dir: str | Path, resume: bool = False, progress: bool = True,
@@ -339,6 +373,7 @@ def train(cfg: TrainConfig, out_dir: str | Path, resume: bool = False, progress:
     model = build_network(det_cfg)
     if cfg.init_weights is not None:
         _load_init_weights(model, cfg.init_weights, det_cfg)
+    teacher = _teacher(cfg, det_cfg)
     optimiser = make_optimiser(model, cfg)
     history: list[dict] = []
     start_epoch = 0
@@ -369,7 +404,7 @@ def train(cfg: TrainConfig, out_dir: str | Path, resume: bool = False, progress:
                      len(p_obj), int((p_obj > 0.5).sum()))
         model.train()
         t0 = time.perf_counter()
-        sums = np.zeros(3)
+        sums = np.zeros(4)
         bar = tqdm(range(cfg.batches_per_epoch), desc=f"epoch {epoch + 1}/{cfg.epochs}",
                    unit="batch", disable=not progress, leave=False)
         for b in bar:
@@ -377,14 +412,23 @@ def train(cfg: TrainConfig, out_dir: str | Path, resume: bool = False, progress:
             for group in optimiser.param_groups:
                 group["lr"] = lr
             win, lab, off = sampler.sample()
-            loss, nll, rmse = drow_loss(model(win), lab, off, n_classes, cfg.offset_weight)
+            out = model(win)
+            loss, nll, rmse = drow_loss(out, lab, off, n_classes, cfg.offset_weight)
+            kd = torch.zeros(())
+            if teacher is not None:
+                n_sim = sampler.n_from_train_data
+                with torch.no_grad():
+                    t_out = teacher(win[:n_sim])
+                kd = distillation_loss(out[:n_sim], t_out, n_classes, cfg.distill.temperature)
+                loss = loss + cfg.distill.weight * kd
             optimiser.zero_grad(set_to_none=True)
             loss.backward()
             optimiser.step()
-            terms = [float(t.detach()) for t in (loss, nll, rmse)]
+            terms = [float(t.detach()) for t in (loss, nll, rmse, kd)]
             sums += terms
             bar.set_postfix(loss=f"{terms[0]:.3f}")
-        train_terms = dict(zip(("loss", "nll", "rmse"), (sums / cfg.batches_per_epoch).tolist()))
+        train_terms = dict(zip(("loss", "nll", "rmse", "distill"),
+                               (sums / cfg.batches_per_epoch).tolist()))
         val = evaluate_windows(model, val_set, n_classes, cfg.offset_weight, val_idx)
         entry = {"epoch": epoch + 1, "lr": lr, "train": train_terms, "val": val,
                  "seconds": time.perf_counter() - t0}

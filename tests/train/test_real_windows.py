@@ -225,6 +225,20 @@ def test_fragments_keep_the_centre_and_read_far_elsewhere():
     assert kept.min() >= 3                                # at least the centre run of 3
 
 
+def test_sampler_puts_the_train_data_windows_first():
+    from drow_detect.train_config import RealDataConfig, TrainConfig
+    from drow_detect.training import BatchSampler
+    cfg = TrainConfig(batch_size=1000, object_fraction=0.3, flip=True, target_noise=0.0,
+                      real=RealDataConfig(share=0.2, hard_negative_share=0.0))
+    sampler = BatchSampler(_set(0.1, 50, 500), cfg, np.random.default_rng(0), _set(0.9, 20, 400))
+    win = sampler.sample()[0].numpy()
+    n = sampler.n_from_train_data
+    assert n == 1000 - (60 + 140)                          # a fifth of 300 objects and 700 others
+    assert (win[:n, 24] == np.float32(0.1)).all() and (win[n:, 24] == np.float32(0.9)).all()
+    alone = BatchSampler(_set(0.1, 50, 500), cfg, np.random.default_rng(0))
+    assert alone.n_from_train_data == 1000
+
+
 def test_sampler_fragments_only_real_background():
     from drow_detect.train_config import RealDataConfig, TrainConfig
     from drow_detect.training import BatchSampler

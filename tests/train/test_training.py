@@ -184,3 +184,67 @@ def test_float16_windows_round_within_their_precision_and_train(tiny_data):
     history = train(_tiny_cfg(tiny_data, window_dtype="float16", epochs=2), tiny_data / "h",
                     progress=False)
     assert history[-1]["val"]["loss"] < math.log(4)
+
+
+def test_distillation_loss_is_the_scaled_kl_of_the_tempered_softmaxes():
+    from drow_detect.training import distillation_loss
+    student = torch.tensor([[0.0, 1.0, -1.0, 2.0, 0.3, 0.4], [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]])
+    teacher = torch.tensor([[1.0, 0.0, 0.5, 0.0, 9.0, 9.0], [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]])
+    t = 2.0
+
+    def softmax(z):
+        e = np.exp(z / t)
+        return e / e.sum()
+    p_s = [softmax(np.array(r[:4], float)) for r in student.tolist()]
+    p_t = [softmax(np.array(r[:4], float)) for r in teacher.tolist()]
+    # by hand: the mean over windows of sum p_t log(p_t / p_s), times T^2; offsets never count
+    want = t * t * np.mean([np.sum(a * np.log(a / b)) for a, b in zip(p_t, p_s)])
+    got = distillation_loss(student, teacher, 3, t)
+    assert got.item() == pytest.approx(want, rel=1e-5)
+    assert distillation_loss(teacher, teacher, 3, t).item() == pytest.approx(0.0, abs=1e-7)
+
+
+def _mean_kl(a, b, windows):
+    from drow_detect.training import distillation_loss
+    a.eval(), b.eval()
+    with torch.no_grad():
+        x = torch.from_numpy(windows.astype(np.float32))
+        return distillation_loss(b(x), a(x), 3, 1.0).item()
+
+
+def test_distillation_keeps_the_student_near_its_teacher(tiny_data):
+    from drow_detect.network import build_network
+    from drow_detect.train_config import DistillConfig, OptimiserConfig
+    torch.set_num_threads(1)
+    opt = OptimiserConfig(name="adam", lr=3e-3)
+    train(_tiny_cfg(tiny_data, epochs=1, optimiser=opt), tiny_data / "teacher", progress=False)
+    teacher_path = str(tiny_data / "teacher" / "last.pt")
+    runs = {}
+    for name, distill in (("free", DistillConfig()),
+                          ("kept", DistillConfig(teacher=teacher_path, weight=20.0))):
+        cfg = _tiny_cfg(tiny_data, epochs=2, optimiser=opt, init_weights=teacher_path,
+                        distill=distill, seed=5)
+        runs[name] = train(cfg, tiny_data / name, progress=False)
+    assert all(h["train"]["distill"] == 0.0 for h in runs["free"])
+    assert all(h["train"]["distill"] > 0.0 for h in runs["kept"])
+    val = build_windows([tiny_data / "val"], DetectorConfig()).windows
+    nets = {}
+    for name in ("teacher", "free", "kept"):
+        state, det_cfg = load_checkpoint(tiny_data / name / "last.pt")
+        nets[name] = build_network(det_cfg)
+        nets[name].load_state_dict(state)
+    drift_free = _mean_kl(nets["teacher"], nets["free"], val)
+    drift_kept = _mean_kl(nets["teacher"], nets["kept"], val)
+    assert drift_kept < 0.5 * drift_free
+
+
+def test_a_teacher_of_another_network_is_refused(tiny_data):
+    from drow_detect.train_config import DistillConfig
+    torch.set_num_threads(1)
+    per_class = DetectorConfig(network=NetworkConfig(offsets="per_class"))
+    train(_tiny_cfg(tiny_data, epochs=1), tiny_data / "pc", progress=False,
+          detector_config=per_class)
+    cfg = _tiny_cfg(tiny_data, epochs=1,
+                    distill=DistillConfig(teacher=str(tiny_data / "pc" / "best.pt")))
+    with pytest.raises(ValueError, match="distill.teacher"):
+        train(cfg, tiny_data / "x", progress=False)
