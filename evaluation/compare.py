@@ -429,14 +429,17 @@ def report_markdown(m: dict, radius: float, plots: Mapping[str, str]) -> str:
              "What tracking buys: `tracked` is what `drow-run` publishes (confirmed and coasting "
              "tracks, causal), scored by confidence x class belief; `tracked_gnn` the same "
              "tracker with one hypothesis.", "",
-             "| class | " + " | ".join(f"{mo} AP / peak-F1 / EER" for mo in MODES) + " |",
-             "|---|" + "---|" * len(MODES)]
+             "| class | labels | " + " | ".join(f"{mo} AP / peak-F1 / EER" for mo in MODES)
+             + " |", "|---|---|" + "---|" * len(MODES)]
     for n in names:
         cells = []
         for mo in MODES:
             r = m[mo][key][n]
             cells.append(f"{_fmt(r['ap'])} / {_fmt(r['peak_f1'])} / {_fmt(r['eer'])}")
-        lines.append(f"| {n} | " + " | ".join(cells) + " |")
+        lines.append(f"| {n} | {m['single'][key][n].get('n_gt', '-')} | " + " | ".join(cells)
+                     + " |")
+    lines += ["", "`labels`: labelled objects summed over the scored scans (an AP over a few "
+              "dozen of them says little)."]
     lines += ["", "AP differences against `single` (95 % paired bootstrap interval, "
               f"{m['bootstrap']} resamples of blocks of {m.get('block_scans', 1)} consecutive "
               "scored scans):", "",

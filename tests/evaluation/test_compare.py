@@ -131,6 +131,8 @@ def test_compare_scores_three_modes_on_every_scan(sim_log, tmp_path):
     assert m["mot_strict"]["tracked"]["0.5"]["mota"] is not None
     report = (out / "report.md").read_text()
     assert "By object" in report and "MHT against one hypothesis" in report
+    n_gt = m["single"]["radius_0.5"]["agnostic"]["n_gt"]  # each class's labels in its row
+    assert f"| agnostic | {n_gt} | " in report
     # the DROW protocol's annotated share only
     ann = tmp_path / "ann"
     assert main(["--data", str(sim_log), "--out", str(ann), "--bootstrap", "0",
