@@ -16,6 +16,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from drow_detect.poses import transform_points  # noqa: E402
 from drow_track.types import Track  # noqa: E402
 from fusion.messages import DEFAULT_COLOURS, UNKNOWN_COLOUR  # noqa: E402
 
@@ -43,10 +44,7 @@ class RunPicture:
         k = self._n.get(r.topic, 0)
         self._n[r.topic] = k + 1
         if k % self.map_every == 0 and self._map_points < self.max_map_points:
-            pts = r.scan.points()
-            c, s = np.cos(r.laser_pose[2]), np.sin(r.laser_pose[2])
-            self.add_points(np.stack([r.laser_pose[0] + c * pts[:, 0] - s * pts[:, 1],
-                                      r.laser_pose[1] + s * pts[:, 0] + c * pts[:, 1]], 1))
+            self.add_points(transform_points(r.laser_pose, r.scan.points()))
         if len(self.withheld) < self.max_withheld:
             self.withheld += [(d.x, d.y) for d in r.withheld]
         self.add_tracks(r.tracks)
