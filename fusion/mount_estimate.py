@@ -28,7 +28,7 @@ Poses are planar (x, y, yaw): metres and radians, REP-103.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
@@ -36,12 +36,12 @@ from typing import Protocol
 import numpy as np
 from scipy import fft
 from scipy.ndimage import distance_transform_edt
-from scipy.spatial import cKDTree
 
 from drow_detect.data.mcap_io import ODOMETRY, McapLog
 from drow_detect.data.odometry import OdometryError, OdometryTrack
 from drow_detect.poses import IDENTITY, Pose, compose, relative, transform_points, wrap_angle
 from drow_detect.scan import Scan
+from fusion.icp import Fit, IcpParams, Matchable, icp, matches, points_in_range
 
 
 class MountEstimateError(ValueError):
@@ -98,6 +98,12 @@ class MatchParams:
     min_constraint: float = 0.02
     """The smallest eigenvalue of the mean normal outer product: below it the overlap fixes the
     translation in one direction only (a single straight wall)."""
+
+    @property
+    def icp_params(self) -> IcpParams:
+        """The ICP knobs among these (a yaw step weighs its arc at the coarse range)."""
+        return IcpParams(self.gates_m, self.huber_m, self.max_iterations, self.tolerance,
+                         self.coarse_range_m)
 
 
 @dataclass(frozen=True, eq=False)
@@ -166,43 +172,15 @@ class LogScans:
 
 def _in_range(scan: Scan, params: MatchParams) -> np.ndarray:
     """The scan's points (N, 2) with a return inside the matching range window."""
-    pts = scan.points()
-    r = np.hypot(pts[:, 0], pts[:, 1])
-    return pts[(r >= params.min_range_m) & (r <= params.max_range_m)]
-
-
-def _normals(points: np.ndarray, beam_step: float) -> tuple[np.ndarray, np.ndarray]:
-    """Unit normals (N, 2) of the local line through each point's neighbours, and whether the
-    neighbourhood is a line at all (enough close neighbours, thin spread: not a corner)."""
-    n = len(points)
-    k = min(7, n)
-    d, idx = cKDTree(points).query(points, k=k)
-    rng = np.hypot(points[:, 0], points[:, 1])
-    radius = np.maximum(0.3, 4.0 * rng * beam_step)
-    near = d <= radius[:, None]
-    w = near.astype(np.float64)
-    cnt = w.sum(1)
-    nb = points[idx]
-    mean = (nb * w[..., None]).sum(1) / cnt[:, None]
-    dev = (nb - mean[:, None, :]) * w[..., None]
-    cov = np.einsum("nki,nkj->nij", dev, nb - mean[:, None, :]) / cnt[:, None, None]
-    evals, evecs = np.linalg.eigh(cov)
-    normal = evecs[:, :, 0]
-    ok = (cnt >= 4) & (evals[:, 0] <= 0.05 * np.maximum(evals[:, 1], 1e-12))
-    return normal, ok
+    return points_in_range(scan, params.min_range_m, params.max_range_m)
 
 
 @dataclass(eq=False)
-class _Prepared:
+class _Prepared(Matchable):
     """One pair ready for matching: reference points in the frame of the reference laser at
     the laser's stamp, their normals and KD-tree, the laser's points in its own frame."""
 
-    pair: ScanPair
-    ref: np.ndarray
-    normals: np.ndarray
-    line: np.ndarray
-    tree: cKDTree
-    laser: np.ndarray
+    pair: ScanPair | None = None
 
     @classmethod
     def of(cls, pair: ScanPair, params: MatchParams) -> "_Prepared":
@@ -212,8 +190,8 @@ class _Prepared:
             raise MountEstimateError(
                 f"a pair has {len(ref)} reference and {len(laser)} laser returns in range; "
                 f"need {params.min_points} each")
-        normals, line = _normals(ref, abs(pair.reference.angle_increment))
-        return cls(pair, ref, normals, line, cKDTree(ref), laser)
+        m = Matchable.build(ref, laser, abs(pair.reference.angle_increment))
+        return cls(m.ref, m.normals, m.line, m.tree, m.laser, pair)
 
 
 # -- pairing ---------------------------------------------------------------------------------
@@ -327,70 +305,6 @@ def _coarse_candidates(preps: Sequence[_Prepared], guess: Pose, params: MatchPar
     return out
 
 
-# -- ICP -------------------------------------------------------------------------------------
-
-@dataclass
-class _Fit:
-    pose: Pose
-    converged: bool
-    iterations: int
-
-
-def _matches(prep: _Prepared, pose: Pose, gate: float
-             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(mask over laser points, rotated points u, moved points p, matched normals, residuals)
-    of the correspondences within `gate` on a line-like reference neighbourhood."""
-    u = transform_points((0.0, 0.0, pose[2]), prep.laser)
-    p = u + np.array(pose[:2])
-    d, idx = prep.tree.query(p, distance_upper_bound=gate)
-    ok = np.isfinite(d)
-    ok[ok] &= prep.line[idx[ok]]
-    n = prep.normals[idx[ok]]
-    r = np.einsum("ij,ij->i", n, p[ok] - prep.ref[idx[ok]])
-    return ok, u[ok], p[ok], n, r
-
-
-def _icp(preps: Sequence[_Prepared], start: Pose, params: MatchParams,
-         gates: Iterable[float] | None = None) -> _Fit:
-    """Robust point-to-line ICP pooled over pairs, one Gauss-Newton loop per gate."""
-    pose = start
-    converged, it = False, 0
-    for gate in (params.gates_m if gates is None else gates):
-        converged = False
-        history: list[Pose] = []
-        for it in range(1, params.max_iterations + 1):
-            h, g = np.zeros((3, 3)), np.zeros(3)
-            for prep in preps:
-                _, u, _, n, r = _matches(prep, pose, gate)
-                jac = np.column_stack([n[:, 0], n[:, 1], n[:, 1] * u[:, 0] - n[:, 0] * u[:, 1]])
-                w = np.minimum(1.0, params.huber_m / np.maximum(np.abs(r), 1e-12))
-                h += jac.T @ (jac * w[:, None])
-                g += jac.T @ (w * r)
-            if np.trace(h) == 0.0:
-                return _Fit(pose, False, it)
-            step = -np.linalg.solve(h + 1e-9 * np.trace(h) * np.eye(3), g)
-            history.append(pose)
-            pose = (pose[0] + step[0], pose[1] + step[1], wrap_angle(pose[2] + step[2]))
-            if _moved(step, params) < params.tolerance:
-                converged = True
-                break
-            # a limit cycle: a few correspondences flip back and forth; take its mean
-            back = next((k for k in (2, 3, 4) if len(history) >= k and _moved(
-                np.subtract(pose, history[-k]), params) < params.tolerance), None)
-            if back is not None:
-                cyc = np.array(history[-back:])
-                yaw = pose[2] + float(np.mean([wrap_angle(c - pose[2]) for c in cyc[:, 2]]))
-                pose = (float(cyc[:, 0].mean()), float(cyc[:, 1].mean()), wrap_angle(yaw))
-                converged = True
-                break
-    return _Fit(pose, converged, it)
-
-
-def _moved(step: Sequence[float], params: MatchParams) -> float:
-    """How far a pose change moves a point at the coarse range, about (m)."""
-    return math.hypot(step[0], step[1]) + abs(wrap_angle(step[2])) * params.coarse_range_m
-
-
 @dataclass
 class _Stats:
     n_inliers: int
@@ -428,7 +342,7 @@ def _stats(preps: Sequence[_Prepared], pose: Pose, params: MatchParams) -> _Stat
     sq = 0.0
     info = np.zeros((2, 2))
     for prep in preps:
-        ok, _, _, n, r = _matches(prep, pose, gate)
+        ok, _, _, n, r = matches(prep, pose, gate)
         all_p = transform_points(pose, prep.laser)
         n_in += int(ok.sum())
         n_pts += len(prep.laser)
@@ -457,9 +371,9 @@ def estimate_mount(pairs: Sequence[ScanPair], guess: Pose = IDENTITY,
     sel = np.unique(np.round(np.linspace(0, len(preps) - 1, min(params.coarse_pairs,
                                                                 len(preps)))).astype(int))
     coarse = [preps[i] for i in sel]
-    tried: list[tuple[_Stats, _Fit]] = []
+    tried: list[tuple[_Stats, Fit]] = []
     for _, pose in _coarse_candidates(coarse, guess, params):
-        fit = _icp(coarse, pose, params)
+        fit = icp(coarse, pose, params.icp_params)
         tried.append((_stats(coarse, fit.pose, params), fit))
         if progress is not None:
             progress.update(1)
@@ -472,7 +386,7 @@ def estimate_mount(pairs: Sequence[ScanPair], guess: Pose = IDENTITY,
                 or abs(wrap_angle(fit.pose[2] - dp[2])) > math.radians(3.0)):
             runner_up = max(0.0, stats.score) / max(best_stats.score, 1e-9)
             break
-    fit = _icp(preps, best_fit.pose, params, gates=params.gates_m[-2:])
+    fit = icp(preps, best_fit.pose, params.icp_params, gates=params.gates_m[-2:])
     stats = _stats(preps, fit.pose, params)
     _check(stats, fit, len(preps), params)
     spread = _spread(preps, fit.pose, params, progress)
@@ -489,7 +403,7 @@ def _conflict_fraction(s: _Stats) -> float:
     return s.n_conflicts / max(s.n_points, 1)
 
 
-def _check(s: _Stats, fit: _Fit, n_pairs: int, params: MatchParams) -> None:
+def _check(s: _Stats, fit: Fit, n_pairs: int, params: MatchParams) -> None:
     """Refuse an estimate the scans do not support: too few inliers, a constraint in one
     direction only, no convergence, or a contradiction of the reference's free space."""
     frac = s.n_inliers / max(s.n_points, 1)
@@ -521,8 +435,8 @@ def _spread(preps: Sequence[_Prepared], pose: Pose, params: MatchParams,
     """Standard deviation over pairs of each pair's own refinement from the pooled pose."""
     each = []
     for prep in preps:
-        fit = _icp([prep], pose, params, gates=params.gates_m[-1:])
-        ok, *_ = _matches(prep, fit.pose, params.gates_m[-1])
+        fit = icp([prep], pose, params.icp_params, gates=params.gates_m[-1:])
+        ok, *_ = matches(prep, fit.pose, params.gates_m[-1])
         if fit.converged and ok.sum() >= params.min_inliers_per_pair:
             each.append((fit.pose[0], fit.pose[1], wrap_angle(fit.pose[2] - pose[2])))
         if progress is not None:
