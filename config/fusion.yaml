@@ -8,13 +8,27 @@ footprint: []         # the robot's outline in the base frame, [[x, y], ...] m (
 deskew: true          # moving robot: each detection goes to odom with the base pose at its own beam's time (time_increment)
 base_frame: null      # robot base in /tf; null: base_link or base_footprint, whichever the log has
 odometry:
-  source: auto        # auto | odometry (nav_msgs/Odometry) | tf (odom -> base) | stationary (odom = base)
+  source: auto        # auto | odometry (nav_msgs/Odometry) | tf (odom -> base) | scan_match (laser odometry) | stationary (odom = base)
   topic: null         # the Odometry topic; null: the log's only one
   odom_frame: odom    # the fixed frame of the tracks
   tolerance_s: 0.1    # a scan this close outside the odometry received so far takes its end pose
   max_gap_s: 0.5      # odometry silent longer than this around a scan: the scan is dropped and counted
   max_jump_m: 1.0     # odometry moving more between two messages is a jump: tracks and histories reset
   max_turn_deg: 45.0  # ... or turning more
+  scan_match:         # source scan_match (fusion/scan_odometry.py): each scan of one laser matched by ICP onto a recent one
+    topic: null       # the laser whose scans give the motion; null: the first of lasers (or the log's first LaserScan topic)
+    min_range_m: 0.1  # returns outside [min_range_m, max_range_m] are not matched
+    max_range_m: 15.0
+    min_points: 40    # a scan with fewer returns in range gives no pose (counted, never guessed)
+    keyframe_m: 0.3   # a scan becomes the new reference once the laser moved this far from the last ...
+    keyframe_deg: 10.0  # ... or turned this far (a standing robot keeps its first: no drift)
+    gates_m: [0.5, 0.3, 0.15, 0.08]  # ICP correspondence gates (m), from the constant-velocity prediction; the last is the inlier distance
+    inlier_m: 0.1             # refuse a match with fewer of the scan's returns within inlier_m of the reference's ...
+    min_inlier_fraction: 0.5  # ... than this share
+    min_constraint: 0.02      # refuse a match fixed in one direction only (a featureless corridor)
+    max_speed_mps: 3.0        # refuse a match implying a faster motion ...
+    max_turn_rate_dps: 180.0  # ... or turn since the last scan
+    restart_after: 5  # after this many refusals in a row, restart from the current scan (the tracks are reset)
 model: null           # detector checkpoint; null: the shipped default
 precision: auto       # detector arithmetic: auto = bfloat16 on CPUs with AMX (~3x faster network, scores within ~1e-3), else float32
 tracker_config: null  # tracker YAML; null: config/tracker.yaml

@@ -1,6 +1,6 @@
-# The perception pipeline for ../shared/realdata/leigh_empty_room.mcap: a standing robot with
-# three lasers (/left_scan, /rear_scan, /right_scan) and no /tf: neither mounts nor odometry.
-# The left laser is taken as the base (a standing robot's tracks are then in a fixed frame);
+# The perception pipeline for ../shared/realdata/leigh_empty_room.mcap: a robot with three
+# lasers (/left_scan, /rear_scan, /right_scan) and no /tf: neither mounts nor odometry.
+# The left laser is taken as the base;
 # the other two mounts are its neighbours' poses in its frame, estimated from the log by scan
 # matching of the room's walls:
 #   drow-mount ../shared/realdata/leigh_empty_room.mcap --reference /left_scan --laser /right_scan
@@ -10,11 +10,15 @@
 #     x -0.9231 m, y 0.5537 m, yaw 134.65 deg: RMS 0.042 m, 20 % inliers, 60 pairs,
 #     std over pairs 7 cm / 5 cm / 1.3 deg (a smaller overlap: the weaker estimate)
 # The room holds nobody, but the robot MOVES through it from about its 22nd scan (most walls
-# shift by metres; measured with the pipeline's standing check, which warns
-# moving_while_stationary for 816 of the 1,304 scans), and the log has no odometry: the
-# detections in each laser's frame are right, the tracks of this stationary config are not
-# (static walls seen from a moving robot look like moving objects). Use it for the detections
-# and the lasers' geometry; a track-level false-positive check needs odometry this log lacks.
+# shift by metres; in stationary mode the pipeline warns moving_while_stationary for 1,222 of the
+# 1,304 scans), and the log has no odometry. So the motion comes from the left laser's own scans
+# (odometry.source scan_match, fusion/scan_odometry.py: every scan matched by ICP onto a recent
+# one; all 434 matches accepted, 125 keyframes, `python benchmarks/scan_odometry.py`), and the
+# tracks are in a fixed odom frame: a track-level false-positive check on a moving robot
+# (every track is false; `drow-eval static-tracks --tracks TRACKS.jsonl` counts them). Measured
+# with the command below and the shipped models: 177 confirmed tracks in 58 s (184 per minute),
+# 11.9 reported per update; stationary as before: 210 (218 per minute), 12.4 per update, its
+# static-structure test blind (16 detections withheld, 974 with the laser odometry).
 # Keep this file out of training and tuning.
 #
 # Each laser sees the robot's own body at the ends of its fan (returns 0.12-0.53 m away that never
@@ -24,7 +28,7 @@
 # On /rear_scan that body was a third of the detector's false persons (0.77 of 2.46 per scan).
 #
 #   drow-run ../shared/realdata/leigh_empty_room.mcap --out out/empty.mcap \
-#            --config config/fusion_empty_room.yaml --plot out/empty.png
+#            --config config/fusion_empty_room.yaml --jsonl out/empty.jsonl --plot out/empty.png
 
 lasers:
   - {topic: /left_scan, mount: [0.0, 0.0, 0.0], mask_deg: [[-135.176, -130.254]]}
@@ -33,4 +37,4 @@ lasers:
   - {topic: /rear_scan, mount: [-0.9231, 0.5537, 2.350039],
      mask_deg: [[-135.176, -125.684], [127.793, 134.824]]}
 odometry:
-  source: stationary
+  source: scan_match  # /left_scan, the first laser (its self-mask applies before matching)

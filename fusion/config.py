@@ -45,13 +45,63 @@ class LaserConfig(FrozenConfig):
         return v
 
 
+class ScanMatchConfig(FrozenConfig):
+    """Laser odometry (`fusion.scan_odometry`): the robot's motion from one laser's scans, each
+    matched (point-to-line ICP) onto a recent reference scan of the same laser."""
+
+    topic: str | None = None
+    """The laser whose scans give the motion; None: the first of `lasers` (or the log's first
+    LaserScan topic). It needs a mount, like every laser."""
+    min_range_m: float = Field(0.1, ge=0)
+    max_range_m: float = Field(15.0, gt=0)
+    """Returns outside [min_range_m, max_range_m] are not matched (far points are sparse)."""
+    min_points: int = Field(40, ge=10)
+    """A scan with fewer returns in range gives no motion (counted, never guessed)."""
+    keyframe_m: float = Field(0.3, gt=0)
+    """A scan becomes the new reference once the laser has moved this far from the last one ..."""
+    keyframe_deg: float = Field(10.0, gt=0)
+    """... or turned this far. A standing robot keeps its first reference: no drift at all."""
+    gates_m: tuple[float, ...] = (0.5, 0.3, 0.15, 0.08)
+    """ICP stages (correspondence gates, m), from the predicted pose; the last one is the inlier
+    distance."""
+    inlier_m: float = Field(0.1, gt=0)
+    min_inlier_fraction: float = Field(0.5, gt=0, le=1)
+    """A match putting fewer of the scan's returns (in range) within `inlier_m` of one of the
+    reference's is refused (measured: 1 % of the matches fall below 0.61 on the real empty room's
+    lasers, 0.64 in the simulator's clutter)."""
+    min_constraint: float = Field(0.02, ge=0)
+    """A match whose surfaces fix the pose in one direction only (a straight corridor: the
+    smallest eigenvalue of the matched normals' mean outer product below this) is refused."""
+    max_speed_mps: float = Field(3.0, gt=0)
+    """A match implying a faster motion than this since the last scan is refused ..."""
+    max_turn_rate_dps: float = Field(180.0, gt=0)
+    """... or a faster turn (degrees per second)."""
+    restart_after: int = Field(5, ge=1)
+    """After this many refused scans in a row the odometry restarts from the current scan (the
+    pipeline forgets its tracks: the motion in between is unknown)."""
+
+    @model_validator(mode="after")
+    def _ranges(self) -> "ScanMatchConfig":
+        if self.min_range_m >= self.max_range_m:
+            raise ValueError(f"scan_match.min_range_m ({self.min_range_m}) must be below "
+                             f"max_range_m ({self.max_range_m})")
+        if not self.gates_m or any(not (g > 0) for g in self.gates_m):
+            raise ValueError(f"scan_match.gates_m must be positive distances, got "
+                             f"{list(self.gates_m)}")
+        return self
+
+
 class OdometryConfig(FrozenConfig):
     """Where the robot's motion comes from."""
 
-    source: Literal["auto", "odometry", "tf", "stationary"] = "auto"
-    """odometry: a nav_msgs/Odometry topic; tf: /tf odom -> base; stationary: the robot never
-    moves (odom = base; the real labelled files, the empty room); auto: the log's only Odometry
-    topic, else /tf's odom -> base, else stationary (with a warning)."""
+    source: Literal["auto", "odometry", "tf", "scan_match", "stationary"] = "auto"
+    """odometry: a nav_msgs/Odometry topic; tf: /tf odom -> base; scan_match: laser odometry
+    from one laser's scans (`scan_match`; a log or robot without wheel odometry, such as the
+    real empty room); stationary: the robot never moves (odom = base; the real labelled files);
+    auto: the log's only Odometry topic, else /tf's odom -> base, else stationary (with a
+    warning)."""
+    scan_match: ScanMatchConfig = ScanMatchConfig()
+    """The laser odometry's settings (source scan_match)."""
     topic: str | None = None
     """The Odometry topic (source odometry or auto); None: the log's only one."""
     odom_frame: str = "odom"

@@ -1,7 +1,7 @@
 """`drow-run`: replay a log through the perception pipeline, write the tracks beside its topics.
 
     drow-run LOG.mcap --out OUT.mcap [--config config/fusion.yaml] [--jsonl TRACKS.jsonl]
-                      [--plot TRACKS.png] [--model CKPT] [--stationary] [-q]
+                      [--plot TRACKS.png] [--model CKPT] [--stationary | --scan-match] [-q]
 
 OUT.mcap holds every input message (unchanged, with its log time) plus, per processed scan,
 its detections (`/drow/detections<laser topic>`, PointCloud2 in the laser frame) and the tracks
@@ -40,8 +40,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--model", type=Path, help="detector checkpoint (overrides the config's)")
     p.add_argument("--plot", type=Path, metavar="PNG",
                    help="draw the tracks over the map of laser returns, with velocity arrows")
-    p.add_argument("--stationary", action="store_true",
-                   help="the robot stands still (odom = base): logs without odometry")
+    motion = p.add_mutually_exclusive_group()
+    motion.add_argument("--stationary", action="store_true",
+                        help="the robot stands still (odom = base): logs without odometry")
+    motion.add_argument("--scan-match", action="store_true",
+                        help="the robot's motion from its first laser's scans (odometry.source "
+                             "scan_match: logs of a moving robot without odometry)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     return p
 
@@ -51,8 +55,9 @@ def _config(args: argparse.Namespace) -> FusionConfig:
     update = {}
     if args.model is not None:
         update["model"] = str(args.model)
-    if args.stationary:
-        update["odometry"] = cfg.odometry.model_copy(update={"source": "stationary"})
+    if args.stationary or args.scan_match:
+        source = "stationary" if args.stationary else "scan_match"
+        update["odometry"] = cfg.odometry.model_copy(update={"source": source})
     return cfg.model_copy(update=update) if update else cfg
 
 
@@ -62,6 +67,8 @@ def odometry_source(plan) -> str:
         return f"Odometry topic {plan.odometry_topic}"
     if plan.odometry == "tf":
         return "/tf"
+    if plan.odometry == "scan_match":
+        return f"scan matching of {plan.odometry_topic}"
     return "none (stationary: odom = base)"
 
 

@@ -26,6 +26,8 @@ def test_a_track_that_never_moves_is_static_and_counted_per_minute():
     assert (r.tracks, r.static, r.duration_s) == (2, 1, 60.0)
     assert r.static_per_min == pytest.approx(1.0)
     assert r.by_class == {"walker": 1}            # its last reported class
+    assert r.tracks_per_min == pytest.approx(2.0)
+    assert r.reported_per_update == pytest.approx(6 / 3)  # the tentative track is not reported
     assert static_tracks(RECORDS, 0.6).static == 2  # track 2 moved 0.5 m
     with pytest.raises(ValueError, match="max_move_m"):
         static_tracks(RECORDS, 0.0)
@@ -36,7 +38,9 @@ def test_the_command_reads_a_tracks_file_and_writes_json(tmp_path, capsys):
     f.write_text("".join(json.dumps(r) + "\n" for r in RECORDS))
     out = tmp_path / "s.json"
     assert main(["static-tracks", "--tracks", str(f), "--out", str(out)]) == 0
-    assert json.loads(out.read_text())["static_tracks_per_min"] == pytest.approx(1.0)
+    got = json.loads(out.read_text())
+    assert got["static_tracks_per_min"] == pytest.approx(1.0)
+    assert got["reported_tracks_per_update"] == pytest.approx(2.0)
     assert "1 of 2 confirmed tracks" in capsys.readouterr().out
     assert main(["static-tracks", "--tracks", str(f), "--out", str(f)]) == 2  # its input
     f.write_text("{not json\n")

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from drow_detect.data.mcap_io import McapLog
-from drow_detect.poses import compose
+from drow_detect.poses import compose, relative
 from evaluation.sim.cli import main as sim_main
 from fusion.messages import detections_dtype, tracks_from_cloud
 
@@ -33,11 +33,30 @@ def _stamp(msg) -> float:
     return round(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9, 6)
 
 
+@pytest.fixture(scope="module")
+def scan_match_output(sim_log, tmp_path_factory):
+    out = tmp_path_factory.mktemp("run_sm") / "out.mcap"
+    assert run_main([str(sim_log), "--out", str(out), "--scan-match", "-q"]) == 0
+    return out
+
+
 def test_tracks_are_published_in_odom_at_the_simulated_objects(run_output):
     """Every simulated object the detector found (a detection within 0.3 m in the laser frame)
     has a track at its true place in odom, the truth moved there by the log's own odometry and
     mount (an independent path from the pipeline's): a frame error would move it by metres."""
-    log = McapLog(run_output)
+    _check_tracks_at_objects(run_output, relative_to_first=False)
+
+
+def test_scan_matching_odometry_puts_the_tracks_at_the_simulated_objects(scan_match_output,
+                                                                          capsys):
+    """The same run with the log's odometry ignored (`--scan-match`): the laser's own scans
+    give the motion, odom starting at the first scan's base. The truth goes to odom by the log's
+    wheel odometry relative to that first scan (noisy by about 1 % of the distance driven)."""
+    _check_tracks_at_objects(scan_match_output, relative_to_first=True)
+
+
+def _check_tracks_at_objects(path, relative_to_first: bool) -> None:
+    log = McapLog(path)
     topics = log.topics()
     for t in ("/scan", "/odom", "/tf", "/tf_static", "/ground_truth/objects",
               "/drow/tracks", "/drow/tracks/poses", "/drow/tracks/markers",
@@ -45,6 +64,9 @@ def test_tracks_are_published_in_odom_at_the_simulated_objects(run_output):
         assert t in topics, t
     assert topics["/drow/tracks"].count == topics["/scan"].count == 80
     odom = {round(p.stamp, 6): (p.x, p.y, p.phi) for p in log.odometry("/odom")}
+    if relative_to_first:
+        origin = odom[min(_stamp(m) for _, _, m in log.messages(["/scan"]))]
+        odom = {t: relative(origin, p) for t, p in odom.items()}
     (mount,) = [(p.x, p.y, p.phi) for p in log.transforms(["/tf_static"])]
     truth = {round(stamp, 6): np.array([[o.x, o.y] for o in f.objects]).reshape(-1, 2)
              for stamp, _, f in log.ground_truth()}
