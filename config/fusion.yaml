@@ -16,7 +16,7 @@ odometry:
   max_jump_m: 1.0     # odometry moving more between two messages is a jump: tracks and histories reset
   max_turn_deg: 45.0  # ... or turning more
   scan_match:         # source scan_match (fusion/scan_odometry.py): each scan of one laser matched by ICP onto a recent one
-    topic: null       # the laser whose scans give the motion; null: the first of lasers (or the log's first LaserScan topic)
+    topic: null       # the laser whose scans give the motion; null: the first of lasers (none listed: the log's only LaserScan topic)
     min_range_m: 0.1  # returns outside [min_range_m, max_range_m] are not matched
     max_range_m: 15.0
     min_points: 40    # a scan with fewer returns in range gives no pose (counted, never guessed)
@@ -44,4 +44,5 @@ static_structure:     # detections standing on structure that stayed put (walls,
   support_radius_m: 0.35  # a detection's own returns: the current scan's within this of it (m)
   match_m: 0.1        # a view's return this close (plus its beam spacing there) occupies the place (m)
   occlusion_margin_m: 0.2  # a view whose beam ended this much nearer did not see the place (m)
+  no_return_sees_through: false  # false: a view whose beam read no return there says nothing about the place (true: it saw it free)
   keep_near_track_m: 0.5   # a static detection this close to a published track's predicted position still updates it (m)

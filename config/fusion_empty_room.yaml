@@ -16,9 +16,10 @@
 # one; all 434 matches accepted, 125 keyframes, `python benchmarks/scan_odometry.py`), and the
 # tracks are in a fixed odom frame: a track-level false-positive check on a moving robot
 # (every track is false; `drow-eval static-tracks --tracks TRACKS.jsonl` counts them). Measured
-# with the command below and the shipped models: 177 confirmed tracks in 58 s (184 per minute),
-# 11.9 reported per update; stationary as before: 210 (218 per minute), 12.4 per update, its
-# static-structure test blind (16 detections withheld, 974 with the laser odometry).
+# with the command below and the shipped models: 135 confirmed tracks in 58 s (140 per minute),
+# 10.2 reported per update, 1,925 detections withheld as static structure; stationary with the
+# earlier no-return rule (README): 210 (218 per minute), 12.4 per update, the static-structure
+# test blind (16 withheld).
 # Keep this file out of training and tuning.
 #
 # Each laser sees the robot's own body at the ends of its fan (returns 0.12-0.53 m away that never

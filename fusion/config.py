@@ -50,8 +50,8 @@ class ScanMatchConfig(FrozenConfig):
     matched (point-to-line ICP) onto a recent reference scan of the same laser."""
 
     topic: str | None = None
-    """The laser whose scans give the motion; None: the first of `lasers` (or the log's first
-    LaserScan topic). It needs a mount, like every laser."""
+    """The laser whose scans give the motion; None: the first of `lasers` (with none listed,
+    the log's only LaserScan topic). It needs a mount, like every laser."""
     min_range_m: float = Field(0.1, ge=0)
     max_range_m: float = Field(15.0, gt=0)
     """Returns outside [min_range_m, max_range_m] are not matched (far points are sparse)."""
@@ -141,6 +141,11 @@ class StaticStructureConfig(FrozenConfig):
     occupies it (m): range noise and odometry drift over `window_s`."""
     occlusion_margin_m: float = Field(0.2, ge=0)
     """A view whose beam ended more than this before a support return did not see it (m)."""
+    no_return_sees_through: bool = False
+    """Whether a view whose beam read no return there saw the place free. False (default): it
+    says nothing (dark or shiny surfaces and dropouts give no return: it is not free space), and
+    only views with a return at or beyond the place judge it. True: as a return beyond it (the
+    rule before 2026-12-22; README)."""
     keep_near_track_m: float = Field(0.5, ge=0)
     """A static detection this close to a published track's predicted position still goes to
     the tracker (a person standing by a wall keeps their track; m)."""

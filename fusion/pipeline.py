@@ -9,7 +9,9 @@ pose interpolated at the scan's stamp), and one tracker takes every laser's dete
 order, with the laser's position for occlusion-aware P_D, its field of view (a track another
 laser sees is not missed by this one) and its topic as the tracker's source. A detection that
 stands on static structure (`fusion.static_structure`: its returns were there in that laser's
-recent scans) reaches the tracker only near a published track: it starts no ghost track.
+recent scans) reaches the tracker only near a published track: it starts no ghost track. Without odometry
+(`odometry.source: scan_match`) one laser's own scans give the base poses
+(`fusion.scan_odometry`).
 
 Nothing is guessed: a scan whose laser has no mount, whose frame or beam geometry changed
 (beam count, first angle, increment), with no odometry at
@@ -46,6 +48,7 @@ from drow_track.tracker import Tracker
 from drow_track.types import Detection, FieldOfView, Track
 from fusion.config import FusionConfig
 from fusion.odometry_buffer import OdometryBuffer
+from fusion.scan_odometry import ScanOdometry
 from fusion.self_mask import SelfMask
 from fusion.static_structure import StaticStructure
 
@@ -130,6 +133,10 @@ class Pipeline:
         self._latest: dict[str, float] = {laser.topic: -math.inf for laser in self.config.lasers}
         self._periods = StampPeriods()  # each laser's period, measured from its stamps
         self._tracks: list[Track] = []
+        sm = self.config.odometry.scan_match  # source scan_match: the laser whose scans move odom
+        self._odometry_laser = sm.topic or (self.config.lasers[0].topic if self.config.lasers
+                                            else None)
+        self._scan_odometry: ScanOdometry | None = None
 
     # -- inputs -----------------------------------------------------------------------------
 
@@ -160,12 +167,13 @@ class Pipeline:
         this scan's laser-frame detections when already known (an offline re-run with another
         tracker over the same detector output); the detector is not run then."""
         self.counters["scans"] += 1
+        moved = self._scan_match(topic, scan)
         heapq.heappush(self._pending, (scan.stamp, next(self._order), topic, scan, detections))
         last = self._latest.get(topic, -math.inf)
         self._periods.add(topic, scan.stamp)
         self._latest[topic] = max(last, scan.stamp)
         self._newest = max(self._newest, scan.stamp)
-        return self._release(final=False)
+        return moved + self._release(final=False)
 
     def flush(self) -> list[StepResult]:
         """Process every held scan (the end of a log)."""
@@ -204,6 +212,30 @@ class Pipeline:
             if result is not None:
                 out.append(result)
         return out
+
+    def _scan_match(self, topic: str, scan: Scan) -> list[StepResult]:
+        """With `odometry.source: scan_match`, the base pose from the odometry laser's scan
+        (its own body masked first; `fusion.scan_odometry`), fed as odometry before the scan
+        itself: a refused match is counted, a restart resets the tracks."""
+        if self.config.odometry.source != "scan_match":
+            return []
+        sm = self.config.odometry.scan_match
+        if self._odometry_laser is None:  # none configured: the log's only laser (plan_log)
+            self._odometry_laser = sm.topic or topic
+        mount = self.mounts.get(topic)
+        if topic != self._odometry_laser or mount is None:
+            return []  # without a mount its scan is dropped (no_mount) when processed
+        if self._scan_odometry is None:  # with the mount first known (a later change moves
+            self._scan_odometry = ScanOdometry(mount, sm)  # the detections, not the odometry)
+        masked, _ = self.self_mask.apply(topic, scan, mount)
+        step = self._scan_odometry.update(masked)
+        if step.restarted:
+            self.drop("scan_match_restarts", f"{topic}: {step.why}; tracks reset")
+            self.reset()
+        elif step.pose is None:
+            self.drop("scan_match_refused", f"{topic} {step.why}; no odometry")
+            return []
+        return self.odometry(scan.stamp, step.pose)
 
     def _no_earlier_scan(self, topic: str, stamp: float) -> bool:
         """Whether laser `topic` can no longer give a scan stamped before `stamp`: it already

@@ -23,7 +23,6 @@ from fusion.messages import (DETECTIONS_PREFIX, DIAGNOSTICS_TOPIC, TRACK_MARKERS
                              TRACK_POSES_TOPIC, TRACKS_TOPIC)  # replay.TRACKS_TOPIC etc. stay importable
 from fusion.config import FusionConfig
 from fusion.pipeline import Pipeline, StepResult
-from fusion.scan_odometry import ScanOdometry
 
 log = logging.getLogger(__name__)
 
@@ -94,7 +93,10 @@ def plan_log(mcap: McapLog, config: FusionConfig) -> LogPlan:
             notes.append(f"{topic}: no mount (frame '{frame}' is not under a base frame in the "
                          f"log's /tf_static, and the config gives none): its scans are dropped")
     o = config.odometry
-    if o.source == "scan_match":
+    if o.source == "scan_match":  # the laser fusion.Pipeline takes its motion from
+        if not o.scan_match.topic and not config.lasers and len(wanted) > 1:
+            raise ValueError(f"{mcap.path}: scan matching needs its laser among {wanted}: set "
+                             f"odometry.scan_match.topic (or list the lasers in the config)")
         laser = o.scan_match.topic or wanted[0]
         if laser not in frames:
             raise ValueError(f"{mcap.path}: odometry.scan_match.topic '{laser}' is not one of "
@@ -169,9 +171,6 @@ class Replay:
         self._next_diag: float | None = None
         self._seq: dict[str, int] = {}  # per laser topic, the index of its next scan
         self.picture = None  # a fusion.plot.RunPicture to feed, if any
-        self.scan_odometry = (ScanOdometry(plan.mounts[plan.odometry_topic],
-                                           config.odometry.scan_match)
-                              if plan.odometry == "scan_match" else None)
 
     def run(self, writer: McapLogWriter, jsonl=None, progress=None) -> None:
         """Every message of the log: copied, and fed to the pipeline; outputs written."""
@@ -207,9 +206,7 @@ class Replay:
                                                 f"{exc}; dropped")
                     continue
                 cached = None if detections is None else detections.get((topic, scan.stamp))
-                if self.scan_odometry is not None and topic == plan.odometry_topic:
-                    results = self._scan_match(topic, scan)
-                results += self.pipe.scan(topic, scan, cached)
+                results = self.pipe.scan(topic, scan, cached)
                 if progress is not None:
                     progress.update(1)
             elif plan.odometry == "odometry" and topic == plan.odometry_topic:
@@ -220,18 +217,6 @@ class Replay:
                     if p.parent == self.config.odometry.odom_frame and p.child == plan.base_frame:
                         results += self.pipe.odometry(p.stamp, (p.x, p.y, p.phi))
             yield results
-
-    def _scan_match(self, topic: str, scan: Scan) -> list[StepResult]:
-        """The base pose from the odometry laser's scan (its own body masked first), fed to the
-        pipeline; a refused match is counted, a restart resets the pipeline's tracks."""
-        masked, _ = self.pipe.self_mask.apply(topic, scan, self.plan.mounts[topic])
-        step = self.scan_odometry.update(masked)
-        if step.restarted:
-            self.pipe.drop("scan_match_restarts", f"{topic}: {step.why}; tracks reset")
-            self.pipe.reset()
-        elif step.pose is None:
-            self.pipe.drop("scan_match_refused", f"{topic} {step.why}; no odometry")
-        return [] if step.pose is None else self.pipe.odometry(scan.stamp, step.pose)
 
     def finish(self, writer: McapLogWriter, jsonl=None) -> None:
         """Process the held scans (the log's end, or the last readable message)."""

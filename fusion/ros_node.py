@@ -24,9 +24,10 @@ and /tf as on a real robot: each laser's pose is its scans' frame in `base_frame
 transforms received (every edge but the odometry one; until it is known that laser's scans are
 dropped and counted `no_mount`; a mount that changes, a laser on a moving joint, is counted
 `mount_changed` and followed).
-`odometry_source: tf` takes the odometry from /tf's `odom_frame` -> `base_frame`. Both need the
-`tf2_msgs` message package, which has no wheel: `python tools/build_tf2_msgs.py` generates and
-builds it into the virtualenv (the README's set-up does).
+`odometry_source: tf` takes the odometry from /tf's `odom_frame` -> `base_frame`; `scan_match`
+from the first laser's own scans (`fusion.scan_odometry`, a robot without wheel odometry). Both
+TF uses need the `tf2_msgs` message package, which has no wheel: `python
+tools/build_tf2_msgs.py` generates and builds it into the virtualenv (the README's set-up does).
 """
 
 from __future__ import annotations
@@ -109,7 +110,9 @@ PARAMETERS: dict[str, Param] = {
     "base_frame": Param("base_link", "the robot base frame in TF (mounts_from or "
                                      "odometry_source tf)"),
     "odometry_source": Param("odometry", "'odometry' (nav_msgs/Odometry on odometry_topic), "
-                                         "'tf' (odom_frame -> base_frame on /tf) or "
+                                         "'tf' (odom_frame -> base_frame on /tf), "
+                                         "'scan_match' (laser odometry from the first laser's "
+                                         "scans, fusion_config's odometry.scan_match) or "
                                          "'stationary' (the robot stands still: odom = base)"),
     "odometry_topic": Param("/odom", "the nav_msgs/Odometry topic (odometry_source odometry)"),
     "odom_frame": Param(_DEFAULTS.odometry.odom_frame, "the fixed frame of the tracks"),
@@ -155,9 +158,9 @@ def fusion_config(values: dict[str, Any]) -> FusionConfig:
                          f"laser_topics ({len(topics)} lasers: {3 * len(topics)} numbers), "
                          f"got {len(mounts)}")
     source = values["odometry_source"]
-    if source not in ("odometry", "tf", "stationary"):
-        raise ValueError(f"parameter odometry_source must be 'odometry', 'tf' or 'stationary', "
-                         f"got '{source}'")
+    if source not in ("odometry", "tf", "scan_match", "stationary"):
+        raise ValueError(f"parameter odometry_source must be 'odometry', 'tf', 'scan_match' or "
+                         f"'stationary', got '{source}'")
     if (from_tf or source == "tf") and not values["base_frame"]:
         raise ValueError("parameter base_frame must name the robot's base frame in TF")
     base = load_fusion_config(values["fusion_config"] or None)

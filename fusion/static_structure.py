@@ -13,7 +13,9 @@ their ranges) and judges each new detection by its support: the current scan's r
 `support_radius_m` of it. Over the views that could see a support return (inside the field of
 view, within range, not hidden behind a nearer return), the share in which a return lay at the
 same place is the detection's static share. Static: a share of at least `min_share` over at
-least `min_views` views spanning `min_span_s`.
+least `min_views` views spanning `min_span_s`. A view whose beam there read no return saw
+nothing either way (`no_return_sees_through: false`): dark and shiny furniture and dropouts
+give none, and counted as free space they kept real furniture from ever looking static.
 
 What it cannot tell: a person who stood still in view for `min_span_s` before the detector
 found them, or a parked wheelchair seen from afar that long, looks static too. The pipeline
@@ -169,7 +171,11 @@ class StaticStructure:
         tol = cfg.match_m + r * np.abs(inc)  # the beams' spacing at that range too
         for k, v in enumerate(views):
             cols = np.nonzero(inside[k])[0]
-            cols = cols[v.ranges[idx[k, cols]] >= r[k, cols] - cfg.occlusion_margin_m]
+            beam = v.ranges[idx[k, cols]]
+            seen = beam >= r[k, cols] - cfg.occlusion_margin_m
+            if not cfg.no_return_sees_through:
+                seen &= np.isfinite(beam)
+            cols = cols[seen]
             if not len(cols):
                 continue
             visible[k, cols] = True

@@ -82,3 +82,24 @@ def test_config_refuses_an_empty_range_window_and_bad_gates():
         ScanMatchConfig(min_range_m=5.0, max_range_m=5.0)
     with pytest.raises(ValidationError, match="gates_m"):
         ScanMatchConfig(gates_m=())
+
+
+def test_the_pipeline_takes_its_odometry_from_the_first_lasers_scans():
+    """`odometry.source: scan_match` inside `fusion.Pipeline` (drow-run and drow-node alike):
+    scans alone, no odometry message, and every scan is tracked with the base where it was."""
+    from fusion.config import FusionConfig, LaserConfig, OdometryConfig
+    from fusion.pipeline import Pipeline
+
+    cfg = FusionConfig(lasers=(LaserConfig(topic="/scan", mount=MOUNT),),
+                       odometry=OdometryConfig(source="scan_match"))
+    pipe = Pipeline(cfg)
+    rng = np.random.default_rng(4)
+    start = robot_path(0.0)
+    for k in range(30):
+        t = 0.1 * k
+        pipe.scan("/scan", cast(compose(robot_path(t), MOUNT), LEIGH, rng, t, "laser"))
+    pipe.flush()
+    assert pipe.counters["tracked"] == 30 and pipe.counters["no_odometry"] == 0
+    base, why = pipe.odom.pose_at(2.9)
+    metres, degrees = _error(relative(start, robot_path(2.9)), base)  # odom = the first base
+    assert metres < 0.03 and degrees < 0.3, why

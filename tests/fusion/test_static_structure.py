@@ -99,6 +99,50 @@ def test_views_that_could_not_see_the_spot_do_not_count_against_it():
     assert u.share[0] < v.share[0] - 0.1  # counting the hidden views as free lowers the share
 
 
+def _no_return_where(scan: Scan, laser: Pose, hide) -> Scan:
+    """`scan` with the beams whose return lies where `hide(odom points)` says read as none."""
+    pts = transform_points(laser, scan.points(only_valid=False))
+    with np.errstate(invalid="ignore"):
+        gone = hide(pts)
+    return scan.replace(ranges=np.where(gone, np.nan, scan.ranges))
+
+
+def test_a_dark_post_that_returns_in_half_the_views_is_static_unless_no_return_is_free():
+    """A dark furniture leg gives no return in every other scan (the real empty room: a fifth
+    to a quarter of all beams). Read as free space those views halve its share; read as no
+    evidence, it is what it is: always there when seen."""
+    near_post = lambda pts: np.hypot(*(pts - np.array(POST)).T) < 0.2  # noqa: E731
+    shares = {}
+    for free in (True, False):
+        s = StaticStructure(CFG.model_copy(update={"no_return_sees_through": free}))
+        for k in range(int(6.0 / PERIOD)):
+            t = k * PERIOD
+            scan = _scene(t, moving_laser(t), seq=k)
+            if (k // 4) % 2:  # a view every 4th scan (view_step_s 0.25): every other view dark
+                scan = _no_return_where(scan, moving_laser(t), near_post)
+            s.add("/scan", scan, moving_laser(t))
+        laser = moving_laser(6.0)
+        v = s.judge("/scan", _scene(6.0, laser), laser, _in_laser(laser, [POST, walker(6.0)]))
+        shares[free] = v.share[0]
+        assert not v.static[1]  # the walking person, either way
+        assert v.static[0] == (not free)
+    assert shares[True] < 0.6 and shares[False] > 0.95
+
+
+def test_a_person_walking_in_open_space_is_not_static_when_no_return_says_nothing():
+    """Nothing within range behind the walker (everything beyond 5 m reads no return): with
+    no-returns no evidence, the places they walk into have few views that judge them."""
+    far = lambda pts: np.hypot(*(pts - np.array(moving_laser(0.0)[:2])).T) > 5.0  # noqa: E731
+    s = StaticStructure(CFG.model_copy(update={"no_return_sees_through": False}))
+    origin = (0.0, 0.0, 0.0)
+    for k in range(int(6.0 / PERIOD)):
+        t = k * PERIOD
+        s.add("/scan", _no_return_where(_scene(t, origin, posts=(), seq=k), origin, far), origin)
+    scan = _no_return_where(_scene(6.0, origin, posts=()), origin, far)
+    v = s.judge("/scan", scan, origin, _in_laser(origin, [walker(6.0)]))
+    assert not v.static[0]
+
+
 def test_a_person_standing_still_is_static_only_after_min_span():
     """Standing from t = 0 (every view occupied): at 2.9 s the views span less than 3 s."""
     def stander(t):

@@ -46,6 +46,14 @@ def test_mounts_and_odometry_from_tf_leave_the_mounts_to_tf() -> None:
     assert cfg.odometry.source == "tf" and cfg.base_frame == "base_footprint"
 
 
+def test_laser_odometry_is_a_source_the_node_takes() -> None:
+    """`odometry_source: scan_match`: fusion.Pipeline then moves odom by the first laser's
+    scans (tests/fusion/test_scan_odometry.py)."""
+    values = {name: p.default for name, p in PARAMETERS.items()}
+    cfg = fusion_config({**values, "odometry_source": "scan_match"})
+    assert cfg.odometry.source == "scan_match" and [x.topic for x in cfg.lasers] == ["/scan"]
+
+
 def _round_trip(type_name: str, fields: dict) -> object:
     """Through CDR and back; a second trip changes nothing (float32 fields are rounded once)."""
     cls = message_class(type_name)
