@@ -22,7 +22,7 @@ odometry:
     min_points: 40    # a scan with fewer returns in range gives no pose (counted, never guessed)
     keyframe_m: 0.3   # a scan becomes the new reference once the laser moved this far from the last ...
     keyframe_deg: 10.0  # ... or turned this far (a standing robot keeps its first: no drift)
-    gates_m: [0.5, 0.3, 0.15, 0.08]  # ICP correspondence gates (m), from the constant-velocity prediction; the last is the inlier distance
+    gates_m: [0.5, 0.3, 0.15, 0.08]  # ICP correspondence gates (m, shrinking), from the constant-velocity prediction
     inlier_m: 0.1             # refuse a match with fewer of the scan's returns within inlier_m of the reference's ...
     min_inlier_fraction: 0.5  # ... than this share
     min_constraint: 0.02      # refuse a match fixed in one direction only (a featureless corridor)

@@ -8,7 +8,7 @@ drow_node:
     mounts_from: parameters        # parameters (laser_mounts) | tf (each scan's frame in base_frame, from /tf_static and /tf)
     laser_mounts: [0.0, 0.0, 0.0]  # x, y (m), yaw (rad) of each laser in the base frame, 3 per laser (mounts_from parameters)
     base_frame: base_link          # the robot base frame in TF (mounts_from tf, odometry_source tf)
-    odometry_source: odometry      # odometry (nav_msgs/Odometry) | tf (odom_frame -> base_frame on /tf) | scan_match (laser odometry from the first laser) | stationary (odom = base)
+    odometry_source: odometry      # odometry (nav_msgs/Odometry) | tf (odom_frame -> base_frame on /tf) | scan_match (laser odometry: fusion_config's odometry.scan_match.topic, else the first laser) | stationary (odom = base)
     odometry_topic: /odom          # the nav_msgs/Odometry topic
     odom_frame: odom               # the fixed frame of the tracks
     model: ""                      # detector checkpoint; "" = the shipped default

@@ -62,8 +62,7 @@ class ScanMatchConfig(FrozenConfig):
     keyframe_deg: float = Field(10.0, gt=0)
     """... or turned this far. A standing robot keeps its first reference: no drift at all."""
     gates_m: tuple[float, ...] = (0.5, 0.3, 0.15, 0.08)
-    """ICP stages (correspondence gates, m), from the predicted pose; the last one is the inlier
-    distance."""
+    """ICP stages (correspondence gates, m, shrinking), from the predicted pose."""
     inlier_m: float = Field(0.1, gt=0)
     min_inlier_fraction: float = Field(0.5, gt=0, le=1)
     """A match putting fewer of the scan's returns (in range) within `inlier_m` of one of the
@@ -85,9 +84,9 @@ class ScanMatchConfig(FrozenConfig):
         if self.min_range_m >= self.max_range_m:
             raise ValueError(f"scan_match.min_range_m ({self.min_range_m}) must be below "
                              f"max_range_m ({self.max_range_m})")
-        if not self.gates_m or any(not (g > 0) for g in self.gates_m):
-            raise ValueError(f"scan_match.gates_m must be positive distances, got "
-                             f"{list(self.gates_m)}")
+        g = list(self.gates_m)
+        if not g or any(not (x > 0) for x in g) or g != sorted(g, reverse=True):
+            raise ValueError(f"scan_match.gates_m must be positive distances, shrinking, got {g}")
         return self
 
 
@@ -221,6 +220,10 @@ class FusionConfig(FrozenConfig):
         topics = [laser.topic for laser in self.lasers]
         if len(set(topics)) != len(topics):
             raise ValueError(f"lasers repeat a topic: {topics}")
+        sm = self.odometry.scan_match.topic
+        if self.odometry.source == "scan_match" and sm and topics and sm not in topics:
+            raise ValueError(f"odometry.scan_match.topic '{sm}' is not one of the lasers "
+                             f"{topics}")
         return self
 
 

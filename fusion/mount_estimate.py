@@ -102,8 +102,9 @@ class MatchParams:
     @property
     def icp_params(self) -> IcpParams:
         """The ICP knobs among these (a yaw step weighs its arc at the coarse range)."""
-        return IcpParams(self.gates_m, self.huber_m, self.max_iterations, self.tolerance,
-                         self.coarse_range_m)
+        return IcpParams(gates_m=self.gates_m, huber_m=self.huber_m,
+                         max_iterations=self.max_iterations, tolerance=self.tolerance,
+                         lever_m=self.coarse_range_m)
 
 
 @dataclass(frozen=True, eq=False)

@@ -137,6 +137,7 @@ class Pipeline:
         self._odometry_laser = sm.topic or (self.config.lasers[0].topic if self.config.lasers
                                             else None)
         self._scan_odometry: ScanOdometry | None = None
+        self._refused: set[float] = set()  # stamps of its scans whose match was refused
 
     # -- inputs -----------------------------------------------------------------------------
 
@@ -216,26 +217,37 @@ class Pipeline:
     def _scan_match(self, topic: str, scan: Scan) -> list[StepResult]:
         """With `odometry.source: scan_match`, the base pose from the odometry laser's scan
         (its own body masked first; `fusion.scan_odometry`), fed as odometry before the scan
-        itself: a refused match is counted, a restart resets the tracks."""
+        itself. A refused match is counted by its reason and its scan dropped when processed
+        (other lasers' scans within `odometry.max_gap_s` interpolate across it, as across any
+        short odometry gap); a restart first processes what was held (with the poses from
+        before it), then forgets the tracks and the odometry."""
         if self.config.odometry.source != "scan_match":
             return []
-        sm = self.config.odometry.scan_match
-        if self._odometry_laser is None:  # none configured: the log's only laser (plan_log)
-            self._odometry_laser = sm.topic or topic
+        if self._odometry_laser is None:  # no laser configured: the log's only one (plan_log)
+            self._odometry_laser = topic
+        if topic != self._odometry_laser:
+            return []
         mount = self.mounts.get(topic)
-        if topic != self._odometry_laser or mount is None:
-            return []  # without a mount its scan is dropped (no_mount) when processed
-        if self._scan_odometry is None:  # with the mount first known (a later change moves
-            self._scan_odometry = ScanOdometry(mount, sm)  # the detections, not the odometry)
+        where = f"{topic} scan at stamp {scan.stamp:.6f}"
+        if mount is None:
+            self.drop("scan_match_no_mount", f"{where}: the scan-matching laser has no mount, "
+                                             f"so no laser has odometry; give its mount")
+            return []
+        if self._scan_odometry is None:
+            self._scan_odometry = ScanOdometry(mount, self.config.odometry.scan_match)
         masked, _ = self.self_mask.apply(topic, scan, mount)
-        step = self._scan_odometry.update(masked)
+        step = self._scan_odometry.update(masked, mount)
+        out: list[StepResult] = []
         if step.restarted:
+            out = self._release(final=True)
             self.drop("scan_match_restarts", f"{topic}: {step.why}; tracks reset")
             self.reset()
+            self.odom.clear()
         elif step.pose is None:
-            self.drop("scan_match_refused", f"{topic} {step.why}; no odometry")
+            self.drop(step.kind, f"{topic} {step.why}; that scan is dropped")
+            self._refused.add(scan.stamp)
             return []
-        return self.odometry(scan.stamp, step.pose)
+        return out + self.odometry(scan.stamp, step.pose)
 
     def _no_earlier_scan(self, topic: str, stamp: float) -> bool:
         """Whether laser `topic` can no longer give a scan stamped before `stamp`: it already
@@ -280,6 +292,10 @@ class Pipeline:
         if self.stationary:
             self._check_standing(topic, scan)
             return mount
+        if topic == self._odometry_laser and scan.stamp in self._refused:
+            self._refused.discard(scan.stamp)
+            self.counters["scan_match_refused"] += 1  # its reason was logged when it came
+            return None
         base, why = self.odom.pose_at(scan.stamp)
         if base is None:
             self.drop("no_odometry", f"{where}: {why}; dropped")
@@ -394,6 +410,8 @@ class Pipeline:
         if not (self.config.deskew and not self.stationary and scan.time_increment != 0
                 and scan.n_beams > 1):
             return plain
+        if (self.config.odometry.source == "scan_match" and topic == self._odometry_laser):
+            return plain  # its pose is the match of the whole sweep, as the match saw it
         sweep = (scan.n_beams - 1) * scan.time_increment
         first, _ = self.odom.pose_at(scan.stamp)
         last, why = self.odom.pose_at(scan.stamp + sweep)

@@ -98,9 +98,11 @@ def plan_log(mcap: McapLog, config: FusionConfig) -> LogPlan:
             raise ValueError(f"{mcap.path}: scan matching needs its laser among {wanted}: set "
                              f"odometry.scan_match.topic (or list the lasers in the config)")
         laser = o.scan_match.topic or wanted[0]
+        which = "odometry.scan_match.topic" if o.scan_match.topic else "the first laser"
         if laser not in frames:
-            raise ValueError(f"{mcap.path}: odometry.scan_match.topic '{laser}' is not one of "
-                             f"the pipeline's lasers {list(frames)}")
+            raise ValueError(f"{mcap.path}: the scan-matching laser {laser} ({which}) has no "
+                             f"scans in the log; the pipeline's lasers with scans: "
+                             f"{list(frames)}")
         if laser not in mounts:
             raise ValueError(f"{mcap.path}: the scan-matching laser {laser} has no mount (give "
                              f"it in the config's lasers, or the log's /tf_static)")

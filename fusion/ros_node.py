@@ -25,7 +25,8 @@ transforms received (every edge but the odometry one; until it is known that las
 dropped and counted `no_mount`; a mount that changes, a laser on a moving joint, is counted
 `mount_changed` and followed).
 `odometry_source: tf` takes the odometry from /tf's `odom_frame` -> `base_frame`; `scan_match`
-from the first laser's own scans (`fusion.scan_odometry`, a robot without wheel odometry). Both
+from one laser's own scans (`fusion.scan_odometry`, a robot without wheel odometry; the
+`fusion_config`'s `odometry.scan_match.topic`, else the first of `laser_topics`). Both
 TF uses need the `tf2_msgs` message package, which has no wheel: `python
 tools/build_tf2_msgs.py` generates and builds it into the virtualenv (the README's set-up does).
 """
@@ -111,8 +112,9 @@ PARAMETERS: dict[str, Param] = {
                                      "odometry_source tf)"),
     "odometry_source": Param("odometry", "'odometry' (nav_msgs/Odometry on odometry_topic), "
                                          "'tf' (odom_frame -> base_frame on /tf), "
-                                         "'scan_match' (laser odometry from the first laser's "
-                                         "scans, fusion_config's odometry.scan_match) or "
+                                         "'scan_match' (laser odometry from one laser's "
+                                         "scans: fusion_config's odometry.scan_match.topic, "
+                                         "else the first of laser_topics) or "
                                          "'stationary' (the robot stands still: odom = base)"),
     "odometry_topic": Param("/odom", "the nav_msgs/Odometry topic (odometry_source odometry)"),
     "odom_frame": Param(_DEFAULTS.odometry.odom_frame, "the fixed frame of the tracks"),

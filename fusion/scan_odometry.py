@@ -8,15 +8,17 @@ last one, so a standing robot matches every scan onto its first one and does not
 moving one drifts per keyframe, not per scan. The base pose follows from the laser's through its
 mount (base = laser * mount^-1).
 
-A match is refused, never guessed, when it does not converge, puts too few of the scan's points
-on the reference's surfaces, is fixed in one direction only (a featureless corridor), or implies
-an implausible speed; the scan then gives no pose (the pipeline drops scans it has no odometry
-for, counted). After `restart_after` refusals in a row the odometry restarts from the current
-scan at the last pose it knew, and says so: the motion in between is unknown, so whoever uses
-the poses must forget what it tracked.
+A match is refused, never guessed, when it does not converge, puts too few of the scan's returns
+near the reference's, is fixed in one direction only (a featureless corridor), or implies an
+implausible speed; the scan then gives no pose (`fusion.Pipeline` drops it, counted by the
+reason). After `restart_after` refusals in a row the odometry restarts from the current scan at
+the last pose it knew, and says so: the motion in between is unknown, so whoever uses the poses
+must forget what it tracked (the pipeline does). A scan older than the last matched one is
+refused too, but does not count towards a restart.
 
-What it does not do: de-skew the scan it matches (a robot at 0.5 m/s moves about 5 cm during a
-7.5 Hz sweep; the pipeline still de-skews the detections with the poses given) or close loops.
+What it does not do: de-skew the scan it matches (its pose is the match of the whole sweep; a
+robot at 0.5 m/s moves about 5 cm during a 7.5 Hz sweep; the pipeline places that laser's
+detections with it and de-skews the other lasers' with the poses between) or close loops.
 Moving people in view are outliers to the Huber weights and the gates; a scene that is mostly
 moving people can pull the match.
 """
@@ -25,7 +27,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -38,18 +40,20 @@ from fusion.icp import IcpParams, Matchable, constraint, icp, matches, points_in
 @dataclass(frozen=True)
 class ScanMatchStep:
     """What one scan gave: the base pose in odom (None: refused), whether the odometry
-    restarted at this scan, and why a scan was refused ('' when it was not)."""
+    restarted at this scan, why a scan was refused ('' when it was not) and the refusal's
+    counter name (`ScanOdometry.counters`)."""
 
     pose: Pose | None
     restarted: bool = False
     why: str = ""
+    kind: str = ""
 
 
 @dataclass(frozen=True)
 class _Keyframe:
     stamp: float
     pose: Pose  # the laser in odom
-    points: Matchable  # its returns as the reference surface (`laser` unused)
+    surface: Matchable  # its returns as the reference (its `laser`: the scan being matched)
 
 
 class ScanOdometry:
@@ -57,9 +61,10 @@ class ScanOdometry:
 
     def __init__(self, mount: Pose, cfg: ScanMatchConfig = ScanMatchConfig(),
                  start: Pose = IDENTITY) -> None:
-        """`mount`: the laser in the base frame; `start`: the base pose of the first scan."""
+        """`mount`: the laser in the base frame (`update` may change it: the laser's own
+        motion is what is matched, the base follows through the current mount); `start`: the
+        base pose of the first scan."""
         self.cfg, self.mount = cfg, mount
-        self._unmount = relative(mount, IDENTITY)  # mount^-1
         self._start = start
         self._key: _Keyframe | None = None
         self._last: tuple[float, Pose] | None = None  # (stamp, laser pose) of the last match
@@ -70,15 +75,20 @@ class ScanOdometry:
         self.params = IcpParams(gates_m=tuple(cfg.gates_m), tolerance=5e-4,
                                 lever_m=cfg.max_range_m / 2.0)
 
-    def update(self, scan: Scan) -> ScanMatchStep:
-        """The base pose at `scan.stamp` (scans of this laser, in stamp order)."""
+    def update(self, scan: Scan, mount: Pose | None = None) -> ScanMatchStep:
+        """The base pose at `scan.stamp` (scans of this laser, in stamp order); `mount`: the
+        laser's mount now, where it changed."""
         cfg = self.cfg
+        if mount is not None:
+            self.mount = mount
         pts = points_in_range(scan, cfg.min_range_m, cfg.max_range_m)
         if self._key is None:
             return self._begin(scan, pts, restarted=False, why="")
-        if scan.stamp <= self._last[0]:
-            return self._refuse(f"stamp {scan.stamp:.6f} is not after the last matched scan's "
-                                f"{self._last[0]:.6f}", "scan_match_out_of_order", scan, pts)
+        if scan.stamp <= self._last[0]:  # not a failed match: no step towards a restart
+            self.counters["scan_match_out_of_order"] += 1
+            return ScanMatchStep(None, False, f"scan at stamp {scan.stamp:.6f}: not after the "
+                                              f"last matched scan's {self._last[0]:.6f}",
+                                 "scan_match_out_of_order")
         if len(pts) < cfg.min_points:
             return self._refuse(f"{len(pts)} returns in [{cfg.min_range_m:g}, "
                                 f"{cfg.max_range_m:g}] m (need {cfg.min_points})",
@@ -87,7 +97,7 @@ class ScanOdometry:
         v = self._velocity
         guess = compose(self._last[1], (v[0] * dt, v[1] * dt, v[2] * dt))
         key = self._key
-        m = Matchable(key.points.ref, key.points.normals, key.points.line, key.points.tree, pts)
+        m = replace(key.surface, laser=pts)
         fit = icp([m], relative(key.pose, guess), self.params)
         _, _, _, normals, _ = matches(m, fit.pose, cfg.gates_m[-1])
         near, _ = m.tree.query(transform_points(fit.pose, pts), distance_upper_bound=cfg.inlier_m)
@@ -123,7 +133,7 @@ class ScanOdometry:
     # -- internals --------------------------------------------------------------------------
 
     def _base(self, laser_pose: Pose) -> Pose:
-        x, y, phi = compose(laser_pose, self._unmount)
+        x, y, phi = compose(laser_pose, relative(self.mount, IDENTITY))  # laser * mount^-1
         return (float(x), float(y), float(phi))
 
     def _surface(self, scan: Scan, pts) -> Matchable:
@@ -132,8 +142,10 @@ class ScanOdometry:
     def _begin(self, scan: Scan, pts, restarted: bool, why: str) -> ScanMatchStep:
         if len(pts) < self.cfg.min_points:
             self.counters["scan_match_too_few_returns"] += 1
-            return ScanMatchStep(None, False, f"{len(pts)} returns in range to start from "
-                                              f"(need {self.cfg.min_points})")
+            return ScanMatchStep(None, False, f"scan at stamp {scan.stamp:.6f}: {len(pts)} "
+                                              f"returns in range to start from (need "
+                                              f"{self.cfg.min_points})",
+                                 "scan_match_too_few_returns")
         laser = self._last[1] if self._last is not None else compose(self._start, self.mount)
         self._key = _Keyframe(scan.stamp, laser, self._surface(scan, pts))
         self._last = (scan.stamp, laser)
@@ -142,7 +154,8 @@ class ScanOdometry:
         self.counters["scan_match_keyframes"] += 1
         if restarted:
             self.counters["scan_match_restarts"] += 1
-        return ScanMatchStep(self._base(laser), restarted, why)
+        return ScanMatchStep(self._base(laser), restarted, why,
+                             "scan_match_restarts" if restarted else "")
 
     def _refuse(self, why: str, kind: str, scan: Scan, pts) -> ScanMatchStep:
         self.counters[kind] += 1
@@ -153,4 +166,4 @@ class ScanOdometry:
             return self._begin(scan, pts, restarted=True,
                                why=f"{where}; {self._refused_in_row} refused in a row: the "
                                    f"odometry restarts here")
-        return ScanMatchStep(None, False, where)
+        return ScanMatchStep(None, False, where, kind)

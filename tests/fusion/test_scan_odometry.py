@@ -77,22 +77,78 @@ def test_a_scan_with_too_few_returns_gives_no_pose_and_says_why():
     assert odo.counters["scan_match_out_of_order"] == 1
 
 
-def test_config_refuses_an_empty_range_window_and_bad_gates():
+def test_the_base_follows_the_current_mount():
+    """The laser's motion is what is matched; a mount given anew moves the base it implies."""
+    rng = np.random.default_rng(5)
+    start = (0.5, -0.4, 0.7)
+    odo = ScanOdometry(MOUNT, start=start)
+    scan = cast(compose(start, MOUNT), LEIGH, rng, 0.0, "laser")
+    odo.update(scan)
+    other = (0.1, 0.2, -0.3)
+    step = odo.update(scan.replace(stamp=0.1), mount=other)
+    metres, degrees = _error(compose(compose(start, MOUNT), relative(other, (0, 0, 0))),
+                             step.pose)
+    assert metres < 0.01 and degrees < 0.1
+
+
+def test_config_refuses_an_empty_range_window_bad_gates_and_an_unknown_laser():
+    from fusion.config import FusionConfig, LaserConfig, OdometryConfig
+
     with pytest.raises(ValidationError, match="min_range_m"):
         ScanMatchConfig(min_range_m=5.0, max_range_m=5.0)
-    with pytest.raises(ValidationError, match="gates_m"):
-        ScanMatchConfig(gates_m=())
+    for gates in ((), (0.1, 0.3), (0.3, -0.1)):
+        with pytest.raises(ValidationError, match="gates_m"):
+            ScanMatchConfig(gates_m=gates)
+    odometry = OdometryConfig(source="scan_match", scan_match=ScanMatchConfig(topic="/nope"))
+    with pytest.raises(ValidationError, match="'/nope' is not one of the lasers"):
+        FusionConfig(lasers=(LaserConfig(topic="/scan"),), odometry=odometry)
+
+
+def _pipeline(restart_after: int = 5):
+    from fusion.config import FusionConfig, LaserConfig, OdometryConfig
+    from fusion.pipeline import Pipeline
+
+    sm = ScanMatchConfig(restart_after=restart_after)
+    return Pipeline(FusionConfig(lasers=(LaserConfig(topic="/scan", mount=MOUNT),),
+                                 odometry=OdometryConfig(source="scan_match", scan_match=sm)))
+
+
+def test_the_pipeline_drops_a_refused_scan_and_restarts_after_repeated_refusals():
+    """Two blind scans are refused and dropped (counted by reason); then the robot is carried
+    1.4 m away (nothing matches from the prediction): after 3 refusals the odometry restarts
+    there, the scans held before it go out first, the tracks are reset, and the motion after
+    it is right again."""
+    pipe = _pipeline(restart_after=3)
+    rng = np.random.default_rng(6)
+    shift = (1.0, -1.0, 0.3)
+
+    def path(t):  # the true base: the loop, carried away from t = 2.45 s
+        return compose(shift, robot_path(t)) if t > 2.45 else robot_path(t)
+
+    blind = {12, 13}
+    processed = []
+    for k in range(40):
+        t = 0.1 * k
+        scan = cast(compose(path(t), MOUNT), LEIGH, rng, t, "laser")
+        if k in blind:
+            scan = scan.replace(ranges=np.full(scan.n_beams, np.nan))
+        processed += [r.scan.stamp for r in pipe.scan("/scan", scan)]
+    processed += [r.scan.stamp for r in pipe.flush()]
+    c = pipe.counters
+    assert c["scan_match_too_few_returns"] == 2 and c["scan_match_few_inliers"] == 2
+    assert c["scan_match_restarts"] == 1 and c["resets"] == 1
+    assert c["scan_match_refused"] == 4 and c["tracked"] == 36  # the refused ones dropped
+    assert not {round(x, 6) for x in processed} & {1.2, 1.3, 2.5, 2.6}
+    restart = pipe.odom.pose_at(2.7)[0]  # the odometry starts over at the 3rd carried scan
+    end = pipe.odom.pose_at(3.9)[0]
+    metres, degrees = _error(relative(path(2.7), path(3.9)), relative(restart, end))
+    assert metres < 0.03 and degrees < 0.3
 
 
 def test_the_pipeline_takes_its_odometry_from_the_first_lasers_scans():
     """`odometry.source: scan_match` inside `fusion.Pipeline` (drow-run and drow-node alike):
     scans alone, no odometry message, and every scan is tracked with the base where it was."""
-    from fusion.config import FusionConfig, LaserConfig, OdometryConfig
-    from fusion.pipeline import Pipeline
-
-    cfg = FusionConfig(lasers=(LaserConfig(topic="/scan", mount=MOUNT),),
-                       odometry=OdometryConfig(source="scan_match"))
-    pipe = Pipeline(cfg)
+    pipe = _pipeline()
     rng = np.random.default_rng(4)
     start = robot_path(0.0)
     for k in range(30):
@@ -103,3 +159,29 @@ def test_the_pipeline_takes_its_odometry_from_the_first_lasers_scans():
     base, why = pipe.odom.pose_at(2.9)
     metres, degrees = _error(relative(start, robot_path(2.9)), base)  # odom = the first base
     assert metres < 0.03 and degrees < 0.3, why
+
+
+def test_plan_log_names_what_scan_matching_lacks(tmp_path):
+    """drow-run's plan: with two lasers and none chosen it asks for the choice; a chosen laser
+    without a mount (none in the log or the config) is refused by name."""
+    from drow_detect.data.mcap_io import McapLog, McapLogWriter
+    from fusion.config import FusionConfig, LaserConfig, OdometryConfig
+    from fusion.replay import plan_log
+
+    rng = np.random.default_rng(7)
+    path = tmp_path / "two.mcap"
+    with McapLogWriter(path) as w:
+        for k in range(3):
+            w.write_scan("/front", cast(MOUNT, LEIGH, rng, 0.1 * k, "front"))
+            w.write_scan("/back", cast(MOUNT, LEIGH, rng, 0.1 * k + 0.05, "back"))
+    log = McapLog(path)
+    with pytest.raises(ValueError, match="set odometry.scan_match.topic"):
+        plan_log(log, FusionConfig(odometry=OdometryConfig(source="scan_match")))
+    chosen = OdometryConfig(source="scan_match", scan_match=ScanMatchConfig(topic="/back"))
+    with pytest.raises(ValueError, match="the scan-matching laser /back has no mount"):
+        plan_log(log, FusionConfig(odometry=chosen))
+    mounted = FusionConfig(lasers=(LaserConfig(topic="/front", mount=MOUNT),
+                                   LaserConfig(topic="/back", mount=(0.0, 0.0, math.pi))),
+                           odometry=chosen)
+    plan = plan_log(log, mounted)
+    assert (plan.odometry, plan.odometry_topic) == ("scan_match", "/back")

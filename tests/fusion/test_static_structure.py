@@ -130,17 +130,25 @@ def test_a_dark_post_that_returns_in_half_the_views_is_static_unless_no_return_i
 
 
 def test_a_person_walking_in_open_space_is_not_static_when_no_return_says_nothing():
-    """Nothing within range behind the walker (everything beyond 5 m reads no return): with
-    no-returns no evidence, the places they walk into have few views that judge them."""
-    far = lambda pts: np.hypot(*(pts - np.array(moving_laser(0.0)[:2])).T) > 5.0  # noqa: E731
-    s = StaticStructure(CFG.model_copy(update={"no_return_sees_through": False}))
+    """Nothing within range behind where the walker goes (beyond 5 m to the laser's left,
+    everything reads no return; the wall to its right stays, so the scans are views). Read as
+    free space, the views of the walker's place see it empty; read as no evidence, too few views
+    judge it. Static neither way."""
     origin = (0.0, 0.0, 0.0)
-    for k in range(int(6.0 / PERIOD)):
-        t = k * PERIOD
-        s.add("/scan", _no_return_where(_scene(t, origin, posts=(), seq=k), origin, far), origin)
-    scan = _no_return_where(_scene(6.0, origin, posts=()), origin, far)
-    v = s.judge("/scan", scan, origin, _in_laser(origin, [walker(6.0)]))
-    assert not v.static[0]
+    far = lambda pts: (np.hypot(*pts.T) > 5.0) & (pts[:, 1] > 0)  # noqa: E731  (laser at origin)
+    verdicts = {}
+    for free in (True, False):
+        s = StaticStructure(CFG.model_copy(update={"no_return_sees_through": free}))
+        for k in range(int(6.0 / PERIOD)):
+            t = k * PERIOD
+            s.add("/scan", _no_return_where(_scene(t, origin, posts=(), seq=k), origin, far),
+                  origin)
+        scan = _no_return_where(_scene(6.0, origin, posts=()), origin, far)
+        assert np.hypot(*walker(6.0)) < 5.0 and walker(6.0)[1] > 0  # its returns are there
+        verdicts[free] = s.judge("/scan", scan, origin, _in_laser(origin, [walker(6.0)]))
+    assert verdicts[True].views[0] >= CFG.min_views and verdicts[True].share[0] < 0.3
+    assert verdicts[False].views[0] < CFG.min_views
+    assert not verdicts[True].static[0] and not verdicts[False].static[0]
 
 
 def test_a_person_standing_still_is_static_only_after_min_span():
