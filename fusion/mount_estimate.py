@@ -79,15 +79,9 @@ class MatchParams:
     """Pairs the coarse search and the candidates' refinement use."""
     candidates: int = 6
     """Distinct yaw basins (at least 10 deg apart) refined from the coarse search."""
-    gates_m: tuple[float, ...] = (1.0, 0.5, 0.3, 0.15)
-    """ICP stages: correspondences farther than the gate are ignored; the last is the inlier
-    distance."""
-    huber_m: float = 0.05
-    max_iterations: int = 60
-    """Per ICP stage; the last stage not converging within it is an error."""
-    tolerance: float = 1e-4
-    """Converged: the step moves the points by less than this (m), or the pose cycles (a few
-    correspondences flipping) within it."""
+    icp: IcpParams = IcpParams()
+    """The ICP's stages (`gates_m`: its last is the inlier distance), robust loss and
+    convergence; the last stage not converging is an error."""
     min_inlier_fraction: float = 0.1
     min_inliers_per_pair: int = 30
     max_conflict_fraction: float = 0.06
@@ -98,13 +92,6 @@ class MatchParams:
     min_constraint: float = 0.02
     """The smallest eigenvalue of the mean normal outer product: below it the overlap fixes the
     translation in one direction only (a single straight wall)."""
-
-    @property
-    def icp_params(self) -> IcpParams:
-        """The ICP knobs among these (a yaw step weighs its arc at the coarse range)."""
-        return IcpParams(gates_m=self.gates_m, huber_m=self.huber_m,
-                         max_iterations=self.max_iterations, tolerance=self.tolerance,
-                         lever_m=self.coarse_range_m)
 
 
 @dataclass(frozen=True, eq=False)
@@ -338,7 +325,7 @@ def _conflicts(prep: _Prepared, p: np.ndarray) -> int:
 
 def _stats(preps: Sequence[_Prepared], pose: Pose, params: MatchParams) -> _Stats:
     """Inliers, conflicts, RMS and constraint strength of `pose` over the pairs."""
-    gate = params.gates_m[-1]
+    gate = params.icp.gates_m[-1]
     n_in = n_pts = n_conf = 0
     sq = 0.0
     info = np.zeros((2, 2))
@@ -374,7 +361,7 @@ def estimate_mount(pairs: Sequence[ScanPair], guess: Pose = IDENTITY,
     coarse = [preps[i] for i in sel]
     tried: list[tuple[_Stats, Fit]] = []
     for _, pose in _coarse_candidates(coarse, guess, params):
-        fit = icp(coarse, pose, params.icp_params)
+        fit = icp(coarse, pose, params.icp)
         tried.append((_stats(coarse, fit.pose, params), fit))
         if progress is not None:
             progress.update(1)
@@ -387,7 +374,7 @@ def estimate_mount(pairs: Sequence[ScanPair], guess: Pose = IDENTITY,
                 or abs(wrap_angle(fit.pose[2] - dp[2])) > math.radians(3.0)):
             runner_up = max(0.0, stats.score) / max(best_stats.score, 1e-9)
             break
-    fit = icp(preps, best_fit.pose, params.icp_params, gates=params.gates_m[-2:])
+    fit = icp(preps, best_fit.pose, params.icp, gates=params.icp.gates_m[-2:])
     stats = _stats(preps, fit.pose, params)
     _check(stats, fit, len(preps), params)
     spread = _spread(preps, fit.pose, params, progress)
@@ -420,7 +407,7 @@ def _check(s: _Stats, fit: Fit, n_pairs: int, params: MatchParams) -> None:
             f"parallel: constraint {s.constraint:.3f} < {params.min_constraint}); use scans of "
             f"a place with walls in two directions")
     if not fit.converged:
-        raise MountEstimateError(f"the match did not converge in {params.max_iterations} "
+        raise MountEstimateError(f"the match did not converge in {params.icp.max_iterations} "
                                  f"iterations (last pose {_fmt(fit.pose)}); the lasers may "
                                  f"see too little common structure")
     cf = _conflict_fraction(s)
@@ -436,8 +423,8 @@ def _spread(preps: Sequence[_Prepared], pose: Pose, params: MatchParams,
     """Standard deviation over pairs of each pair's own refinement from the pooled pose."""
     each = []
     for prep in preps:
-        fit = icp([prep], pose, params.icp_params, gates=params.gates_m[-1:])
-        ok, *_ = matches(prep, fit.pose, params.gates_m[-1])
+        fit = icp([prep], pose, params.icp, gates=params.icp.gates_m[-1:])
+        ok, *_ = matches(prep, fit.pose, params.icp.gates_m[-1])
         if fit.converged and ok.sum() >= params.min_inliers_per_pair:
             each.append((fit.pose[0], fit.pose[1], wrap_angle(fit.pose[2] - pose[2])))
         if progress is not None:
