@@ -195,12 +195,15 @@ class Pipeline:
 
     # -- processing -------------------------------------------------------------------------
 
-    def _release(self, final: bool) -> list[StepResult]:
+    def _release(self, final: bool, before: float = math.inf) -> list[StepResult]:
+        """Process the held scans that may go now (`final`: all of them stamped before
+        `before`), in stamp order."""
         out = []
         window = self.config.reorder_window_s
-        while self._pending:
+        while self._pending and self._pending[0][0] < before:
             stamp, _, held, _, _ = self._pending[0]
-            if not final:
+            refused = held == self._odometry_laser and stamp in self._refused
+            if not (final or refused):  # a refused matched scan waits for nothing: it goes
                 caught_up = all(self._no_earlier_scan(t, stamp) for t in self._latest
                                 if t != held)
                 if not caught_up and stamp > self._newest - window:
@@ -212,6 +215,9 @@ class Pipeline:
             result = self._process(topic, scan, known)
             if result is not None:
                 out.append(result)
+        if self._refused:  # only held scans' refusals matter (others went another way)
+            self._refused &= {st for st, _, tp, _, _ in self._pending
+                              if tp == self._odometry_laser}
         return out
 
     def _scan_match(self, topic: str, scan: Scan) -> list[StepResult]:
@@ -238,14 +244,15 @@ class Pipeline:
         masked, _ = self.self_mask.apply(topic, scan, mount)
         step = self._scan_odometry.update(masked, mount)
         out: list[StepResult] = []
-        if step.restarted:
-            out = self._release(final=True)
+        if step.restarted:  # what was held from before it goes with the poses from before
+            out = self._release(final=True, before=scan.stamp)
             self.drop("scan_match_restarts", f"{topic}: {step.why}; tracks reset")
             self.reset()
             self.odom.clear()
         elif step.pose is None:
             self.drop(step.kind, f"{topic} {step.why}; that scan is dropped")
-            self._refused.add(scan.stamp)
+            if step.kind != "scan_match_out_of_order":  # an old stamp: dropped as late anyway
+                self._refused.add(scan.stamp)
             return []
         return out + self.odometry(scan.stamp, step.pose)
 

@@ -145,6 +145,64 @@ def test_the_pipeline_drops_a_refused_scan_and_restarts_after_repeated_refusals(
     assert metres < 0.03 and degrees < 0.3
 
 
+def test_a_second_laser_interpolates_across_a_refusal_and_keeps_what_comes_after_a_restart():
+    """A back laser 50 ms after each matched scan. Around one blind matched scan its scans are
+    placed with poses interpolated across it; those taken while the robot was carried off (before
+    the restart) get no pose; one stamped after the restart scan but arriving before it is kept
+    and tracked with the restarted odometry."""
+    from fusion.config import FusionConfig, LaserConfig, OdometryConfig
+    from fusion.pipeline import Pipeline
+
+    back = (-0.2, 0.0, math.pi)
+    sm = ScanMatchConfig(restart_after=3)
+    pipe = Pipeline(FusionConfig(lasers=(LaserConfig(topic="/scan", mount=MOUNT),
+                                         LaserConfig(topic="/back", mount=back)),
+                                 odometry=OdometryConfig(source="scan_match", scan_match=sm)))
+    rng = np.random.default_rng(8)
+    shift = (1.0, -1.0, 0.3)
+
+    def path(t):
+        return compose(shift, robot_path(t)) if t > 2.45 else robot_path(t)
+
+    def scan_of(topic, mount, t):
+        return topic, cast(compose(path(t), mount), LEIGH, rng, t, topic)
+
+    order = []
+    for k in range(35):
+        t = 0.1 * k
+        if k == 27:  # /back's 2.75 s scan arrives before /scan's 2.7 s one
+            order += [scan_of("/back", back, t + 0.05), scan_of("/scan", MOUNT, t)]
+        else:
+            order += [scan_of("/scan", MOUNT, t), scan_of("/back", back, t + 0.05)]
+    placed = {}
+    for topic, scan in order:
+        if topic == "/scan" and abs(scan.stamp - 1.2) < 1e-9:
+            scan = scan.replace(ranges=np.full(scan.n_beams, np.nan))
+        for r in pipe.scan(topic, scan):
+            placed[(r.topic, round(r.scan.stamp, 2))] = r.laser_pose
+    for r in pipe.flush():
+        placed[(r.topic, round(r.scan.stamp, 2))] = r.laser_pose
+    for t in (1.15, 1.25):  # either side of the refused 1.2 s scan; odom = the first base
+        truth = relative(path(0.0), compose(path(t), back))
+        assert _error(truth, placed[("/back", t)])[0] < 0.03
+    assert ("/scan", 1.2) not in placed and pipe.counters["scan_match_restarts"] == 1
+    assert ("/back", 2.55) not in placed and ("/back", 2.65) not in placed
+    restart = placed[("/scan", 2.7)]  # the restarted odom: the base there is where it was
+    moved = relative(restart, placed[("/back", 2.75)])
+    metres, degrees = _error(relative(compose(path(2.7), MOUNT), compose(path(2.75), back)), moved)
+    assert metres < 0.03 and degrees < 0.3
+
+
+def test_an_old_or_repeated_scan_is_refused_but_never_restarts():
+    rng = np.random.default_rng(9)
+    odo = ScanOdometry(MOUNT, ScanMatchConfig(restart_after=2))
+    scan = cast(compose(robot_path(0.0), MOUNT), LEIGH, rng, 0.0, "laser")
+    odo.update(scan)
+    steps = [odo.update(scan) for _ in range(4)]
+    assert all(s.pose is None and s.kind == "scan_match_out_of_order" for s in steps)
+    assert not any(s.restarted for s in steps) and odo.counters["scan_match_restarts"] == 0
+
+
 def test_the_pipeline_takes_its_odometry_from_the_first_lasers_scans():
     """`odometry.source: scan_match` inside `fusion.Pipeline` (drow-run and drow-node alike):
     scans alone, no odometry message, and every scan is tracked with the base where it was."""
