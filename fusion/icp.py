@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -78,10 +79,12 @@ class Matchable:
     laser: np.ndarray
 
     @classmethod
-    def build(cls, ref: np.ndarray, laser: np.ndarray, beam_step: float) -> "Matchable":
-        """`beam_step`: the reference laser's angle increment (rad, its absolute value)."""
+    def build(cls, ref: np.ndarray, laser: np.ndarray, beam_step: float, **extra: Any
+              ) -> "Matchable":
+        """`beam_step`: the reference laser's angle increment (rad, its absolute value);
+        `extra`: a subclass's own fields."""
         normals, line = line_normals(ref, beam_step)
-        return cls(ref, normals, line, cKDTree(ref), laser)
+        return cls(ref, normals, line, cKDTree(ref), laser, **extra)
 
 
 @dataclass

@@ -41,7 +41,7 @@ from drow_detect.data.mcap_io import ODOMETRY, McapLog
 from drow_detect.data.odometry import OdometryError, OdometryTrack
 from drow_detect.poses import IDENTITY, Pose, compose, relative, transform_points, wrap_angle
 from drow_detect.scan import Scan
-from fusion.icp import Fit, IcpParams, Matchable, icp, matches, points_in_range
+from fusion.icp import Fit, IcpParams, Matchable, constraint, icp, matches, points_in_range
 
 
 class MountEstimateError(ValueError):
@@ -168,7 +168,7 @@ class _Prepared(Matchable):
     """One pair ready for matching: reference points in the frame of the reference laser at
     the laser's stamp, their normals and KD-tree, the laser's points in its own frame."""
 
-    pair: ScanPair | None = None
+    pair: ScanPair
 
     @classmethod
     def of(cls, pair: ScanPair, params: MatchParams) -> "_Prepared":
@@ -178,8 +178,7 @@ class _Prepared(Matchable):
             raise MountEstimateError(
                 f"a pair has {len(ref)} reference and {len(laser)} laser returns in range; "
                 f"need {params.min_points} each")
-        m = Matchable.build(ref, laser, abs(pair.reference.angle_increment))
-        return cls(m.ref, m.normals, m.line, m.tree, m.laser, pair)
+        return cls.build(ref, laser, abs(pair.reference.angle_increment), pair=pair)
 
 
 # -- pairing ---------------------------------------------------------------------------------
@@ -328,18 +327,17 @@ def _stats(preps: Sequence[_Prepared], pose: Pose, params: MatchParams) -> _Stat
     gate = params.icp.gates_m[-1]
     n_in = n_pts = n_conf = 0
     sq = 0.0
-    info = np.zeros((2, 2))
+    normals = []
     for prep in preps:
         ok, _, _, n, r = matches(prep, pose, gate)
         all_p = transform_points(pose, prep.laser)
         n_in += int(ok.sum())
         n_pts += len(prep.laser)
         sq += float((r ** 2).sum())
-        info += n.T @ n
+        normals.append(n)
         n_conf += _conflicts(prep, all_p[~ok])
     rms = math.sqrt(sq / n_in) if n_in else math.inf
-    constraint = float(np.linalg.eigvalsh(info / max(n_in, 1))[0])
-    return _Stats(n_in, n_pts, n_conf, rms, constraint)
+    return _Stats(n_in, n_pts, n_conf, rms, constraint(np.concatenate(normals)))
 
 
 # -- the estimate ----------------------------------------------------------------------------

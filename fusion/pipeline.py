@@ -134,8 +134,9 @@ class Pipeline:
         self._periods = StampPeriods()  # each laser's period, measured from its stamps
         self._tracks: list[Track] = []
         sm = self.config.odometry.scan_match  # source scan_match: the laser whose scans move odom
-        self._odometry_laser = sm.topic or (self.config.lasers[0].topic if self.config.lasers
-                                            else None)
+        self._odometry_laser = (sm.topic or (self.config.lasers[0].topic if self.config.lasers
+                                             else None)
+                                if self.config.odometry.source == "scan_match" else None)
         self._scan_odometry: ScanOdometry | None = None
         self._refused: set[float] = set()  # stamps of its scans whose match was refused
 
@@ -417,7 +418,7 @@ class Pipeline:
         if not (self.config.deskew and not self.stationary and scan.time_increment != 0
                 and scan.n_beams > 1):
             return plain
-        if (self.config.odometry.source == "scan_match" and topic == self._odometry_laser):
+        if topic == self._odometry_laser:
             return plain  # its pose is the match of the whole sweep, as the match saw it
         sweep = (scan.n_beams - 1) * scan.time_increment
         first, _ = self.odom.pose_at(scan.stamp)

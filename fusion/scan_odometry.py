@@ -51,7 +51,6 @@ class ScanMatchStep:
 
 @dataclass(frozen=True)
 class _Keyframe:
-    stamp: float
     pose: Pose  # the laser in odom
     surface: Matchable  # its returns as the reference (its `laser`: the scan being matched)
 
@@ -99,15 +98,15 @@ class ScanOdometry:
         key = self._key
         m = replace(key.surface, laser=pts)
         fit = icp([m], relative(key.pose, guess), self.params)
+        if not fit.converged:
+            return self._refuse("the match did not converge", "scan_match_not_converged",
+                                scan, pts)
         _, _, _, normals, _ = matches(m, fit.pose, cfg.gates_m[-1])
         near, _ = m.tree.query(transform_points(fit.pose, pts), distance_upper_bound=cfg.inlier_m)
         frac = float(np.isfinite(near).mean())
         pose = compose(key.pose, fit.pose)
         step = relative(self._last[1], pose)
         speed, turn = math.hypot(step[0], step[1]) / dt, math.degrees(abs(step[2])) / dt
-        if not fit.converged:
-            return self._refuse("the match did not converge", "scan_match_not_converged",
-                                scan, pts)
         if frac < cfg.min_inlier_fraction:
             return self._refuse(f"{100 * frac:.0f} % of the returns lie within "
                                 f"{cfg.inlier_m:g} m of the reference's (need "
@@ -126,7 +125,7 @@ class ScanOdometry:
         rel = fit.pose
         if (math.hypot(rel[0], rel[1]) >= cfg.keyframe_m
                 or math.degrees(abs(wrap_angle(rel[2]))) >= cfg.keyframe_deg):
-            self._key = _Keyframe(scan.stamp, pose, self._surface(scan, pts))
+            self._key = _Keyframe(pose, self._surface(scan, pts))
             self.counters["scan_match_keyframes"] += 1
         return ScanMatchStep(self._base(pose))
 
@@ -147,7 +146,7 @@ class ScanOdometry:
                                               f"{self.cfg.min_points})",
                                  "scan_match_too_few_returns")
         laser = self._last[1] if self._last is not None else compose(self._start, self.mount)
-        self._key = _Keyframe(scan.stamp, laser, self._surface(scan, pts))
+        self._key = _Keyframe(laser, self._surface(scan, pts))
         self._last = (scan.stamp, laser)
         self._velocity = IDENTITY
         self._refused_in_row = 0

@@ -55,7 +55,7 @@ class _View:
     angle_increment: float
     range_min: float
     range_max: float
-    ranges: np.ndarray  # no return: +inf (nothing nearer than its range); blind: -inf
+    ranges: np.ndarray  # no return: +inf (nothing nearer than its range) or, as blind, -inf
     returns: cKDTree  # its returns in odom
 
 
@@ -97,7 +97,8 @@ class StaticStructure:
         valid = scan.valid
         if valid.mean() < MIN_RETURN_SHARE:
             return False
-        ranges = np.where(valid, scan.ranges, np.inf)
+        # a no-return saw through everything, or (no_return_sees_through false) nothing: blind
+        ranges = np.where(valid, scan.ranges, np.inf if cfg.no_return_sees_through else -np.inf)
         if blind is not None:
             ranges[np.asarray(blind, dtype=bool)] = -np.inf
         laser = scan.points()
@@ -171,11 +172,7 @@ class StaticStructure:
         tol = cfg.match_m + r * np.abs(inc)  # the beams' spacing at that range too
         for k, v in enumerate(views):
             cols = np.nonzero(inside[k])[0]
-            beam = v.ranges[idx[k, cols]]
-            seen = beam >= r[k, cols] - cfg.occlusion_margin_m
-            if not cfg.no_return_sees_through:
-                seen &= np.isfinite(beam)
-            cols = cols[seen]
+            cols = cols[v.ranges[idx[k, cols]] >= r[k, cols] - cfg.occlusion_margin_m]
             if not len(cols):
                 continue
             visible[k, cols] = True
