@@ -319,15 +319,36 @@ def _real_sets(cfg: TrainConfig, det_cfg: DetectorConfig, progress: bool
     return out[0], out[1]
 
 
+def per_class_head(state: dict[str, torch.Tensor], n_classes: int) -> dict[str, torch.Tensor]:
+    """A shared-offset network's weights for the same network with per-class offsets: every
+    class's (dx, dy) output starts as the shared pair (`network.offsets: per_class` fine-tuned
+    from a shared-offset model), so the widened network predicts exactly what it did."""
+    out = dict(state)
+    for key in ("head.weight", "head.bias"):
+        w = state[key]
+        if w.shape[0] != 1 + n_classes + 2:
+            raise ValueError(f"{key} has {w.shape[0]} outputs, not the {1 + n_classes + 2} of "
+                             f"a shared-offset network of {n_classes} classes")
+        logits, pair = w[: 1 + n_classes], w[1 + n_classes:]
+        out[key] = torch.cat([logits, pair.repeat((n_classes,) + (1,) * (w.dim() - 1))])
+    return out
+
+
 def _load_init_weights(model: torch.nn.Module, path: str, det_cfg: DetectorConfig,
                        what: str = "init_weights") -> None:
     """Load a checkpoint's weights into `model` (fine-tuning, a teacher); refuses another class
-    set or network."""
+    set or network. A shared-offset checkpoint loads into a per-class-offset network
+    (`per_class_head`)."""
     state, stored = load_checkpoint(path, det_cfg.classes)
-    if stored.network != det_cfg.network or stored.cutout != det_cfg.cutout or (
+    widen = (stored.network.offsets == "shared" and det_cfg.network.offsets == "per_class")
+    network = (stored.network.model_copy(update={"offsets": det_cfg.network.offsets}) if widen
+               else stored.network)
+    if network != det_cfg.network or stored.cutout != det_cfg.cutout or (
             stored.temporal.scans != det_cfg.temporal.scans):
         raise ValueError(f"{path}: {what} were trained with another cutout, network or "
                          f"temporal input than detector_config asks for")
+    if widen:
+        state = per_class_head(state, len(det_cfg.classes))
     try:
         model.load_state_dict(state)
     except RuntimeError as exc:

@@ -248,3 +248,38 @@ def test_a_teacher_of_another_network_is_refused(tiny_data):
                     distill=DistillConfig(teacher=str(tiny_data / "pc" / "best.pt")))
     with pytest.raises(ValueError, match="distill.teacher"):
         train(cfg, tiny_data / "x", progress=False)
+
+
+def test_a_shared_offset_model_widens_to_per_class_offsets(tmp_path):
+    """Fine-tuning a shared-offset checkpoint into `offsets: per_class` starts every class's
+    offset pair at the shared one: the widened network predicts exactly what it did."""
+    from drow_detect.checkpoint import save_checkpoint
+    from drow_detect.network import build_network
+    from drow_detect.training import _load_init_weights, per_class_head
+    torch.manual_seed(0)
+    shared_cfg = DetectorConfig()
+    shared = build_network(shared_cfg)
+    with torch.no_grad():
+        for p in shared.parameters():
+            p.normal_(0.0, 0.1)
+    shared.eval()
+    path = save_checkpoint(tmp_path / "shared.pt", shared, shared_cfg)
+    per_class_cfg = DetectorConfig(network=NetworkConfig(offsets="per_class"))
+    wide = build_network(per_class_cfg)
+    _load_init_weights(wide, str(path), per_class_cfg)
+    wide.eval()
+    x = torch.randn(16, 48)
+    with torch.no_grad():
+        a, b = shared(x), wide(x)
+    n = len(shared_cfg.classes)
+    assert b.shape == (16, 1 + n + 2 * n)
+    torch.testing.assert_close(b[:, : 1 + n], a[:, : 1 + n])
+    for c in range(n):
+        torch.testing.assert_close(b[:, 1 + n + 2 * c: 1 + n + 2 * c + 2], a[:, 1 + n:])
+    with pytest.raises(ValueError, match="head.weight"):
+        per_class_head(wide.state_dict(), n)  # already per class: not a shared head
+    # the other way round stays refused: per-class offsets cannot be averaged back silently
+    back = build_network(shared_cfg)
+    save_checkpoint(tmp_path / "wide.pt", wide, per_class_cfg)
+    with pytest.raises(ValueError, match="another cutout, network"):
+        _load_init_weights(back, str(tmp_path / "wide.pt"), shared_cfg)
