@@ -325,7 +325,10 @@ def per_class_head(state: dict[str, torch.Tensor], n_classes: int) -> dict[str, 
     from a shared-offset model), so the widened network predicts exactly what it did."""
     out = dict(state)
     for key in ("head.weight", "head.bias"):
-        w = state[key]
+        w = state.get(key)
+        if w is None:
+            raise ValueError(f"no {key} among the weights: only the paper's CNN widens its "
+                             f"offsets to per-class ones")
         if w.shape[0] != 1 + n_classes + 2:
             raise ValueError(f"{key} has {w.shape[0]} outputs, not the {1 + n_classes + 2} of "
                              f"a shared-offset network of {n_classes} classes")
