@@ -327,8 +327,8 @@ def per_class_head(state: dict[str, torch.Tensor], n_classes: int) -> dict[str, 
     for key in ("head.weight", "head.bias"):
         w = state.get(key)
         if w is None:
-            raise ValueError(f"no {key} among the weights: only the paper's CNN widens its "
-                             f"offsets to per-class ones")
+            raise ValueError(f"no {key} among the weights (a wrapped or compiled module's "
+                             f"state?)")
         if w.shape[0] != 1 + n_classes + 2:
             raise ValueError(f"{key} has {w.shape[0]} outputs, not the {1 + n_classes + 2} of "
                              f"a shared-offset network of {n_classes} classes")
@@ -351,7 +351,10 @@ def _load_init_weights(model: torch.nn.Module, path: str, det_cfg: DetectorConfi
         raise ValueError(f"{path}: {what} were trained with another cutout, network or "
                          f"temporal input than detector_config asks for")
     if widen:
-        state = per_class_head(state, len(det_cfg.classes))
+        try:
+            state = per_class_head(state, len(det_cfg.classes))
+        except ValueError as exc:
+            raise ValueError(f"{path}: {what}: {exc}") from None
     try:
         model.load_state_dict(state)
     except RuntimeError as exc:
