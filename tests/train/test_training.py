@@ -250,21 +250,24 @@ def test_a_teacher_of_another_network_is_refused(tiny_data):
         train(cfg, tiny_data / "x", progress=False)
 
 
-def test_a_shared_offset_model_widens_to_per_class_offsets(tmp_path):
+@pytest.mark.parametrize("architecture", ["cnn", "mlp"])
+def test_a_shared_offset_model_widens_to_per_class_offsets(tmp_path, architecture):
     """Fine-tuning a shared-offset checkpoint into `offsets: per_class` starts every class's
-    offset pair at the shared one: the widened network predicts exactly what it did."""
+    offset pair at the shared one: the widened network predicts exactly what it did (the
+    paper's CNN and the ablation's MLP, whose heads are a Conv1d and a Linear)."""
     from drow_detect.checkpoint import save_checkpoint
     from drow_detect.network import build_network
     from drow_detect.training import _load_init_weights, per_class_head
     torch.manual_seed(0)
-    shared_cfg = DetectorConfig()
+    shared_cfg = DetectorConfig(network=NetworkConfig(architecture=architecture))
     shared = build_network(shared_cfg)
     with torch.no_grad():
         for p in shared.parameters():
             p.normal_(0.0, 0.1)
     shared.eval()
     path = save_checkpoint(tmp_path / "shared.pt", shared, shared_cfg)
-    per_class_cfg = DetectorConfig(network=NetworkConfig(offsets="per_class"))
+    per_class_cfg = DetectorConfig(network=NetworkConfig(architecture=architecture,
+                                                         offsets="per_class"))
     wide = build_network(per_class_cfg)
     _load_init_weights(wide, str(path), per_class_cfg)
     wide.eval()
