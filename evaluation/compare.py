@@ -66,6 +66,8 @@ from evaluation.frames import (AnnotatedFrame, DetArrays, EvalDataError, EvalFra
                                annotated_classes, is_mcap, mcap_frames, pooled, read_region,
                                region_keep)
 from evaluation.dont_care import KINDS, object_kinds, without_dont_care
+from evaluation.fp_sources import report_lines as fp_source_lines
+from evaluation.fp_sources import sources as fp_sources
 from evaluation.mot import MotFrame, ReportedTrack, TruthObject, pool, score_recording
 from evaluation.pr import AGNOSTIC, ModeMatches, average_precision, pr_curve
 from evaluation.report import EvaluationResult, evaluate, metrics, radius_key
@@ -418,6 +420,27 @@ def _fmt(v: float | None) -> str:
     return "-" if v is None else f"{v:.3f}"
 
 
+def false_positive_sources(runs: Sequence[LogRun], m: Mapping, radius: float,
+                           classes: Sequence[str], whole_scan: bool = False) -> dict[str, dict]:
+    """Per mode, where its items scored at its agnostic peak-F1 threshold lie against the
+    objects (`evaluation.fp_sources`), over every scan with full ground truth; a log's
+    evaluation region is honoured on its laser's scans unless `whole_scan`."""
+    out: dict[str, dict] = {}
+    for mode in MODES:
+        thr = m[mode][radius_key(radius)][AGNOSTIC]["threshold_at_peak_f1"]
+        if thr is None:
+            continue
+        triples = []
+        for r in runs:
+            region = None if whole_scan else read_region(r.path)
+            for fr, det, gt in zip(r.frames, r.dets[mode], r.truth):
+                mine = region is not None and (not region.frame_id
+                                               or region.frame_id == fr.frame_id)
+                triples.append((det, gt, region if mine else None))
+        out[mode] = fp_sources(triples, thr, radius, classes).to_json()
+    return out
+
+
 def report_markdown(m: dict, radius: float, plots: Mapping[str, str]) -> str:
     """report.md: the three modes side by side and the AP differences with their intervals."""
     key = radius_key(radius)
@@ -469,6 +492,8 @@ def report_markdown(m: dict, radius: float, plots: Mapping[str, str]) -> str:
             t, g = k["tracked"][AGNOSTIC], k["tracked_gnn"][AGNOSTIC]
             lines.append(f"| {kind} | {k['n_objects']} | {_fmt(t['ap_single'])} | "
                          f"{_fmt(t['ap_tracked'])} | {_diff(t)} | {_diff(g)} |")
+    if m.get("false_positive_sources"):
+        lines += fp_source_lines(m["false_positive_sources"], m["classes"], radius)
     lines += ["", "Per log (agnostic AP):", "", "| log | scans | single | tracked | tracked_gnn "
               "| annotated scans the pipeline dropped |", "|---|---|---|---|---|---|"]
     for lg in m["logs"]:
@@ -696,6 +721,9 @@ def run(args: argparse.Namespace) -> int:
                                     for mode in MOT_MODES},
              tracker_calibration=(list(tracker_cfg.confidence.calibration)
                                   if tracker_cfg.confidence.calibration else None))
+    if has_truth:
+        m["false_positive_sources"] = false_positive_sources(runs, m, radius, classes,
+                                                             args.whole_scan)
     args.out.mkdir(parents=True, exist_ok=True)
     plots = {}
     if not args.no_plots:

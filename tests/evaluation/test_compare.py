@@ -131,6 +131,14 @@ def test_compare_scores_three_modes_on_every_scan(sim_log, tmp_path):
     assert m["mot_strict"]["tracked"]["0.5"]["mota"] is not None
     report = (out / "report.md").read_text()
     assert "By object" in report and "MHT against one hypothesis" in report
+    # where each side's items lie, at its own peak-F1 threshold, over every scored scan
+    for mode in ("single", "tracked", "tracked_gnn"):
+        fs = m["false_positive_sources"][mode]
+        assert fs["frames"] == 120
+        assert fs["threshold"] == m[mode]["radius_0.5"]["agnostic"]["threshold_at_peak_f1"]
+        assert fs["counts"]["on_object"] > 0 and set(fs["counts"]) == {
+            "on_object", "near_wheelchair", "near_walker", "near_person", "away"}
+    assert "Where the scored items lie" in report
     n_gt = m["single"]["radius_0.5"]["agnostic"]["n_gt"]  # each class's labels in its row
     assert f"| agnostic | {n_gt} | " in report
     # the DROW protocol's annotated share only
