@@ -423,8 +423,10 @@ def _fmt(v: float | None) -> str:
 def false_positive_sources(runs: Sequence[LogRun], m: Mapping, radius: float,
                            classes: Sequence[str], whole_scan: bool = False) -> dict[str, dict]:
     """Per mode, where its items scored at its agnostic peak-F1 threshold lie against the
-    objects (`evaluation.fp_sources`), over every scan with full ground truth; a log's
-    evaluation region is honoured on its laser's scans unless `whole_scan`."""
+    objects (`evaluation.fp_sources`; `classes` name the `near_*` columns: every class the
+    ground truth may hold, `CLASSES`, so that no item near an object is called clutter), over
+    every scan with full ground truth; a log's evaluation region is honoured on its laser's
+    scans (as `check_region_frame`: a scan without a frame id too) unless `whole_scan`."""
     out: dict[str, dict] = {}
     for mode in MODES:
         thr = m[mode][radius_key(radius)][AGNOSTIC]["threshold_at_peak_f1"]
@@ -434,7 +436,7 @@ def false_positive_sources(runs: Sequence[LogRun], m: Mapping, radius: float,
         for r in runs:
             region = None if whole_scan else read_region(r.path)
             for fr, det, gt in zip(r.frames, r.dets[mode], r.truth):
-                mine = region is not None and (not region.frame_id
+                mine = region is not None and (not region.frame_id or not fr.frame_id
                                                or region.frame_id == fr.frame_id)
                 triples.append((det, gt, region if mine else None))
         out[mode] = fp_sources(triples, thr, radius, classes).to_json()
@@ -493,7 +495,7 @@ def report_markdown(m: dict, radius: float, plots: Mapping[str, str]) -> str:
             lines.append(f"| {kind} | {k['n_objects']} | {_fmt(t['ap_single'])} | "
                          f"{_fmt(t['ap_tracked'])} | {_diff(t)} | {_diff(g)} |")
     if m.get("false_positive_sources"):
-        lines += fp_source_lines(m["false_positive_sources"], m["classes"], radius)
+        lines += fp_source_lines(m["false_positive_sources"], CLASSES, radius)
     lines += ["", "Per log (agnostic AP):", "", "| log | scans | single | tracked | tracked_gnn "
               "| annotated scans the pipeline dropped |", "|---|---|---|---|---|---|"]
     for lg in m["logs"]:
@@ -722,7 +724,7 @@ def run(args: argparse.Namespace) -> int:
              tracker_calibration=(list(tracker_cfg.confidence.calibration)
                                   if tracker_cfg.confidence.calibration else None))
     if has_truth:
-        m["false_positive_sources"] = false_positive_sources(runs, m, radius, classes,
+        m["false_positive_sources"] = false_positive_sources(runs, m, radius, CLASSES,
                                                              args.whole_scan)
     args.out.mkdir(parents=True, exist_ok=True)
     plots = {}

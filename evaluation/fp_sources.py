@@ -38,16 +38,19 @@ class SourceCounts:
     threshold: float
     frames: int
     counts: dict[str, int]
+    radius: float
+    near_m: float
 
     def to_json(self) -> dict:
         per_scan = {k: v / self.frames for k, v in self.counts.items()} if self.frames else {}
-        return {"threshold": self.threshold, "frames": self.frames, "counts": dict(self.counts),
-                "per_scan": per_scan}
+        return {"threshold": self.threshold, "radius": self.radius, "near_m": self.near_m,
+                "frames": self.frames, "counts": dict(self.counts), "per_scan": per_scan}
 
 
 def categories(classes: Sequence[str]) -> list[str]:
-    """The categories in report order."""
-    return ["on_object", *(f"near_{c}" for c in classes), "away"]
+    """The categories in report order (`near_other`: near an object of a class not among
+    `classes`, so that no item is called clutter for the class set it was counted with)."""
+    return ["on_object", *(f"near_{c}" for c in classes), "near_other", "away"]
 
 
 def classify(det: DetArrays, truth: GtFrame, threshold: float, radius: float,
@@ -73,8 +76,9 @@ def classify(det: DetArrays, truth: GtFrame, threshold: float, radius: float,
     for dist, j in zip(dmin.tolist(), k.tolist()):
         if dist <= radius:
             out["on_object"] += 1
-        elif dist <= near_m and f"near_{objs[j].cls}" in out:
-            out[f"near_{objs[j].cls}"] += 1
+        elif dist <= near_m:
+            key = f"near_{objs[j].cls}"
+            out[key if key in out else "near_other"] += 1
         else:
             out["away"] += 1
     return out
@@ -93,15 +97,16 @@ def sources(frames: Iterable[tuple[DetArrays, GtFrame | None, Region | None]], t
         n += 1
         for key, v in classify(det, truth, threshold, radius, classes, region, near_m).items():
             total[key] += v
-    return SourceCounts(float(threshold), n, total)
+    return SourceCounts(float(threshold), n, total, float(radius), float(near_m))
 
 
 def report_lines(block: Mapping[str, Mapping], classes: Sequence[str], radius: float) -> list[str]:
     """report.md's table of `compare`'s `false_positive_sources` block (items per scan)."""
     cats = categories(classes)
+    near = next(iter(block.values()), {}).get("near_m", NEAR_M)
     lines = ["", f"Where the scored items lie, at each side's agnostic peak-F1 threshold (items per "
              f"scan by their nearest object in view, labelled or not: `on_object` within "
-             f"{radius:g} m, `near_<class>` within {NEAR_M:g} m of one of that class, `away` "
+             f"{radius:g} m, `near_<class>` within {near:g} m of one of that class, `away` "
              "farther from every object; `evaluation.fp_sources`):", "",
              "| side | threshold | " + " | ".join(cats) + " |", "|---|---|" + "---|" * len(cats)]
     for mode, b in block.items():

@@ -137,7 +137,12 @@ def test_compare_scores_three_modes_on_every_scan(sim_log, tmp_path):
         assert fs["frames"] == 120
         assert fs["threshold"] == m[mode]["radius_0.5"]["agnostic"]["threshold_at_peak_f1"]
         assert fs["counts"]["on_object"] > 0 and set(fs["counts"]) == {
-            "on_object", "near_wheelchair", "near_walker", "near_person", "away"}
+            "on_object", "near_wheelchair", "near_walker", "near_person", "near_other", "away"}
+    # single: the detector's detections; tracked: the published tracks (fewer items, as the
+    # tracker drops detections scored under its floor and publishes only confirmed tracks)
+    n_single = sum(m["false_positive_sources"]["single"]["counts"].values())
+    n_tracked = sum(m["false_positive_sources"]["tracked"]["counts"].values())
+    assert n_single != n_tracked
     assert "Where the scored items lie" in report
     n_gt = m["single"]["radius_0.5"]["agnostic"]["n_gt"]  # each class's labels in its row
     assert f"| agnostic | {n_gt} | " in report
@@ -148,6 +153,7 @@ def test_compare_scores_three_modes_on_every_scan(sim_log, tmp_path):
     m2 = json.loads((ann / "metrics.json").read_text())
     assert 0 < m2["n_frames"] < 120
     assert m2["mot"]["tracked"]["0.5"] is None  # annotations carry no identities
+    assert "false_positive_sources" not in m2  # nor the unlabelled objects near which items lie
     assert m2["differences"]["tracked"]["agnostic"]["ci95"] is None
 
 
