@@ -63,8 +63,8 @@ from drow_track.types import Track
 from evaluation.calibrate import plot_reliability, reliability
 from evaluation.config import EvaluationConfig, load_evaluation_config
 from evaluation.frames import (AnnotatedFrame, DetArrays, EvalDataError, EvalFrames,
-                               annotated_classes, is_mcap, mcap_frames, pooled, read_region,
-                               region_keep)
+                               annotated_classes, check_region_frame, is_mcap, mcap_frames,
+                               pooled, read_region, region_keep)
 from evaluation.dont_care import KINDS, object_kinds, without_dont_care
 from evaluation.fp_sources import report_lines as fp_source_lines
 from evaluation.fp_sources import sources as fp_sources
@@ -421,12 +421,11 @@ def _fmt(v: float | None) -> str:
 
 
 def false_positive_sources(runs: Sequence[LogRun], m: Mapping, radius: float,
-                           classes: Sequence[str], whole_scan: bool = False) -> dict[str, dict]:
+                           whole_scan: bool = False) -> dict[str, dict]:
     """Per mode, where its items scored at its agnostic peak-F1 threshold lie against the
-    objects (`evaluation.fp_sources`; `classes` name the `near_*` columns: every class the
-    ground truth may hold, `CLASSES`, so that no item near an object is called clutter), over
-    every scan with full ground truth; a log's evaluation region is honoured on its laser's
-    scans (as `check_region_frame`: a scan without a frame id too) unless `whole_scan`."""
+    objects (`evaluation.fp_sources`, a `near_*` column for every class the ground truth may
+    hold), over every scan with full ground truth; a log's evaluation region is honoured as
+    `drow-eval` does (`check_region_frame`) unless `whole_scan`."""
     out: dict[str, dict] = {}
     for mode in MODES:
         thr = m[mode][radius_key(radius)][AGNOSTIC]["threshold_at_peak_f1"]
@@ -436,10 +435,9 @@ def false_positive_sources(runs: Sequence[LogRun], m: Mapping, radius: float,
         for r in runs:
             region = None if whole_scan else read_region(r.path)
             for fr, det, gt in zip(r.frames, r.dets[mode], r.truth):
-                mine = region is not None and (not region.frame_id or not fr.frame_id
-                                               or region.frame_id == fr.frame_id)
-                triples.append((det, gt, region if mine else None))
-        out[mode] = fp_sources(triples, thr, radius, classes).to_json()
+                triples.append((det, gt, check_region_frame(region, fr.frame_id,
+                                                            f"{r.path}: {fr.label}")))
+        out[mode] = fp_sources(triples, thr, radius, CLASSES).to_json()
     return out
 
 
@@ -495,7 +493,7 @@ def report_markdown(m: dict, radius: float, plots: Mapping[str, str]) -> str:
             lines.append(f"| {kind} | {k['n_objects']} | {_fmt(t['ap_single'])} | "
                          f"{_fmt(t['ap_tracked'])} | {_diff(t)} | {_diff(g)} |")
     if m.get("false_positive_sources"):
-        lines += fp_source_lines(m["false_positive_sources"], CLASSES, radius)
+        lines += fp_source_lines(m["false_positive_sources"], radius)
     lines += ["", "Per log (agnostic AP):", "", "| log | scans | single | tracked | tracked_gnn "
               "| annotated scans the pipeline dropped |", "|---|---|---|---|---|---|"]
     for lg in m["logs"]:
@@ -724,8 +722,7 @@ def run(args: argparse.Namespace) -> int:
              tracker_calibration=(list(tracker_cfg.confidence.calibration)
                                   if tracker_cfg.confidence.calibration else None))
     if has_truth:
-        m["false_positive_sources"] = false_positive_sources(runs, m, radius, CLASSES,
-                                                             args.whole_scan)
+        m["false_positive_sources"] = false_positive_sources(runs, m, radius, args.whole_scan)
     args.out.mkdir(parents=True, exist_ok=True)
     plots = {}
     if not args.no_plots:

@@ -100,10 +100,12 @@ def sources(frames: Iterable[tuple[DetArrays, GtFrame | None, Region | None]], t
     return SourceCounts(float(threshold), n, total, float(radius), float(near_m))
 
 
-def report_lines(block: Mapping[str, Mapping], classes: Sequence[str], radius: float) -> list[str]:
-    """report.md's table of `compare`'s `false_positive_sources` block (items per scan)."""
-    cats = categories(classes)
-    near = next(iter(block.values()), {}).get("near_m", NEAR_M)
+def report_lines(block: Mapping[str, Mapping], radius: float) -> list[str]:
+    """report.md's table of `compare`'s `false_positive_sources` block (items per scan; the
+    columns are the block's categories, in `categories` order)."""
+    first = next(iter(block.values()), {})
+    cats = list(first.get("counts", {}))
+    near = first.get("near_m", NEAR_M)
     lines = ["", f"Where the scored items lie, at each side's agnostic peak-F1 threshold (items per "
              f"scan by their nearest object in view, labelled or not: `on_object` within "
              f"{radius:g} m, `near_<class>` within {near:g} m of one of that class, `away` "

@@ -45,6 +45,8 @@ def test_the_region_and_missing_truth_are_honoured():
     j = s.to_json()
     assert j["per_scan"]["near_walker"] == pytest.approx(1.0) and j["threshold"] == 0.5
     assert j["radius"] == 0.5 and j["near_m"] == 1.2
-    lines = report_lines({"single": j}, CLASSES, 0.5)
+    lines = report_lines({"single": j}, 0.5)
+    assert "| side | threshold | on_object | near_wheelchair | near_walker | near_person | " \
+        "near_other | away |" in lines
     assert any(line.startswith("| single | 0.500 | 3.000 | 0.000 | 1.000 | 0.000 | 0.000 | 1.500")
                for line in lines)
