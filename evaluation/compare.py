@@ -249,10 +249,10 @@ def run_log(log_path: Path, fusion_cfg, detector, tracker_cfg, tolerance: float,
 
 def mot_frame(stamp: float, gt: GtFrame, tracks: Sequence[Track], laser_pose: Pose,
               region=None) -> MotFrame:
-    """One scan for MOT, in its laser frame: the labelled objects (ids, velocities) and the
-    published tracks (velocities turned into the laser's axes, as the ground truth gives the
-    objects' odom velocities), both restricted to the evaluation region where there is one; the
-    unlabelled objects in view are don't care."""
+    """One scan for MOT, in its laser frame (its pose in odom kept, for the track jumps): the
+    labelled objects (ids, velocities) and the published tracks (velocities turned into the
+    laser's axes, as the ground truth gives the objects' odom velocities), both restricted to the
+    evaluation region where there is one; the unlabelled objects in view are don't care."""
     objs = [TruthObject(o.id, o.x, o.y, o.vx, o.vy, o.cls) for o in gt.objects] + [
         TruthObject(o.id, o.x, o.y, o.vx, o.vy, o.cls, dont_care=True) for o in gt.unlabelled]
     xy, v = _in_laser(tracks, laser_pose)
@@ -263,7 +263,8 @@ def mot_frame(stamp: float, gt: GtFrame, tracks: Sequence[Track], laser_pose: Po
         keep_t = region_keep(region, np.array([[t.x, t.y] for t in trks]).reshape(-1, 2))
         objs = [o for o, k in zip(objs, keep_o) if k]
         trks = [t for t, k in zip(trks, keep_t) if k]
-    return MotFrame(stamp, tuple(objs), tuple(trks))
+    return MotFrame(stamp, tuple(objs), tuple(trks),
+                    tuple(float(v) for v in laser_pose[:3]))
 
 
 def mot_summary(runs: Sequence[LogRun], mode: str, radius: float, strict: bool = False
@@ -515,7 +516,7 @@ def report_markdown(m: dict, radius: float, plots: Mapping[str, str]) -> str:
     mot = m.get("mot", {})
     if any(v is not None for per in mot.values() for v in per.values()):
         cols = ("mota", "motp", "idf1", "hota", "deta", "assa", "num_switches",
-                "switches_per_min", "false_tracks_per_min", "velocity_rmse",
+                "switches_per_min", "jumps_per_min", "false_tracks_per_min", "velocity_rmse",
                 "time_to_confirm_median_s")
         lines += ["", "MOT (object identities of `/ground_truth/objects`; per contiguous "
                   "segment, pooled; MOTP and velocity RMSE in m and m/s):", "",

@@ -2,7 +2,8 @@
 (`trackeval`), plus velocity error, time to confirm and false confirmed tracks.
 
 Input is a sequence of `MotFrame`s: per scan, the ground-truth objects and the reported tracks in
-one fixed frame. An evaluation region is the caller's job: pass only the objects and tracks that
+one frame, fixed or (a laser on a moving robot) with that frame's pose in a fixed one
+(`MotFrame.pose`). An evaluation region is the caller's job: pass only the objects and tracks that
 count. A track may match an object at Euclidean distance <= `max_dist` (m).
 
 Decisions, in one place:
@@ -29,6 +30,13 @@ Decisions, in one place:
   confirmed track matches it (CLEAR MOT matching); ``inf`` if that never happens.
 - Velocity RMSE: sqrt of the mean squared norm of (track velocity - true velocity) over matched
   pairs where both velocities are finite.
+- Track jumps: a track passed (confirmed ones only, with ``confirmed_only``) present in two
+  consecutive frames whose position in the later one, in the fixed frame, lies more than
+  `max_dist` from where the earlier position and velocity (0 where unknown) put it: it took
+  another object's detections, or a multi-hypothesis tracker revised which detections it took. No
+  ground truth is read, so tracks a don't-care object absorbs count too and ``strict`` changes
+  nothing; a jump into or out of an evaluation region the caller applied is not seen. A planner
+  sees such a track teleport. Per minute of ``duration_s``.
 - Segments: real recordings have long gaps of dropped scans; `split_segments` cuts them, each
   segment is scored on its own, and `pool` adds the counts (pooled MOTA = 1 - sum(FN + FP + IDSW)
   / sum(GT), pooled IDF1 from summed IDTP/IDFP/IDFN, pooled HOTA by `trackeval`'s
@@ -95,6 +103,10 @@ class MotFrame:
     stamp: float
     objects: tuple[TruthObject, ...] = ()
     tracks: tuple[ReportedTrack, ...] = ()
+    pose: tuple[float, float, float] | None = None
+    """(x, y, yaw) of the frame the objects and tracks are given in, in a fixed frame, where
+    that frame moves (a laser on a moving robot); None: they are in the fixed frame. Only the
+    track jumps read it: matching is per frame."""
 
 
 @dataclass(frozen=True)
@@ -131,6 +143,8 @@ class MotResult:
     false_tracks: int
     absorbed: int
     """Track-frames dropped because a don't-care object took them."""
+    track_jumps: int
+    """Consecutive-frame moves of a scored track more than `max_dist` past its prediction."""
     confirm_delays_s: tuple[tuple[int, float], ...]
     """(object id, seconds from first labelled frame to first confirmed match; inf: never)."""
     hota_raw: Mapping[str, np.ndarray] = field(repr=False, compare=False, default_factory=dict)
@@ -203,13 +217,19 @@ class MotResult:
         """ID switches per minute."""
         return _div(self.num_switches, self.duration_s / 60.0)
 
+    @property
+    def jumps_per_min(self) -> float:
+        """Track jumps per minute."""
+        return _div(self.track_jumps, self.duration_s / 60.0)
+
     def summary(self) -> dict[str, float]:
         """The headline numbers, for reports."""
         names = ("mota", "motp", "num_objects", "num_misses", "num_false_positives",
                  "num_switches", "num_fragmentations", "mostly_tracked",
                  "partially_tracked", "mostly_lost", "idf1", "idp", "idr", "hota", "deta",
                  "assa", "velocity_rmse", "class_accuracy", "time_to_confirm_median_s",
-                 "false_tracks", "false_tracks_per_min", "switches_per_min")
+                 "false_tracks", "false_tracks_per_min", "switches_per_min", "track_jumps",
+                 "jumps_per_min")
         return {n: float(getattr(self, n)) for n in names}
 
 
@@ -251,8 +271,37 @@ def score_tracks(
     return MotResult(
         frames=len(frames), duration_s=float(stamps[-1] - stamps[0]) if stamps else 0.0,
         **{n: int(c[n]) for n in _MM_COUNTS}, match_dist_sum=float(np.nansum(ev["D"])),
-        absorbed=n_absorbed, hota_raw=_hota(kept, max_dist), **extras,
+        absorbed=n_absorbed, track_jumps=track_jumps(frames, max_dist, confirmed_only),
+        hota_raw=_hota(kept, max_dist), **extras,
     )
+
+
+def track_jumps(frames: Sequence[MotFrame], max_dist: float, confirmed_only: bool = True) -> int:
+    """How often a track, in two consecutive frames, lands more than `max_dist` from where its
+    earlier position and velocity (0 where unknown) put it (see the module docstring)."""
+    n, prev, prev_stamp = 0, {}, None
+    for f in frames:
+        cur = {t.id: _fixed(t, f.pose) for t in f.tracks if t.confirmed or not confirmed_only}
+        if prev_stamp is not None:
+            dt = f.stamp - prev_stamp
+            for i, (x, y, _, _) in cur.items():
+                p = prev.get(i)
+                if p is not None:
+                    n += math.hypot(x - p[0] - p[2] * dt, y - p[1] - p[3] * dt) > max_dist
+        prev, prev_stamp = cur, f.stamp
+    return n
+
+
+def _fixed(t: ReportedTrack, pose: tuple[float, float, float] | None
+           ) -> tuple[float, float, float, float]:
+    """A track's (x, y, vx, vy) in the fixed frame (velocity 0 where unknown)."""
+    vx = t.vx if math.isfinite(t.vx) else 0.0
+    vy = t.vy if math.isfinite(t.vy) else 0.0
+    if pose is None:
+        return t.x, t.y, vx, vy
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    return (pose[0] + c * t.x - s * t.y, pose[1] + s * t.x + c * t.y, c * vx - s * vy,
+            s * vx + c * vy)
 
 
 def pool(results: Sequence[MotResult]) -> MotResult:
@@ -422,4 +471,4 @@ def _mean(raw: Mapping[str, np.ndarray], key: str) -> float:
 
 __all__ = ["METRICS", "MotFrame", "MotResult", "ReportedTrack", "TruthObject", "mot_metrics",
            "pool", "reported_tracks", "scenario_frames", "score_recording", "score_tracks",
-           "split_segments"]
+           "split_segments", "track_jumps"]

@@ -223,3 +223,51 @@ def test_mot_metrics_wrapper_on_perfect_tracks():
     m = mot_metrics(sc, frames)
     assert m == {"mota": 1.0, "motp": 0.0, "num_switches": 0.0, "num_fragmentations": 0.0,
                  "idf1": 1.0}
+
+
+def test_track_jumps_by_hand():
+    """Frames 0.1 s apart. Track 1 moves at 1 m/s: 0.0, 0.1, 0.2, then 0.9 (0.6 m past the
+    predicted 0.3): one jump. Track 2 (no velocity) steps 0.4 m (not a jump), then 0.6 m (one).
+    Track 3 is tentative and jumps 2 m: counted only with confirmed_only=False. Track 4 is
+    missing from frame 2 and comes back 3 m away: not consecutive, not a jump."""
+    xs1, xs2 = (0.0, 0.1, 0.2, 0.9), (5.0, 5.4, 6.0, 6.0)
+    frames = []
+    for k in range(4):
+        tr = [T(1, xs1[k], 0.0, 1.0, 0.0), T(2, xs2[k], 2.0),
+              T(3, 2.0 * k, -3.0, confirmed=False)]
+        if k != 2:
+            tr.append(T(4, -5.0 + (3.0 if k == 3 else 0.0), 0.0))
+        frames.append(MotFrame(0.1 * k, (), tuple(tr)))
+    assert score_tracks(frames, R).track_jumps == 2
+    assert score_tracks(frames, R, confirmed_only=False).track_jumps == 5
+    r = score_tracks(frames, R)
+    assert r.jumps_per_min == pytest.approx(2 / (0.3 / 60.0))
+    assert pool([r, r]).track_jumps == 4 and "jumps_per_min" in r.summary()
+
+
+def test_track_jumps_read_moving_frames_in_the_fixed_frame():
+    """The same fixed-frame tracks given in a laser frame that drives and turns (each frame's
+    pose kept): the count is the fixed frame's. Without the poses, the driving alone (1.1 m per
+    frame) makes the standing track jump at every step."""
+    rng = np.random.default_rng(3)
+    fixed = [[(1, 0.6 * k, 1.0, 6.0, 0.0), (2, 4.0, -1.0 + (1.5 if k == 4 else 0.0), 0.0, 0.0)]
+             for k in range(6)]  # track 1 at 6 m/s, 0.6 m per 0.1 s: no jump as predicted;
+    # track 2 stands but for one 1.5 m step out and back
+    poses = [(1.0 * k, 0.5 * k, float(rng.uniform(-math.pi, math.pi))) for k in range(6)]
+    moving, still = [], []
+    for k, (pose, tracks) in enumerate(zip(poses, fixed)):
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        dx = [(x - pose[0], y - pose[1]) for _, x, y, _, _ in tracks]
+        tr = tuple(T(i, c * ex + s * ey, -s * ex + c * ey, c * vx + s * vy, -s * vx + c * vy)
+                   for (i, _, _, vx, vy), (ex, ey) in zip(tracks, dx))
+        moving.append(MotFrame(0.1 * k, (), tr, pose))
+        still.append(MotFrame(0.1 * k, (), tuple(T(i, x, y, vx, vy)
+                                                 for i, x, y, vx, vy in tracks)))
+    assert score_tracks(still, R).track_jumps == 2  # into and out of the 1.5 m step
+    assert score_tracks(moving, R).track_jumps == 2
+    # without the velocity track 1's every 0.6 m step would be a jump
+    slow = [MotFrame(f.stamp, f.objects, tuple(T(t.id, t.x, t.y) for t in f.tracks))
+            for f in still]
+    assert score_tracks(slow, R).track_jumps == 2 + 5
+    blind = [MotFrame(f.stamp, f.objects, f.tracks) for f in moving]
+    assert score_tracks(blind, R).track_jumps >= 5
