@@ -21,6 +21,7 @@ association:
   birth_density: 0.005          # lambda_B: new objects per m^2 per scan; new track score ln(lambda_B / lambda_FA)
   min_detection_score: 0.25     # detections with a lower detector score are ignored (tuned on the simulator's validation logs: MOTA 0.02 -> 0.44, tracked AP +0.013; 0.4 loses AP)
   score_llr_weight: 0.0         # w_s: each hit's track score also gains w_s * clip(logit(score) - logit(prior), +-clip) (lifecycle.score_evidence_prior/clip): a detection is evidence in proportion to its score
+  class_llr_weight: 0.0         # w_c: each hit's track score also gains w_c * ln(sum_c p(c) l(c) / mean_c l(c)), p the track's class belief, l the detection's class probabilities: a detection of the class the track believes in is likelier its own (drow_track/scoring.py, class_llr); like score_llr_weight it also enters the reported confidence's evidence, which the calibration was not fitted with
   k_best: 4                     # k: Murty assignments per parent hypothesis (1 = global nearest neighbour)
   max_hypotheses: 8             # cap on global hypotheses per cluster
   prune_log_ratio: 7.0          # drop hypotheses whose score is this far below the cluster's best
@@ -61,4 +62,4 @@ confidence:                     # what a published track's confidence is
   # measured), s that detection's score; a
   # probability that the track is a real object now. Fitted by `drow-eval calibrate-tracks` on the simulator's validation logs (seeds
   # 21, 22) and the real tuning file (README); null: sigmoid(E), which ranks but is not calibrated
-  calibration: [0.09012, 1.534295, 0.253581, 0.428257]
+  calibration: [0.105853, 1.5603, 0.0, 1.230345]

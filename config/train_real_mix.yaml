@@ -1,6 +1,7 @@
 # The recipe of the shipped real-data model (drow_detect/weights/default.pt since issue 11): the
 # previous simulator-only model fine-tuned on the simulator's splits mixed with real recordings of
-# stationary robots. Keys not given take config/train.yaml's defaults.
+# stationary robots, with per-class offsets (config/detector_real_mix.yaml; sim_only.pt's shared
+# offset pair starts every class's). Keys not given take config/train.yaml's defaults.
 #
 # Real data (../shared/realdata, see labelled/README.md): the four *training* files give person
 # windows inside their labelling region and static-structure background everywhere; the unlabelled
@@ -15,6 +16,7 @@ train_data:
   - out/data_res_1deg/train                          # ... laser_1deg.yaml
   - out/data_varied/train                            # drow-sim --config config/sim_varied.yaml: sensors, heights, object variants
 val_data: [out/data3/val]
+detector_config: config/detector_real_mix.yaml      # per-class offsets; the voting of the previous default
 init_weights: drow_detect/weights/sim_only.pt        # the simulator-only model this run starts from
 epochs: 16                                           # 16 x 400 = 6,400 batches of 1024 windows
 batches_per_epoch: 400

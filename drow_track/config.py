@@ -54,6 +54,7 @@ class AssociationConfig(_Frozen):
     birth_density: float = Field(0.005, gt=0)  # lambda_B, 1/m^2 per scan
     min_detection_score: float = Field(0.25, ge=0, le=1)  # tuned on simulated validation logs
     score_llr_weight: float = Field(0.0, ge=0)  # w_s: each hit adds w_s clip(logit s - logit prior)
+    class_llr_weight: float = Field(0.0, ge=0)  # w_c: each hit adds w_c scoring.class_llr
     k_best: int = Field(4, ge=1)  # k
     max_hypotheses: int = Field(8, ge=1)
     prune_log_ratio: float = Field(7.0, gt=0)
@@ -159,8 +160,8 @@ class ConfidenceConfig(_Frozen):
     and the real tuning file).
     """
 
-    calibration: tuple[float, float, float, float] | None = (0.09012, 1.534295, 0.253581,
-                                                             0.428257)
+    calibration: tuple[float, float, float, float] | None = (0.105853, 1.5603, 0.0,
+                                                             1.230345)
 
     @field_validator("calibration")
     @classmethod

@@ -106,10 +106,13 @@ def hypothesise(
     motion: MotionModel,
     cfg: TrackerConfig,
     score_llr: np.ndarray | None = None,
+    det_lik: np.ndarray | None = None,
 ) -> PairUpdates:
     """Update every gated pair at once: posterior state and Delta L = ln(P_D/lambda_FA) + ln N(z)
     (+ `score_llr` of the detection: its score's log-likelihood ratio of object against clutter,
-    `association.score_llr_weight`; a detection is then evidence in proportion to its score)."""
+    `association.score_llr_weight`; a detection is then evidence in proportion to its score;
+    + `association.class_llr_weight` times the class term of `scoring.class_llr` where
+    `det_lik`, the detections' class likelihoods, is given)."""
     leaf, det = np.nonzero(mask)
     x, P, mu, loglik = motion.update(pred.x[leaf], pred.P[leaf], pred.mu[leaf], z[det])
     index = np.full(mask.shape, -1, dtype=np.int64)
@@ -117,6 +120,9 @@ def hypothesise(
     gain = scoring.hit_increment(loglik, cfg.association, p_d[leaf])
     if score_llr is not None and len(det):
         gain = gain + score_llr[det]
+    w = cfg.association.class_llr_weight
+    if w > 0 and det_lik is not None and len(det):
+        gain = gain + w * scoring.class_llr(pred.cls[leaf], det_lik[det], cfg.classes.forgetting)
     return PairUpdates(leaf, det, x, P, mu, gain, index)
 
 

@@ -23,6 +23,24 @@ def hit_increment(
     return np.log(np.asarray(p_d) / cfg.clutter_density) + loglik
 
 
+def class_llr(post: np.ndarray, lik: np.ndarray, forgetting: float = 0.0) -> np.ndarray:
+    """Log-likelihood ratio of a detection's class evidence under the track against clutter:
+    ln(sum_c p(c) l(c) / mean_c l(c)), batched over rows.
+
+    `post` (n, C): the tracks' class posteriors, mixed with `forgetting` of the uniform as the
+    class update does (`classes.update_posterior`), so no class is ever ruled out; `lik` (n, C):
+    the detections' class likelihoods. Clutter and a new object take the uniform prior, so a
+    detection of the class a track believes in gains evidence, one of another class loses some,
+    and a track with a uniform belief gains nothing (feature-aided association: the class is part
+    of the measurement, as in classification-aided tracking). Assumed, not derived: that the
+    detector's class probabilities act as likelihoods (a uniform training prior) and that clutter's
+    class looks uniformly random; real false positives are mostly called persons.
+    """
+    C = post.shape[-1]
+    mixed = (1.0 - forgetting) * post + forgetting / C
+    return np.log(np.sum(mixed * lik, axis=-1)) - np.log(np.mean(lik, axis=-1))
+
+
 def miss_increment(cfg: AssociationConfig, p_d: np.ndarray | float | None = None) -> np.ndarray:
     """Delta L for a miss: ln(1 - P_D P_G)."""
     p_d = cfg.detection_prob if p_d is None else p_d

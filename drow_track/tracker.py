@@ -114,7 +114,7 @@ class Tracker:
 
         pred = predict_leaves(self.leaves, self.motion, dt)
         mask, p_d, blind = self._gate(pred, z, sensor, field_of_view)
-        pairs = hypothesise(pred, z, mask, p_d, self.motion, cfg, llr)
+        pairs = hypothesise(pred, z, mask, p_d, self.motion, cfg, llr, lik)
         children, hyps = self._assign(pred, pairs, p_d, z, lik, gid, stamp, blind, amp, scores,
                                       dt)
         hyps = n_scan_prune(children, hyps)

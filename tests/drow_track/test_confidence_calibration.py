@@ -97,31 +97,52 @@ def test_a_born_track_keeps_its_detection_score():
     assert t.last_score == pytest.approx(0.55)
 
 
+def _logit(p: float) -> float:
+    return math.log(p / (1.0 - p))
+
+
 def test_another_lasers_scan_does_not_unsee_a_track():
     """h is whether the track took a detection within the last scan period: the other laser's
     scan half a period later keeps h = 1 (only the evidence's survival decay over those 0.04 s
-    lowers the confidence a little); a whole period without a detection is h = 0."""
+    lowers the confidence); a whole period without a detection is h = 0. Checked against the
+    calibration's own terms, so that a refitted calibration still tests the rule."""
     from drow_track.types import FieldOfView
 
     front = FieldOfView(0.0, 0.0, 0.0, -0.5, 0.5, range_max=10.0)
     back = FieldOfView(0.0, 0.0, math.pi, -0.5, 0.5, range_max=10.0)
-    trk = Tracker(TrackerConfig())
+    cfg = TrackerConfig()
+    a, b, c, d = cfg.confidence.calibration
+    keep = cfg.lifecycle.score_evidence_survival_per_s ** 0.04
+    # what h = 1 adds to the confidence's log-odds at score 0.9 (its log-odds against the prior
+    # 0.5, within the clip: scoring.calibrated_confidence)
+    assert cfg.lifecycle.score_evidence_prior == 0.5 and cfg.lifecycle.score_evidence_clip > 2.2
+    h_term = b + c * _logit(0.9)
+    assert h_term > 1.0
+    trk = Tracker(cfg)
     seen, unseen = [], []
     for k in range(12):
         t = k * 0.04
         if k % 2 == 0:  # the front laser sees the person at (2, 0)
             out = trk.step(t, [Detection(2.0, 0.0, 0.9, dict(PROBS))], source="front",
                            field_of_view=front)
+            assert len(out) == 1
             seen += [tr.confidence for tr in out]
         else:           # the rear laser cannot see it
             out = trk.step(t, [], source="rear", field_of_view=back)
             unseen += [tr.confidence for tr in out]
             assert all(tr.status.value == "confirmed" for tr in out)
-    assert seen and unseen
-    assert min(unseen[-3:]) > 0.93                    # h = 1 (with h = 0 it would be ~0.65)
-    # a scan of the place 0.1 s (> 0.75 periods) after the last detection, without one: h = 0
+    assert len(seen) >= 4 and len(unseen) >= 4
+    # h stays 1: from each front scan to the rear scan after it only the evidence E decays, by
+    # the survival over 0.04 s (logit(keep sigmoid(E)), by hand from the front scan's confidence)
+    for before, after in zip(seen[-3:], unseen[-3:]):
+        e = (_logit(before) - h_term - d) / a
+        e_after = _logit(keep / (1.0 + math.exp(-e)))
+        assert _logit(after) == pytest.approx(a * e_after + h_term + d, abs=1e-6)
+    # a scan of the place 0.1 s (> 0.75 periods) after the last detection, without one: h = 0,
+    # so the log-odds lose at least the h term (the miss and the decay lower the evidence too)
     out = trk.step(0.5, [], source="rear", field_of_view=front)
-    assert out[0].status.value == "coasting" and out[0].confidence < 0.7
+    assert out[0].status.value == "coasting"
+    assert _logit(unseen[-1]) - _logit(out[0].confidence) >= h_term - 1e-9
 
 
 def test_two_lasers_that_both_see_a_track_but_one_misses_it_do_not_swing():
