@@ -74,3 +74,24 @@ def test_operating_point_benchmark_of_a_model_against_itself(tmp_path):
     assert {r["class"] for r in rows} == {"wheelchair", "walker", "person"}
     assert all(r["difference"] <= 1e-12 and r["threshold"] > 0 for r in rows)
     assert any(r["recall"] > 0.3 for r in rows)
+
+
+def test_checkpoint_benchmark_times_each_model_per_round(tmp_path):
+    """benchmarks/checkpoints.py: the shipped single-scan models, two rounds each; a temporal
+    checkpoint is refused with a message (it needs a history)."""
+    weights = BENCH.parents[1] / "drow_detect" / "weights"
+    bench = BENCH.parent / "checkpoints.py"
+    models = [str(weights / "default.pt"), str(weights / "sim_only.pt")]
+    out = subprocess.run([sys.executable, str(bench), "--json", "--rounds", "2", "--repeats", "3",
+                          "--model", *models], capture_output=True, text=True, timeout=120,
+                         check=True).stdout
+    res = json.loads(out)
+    assert list(res["models"]) == models
+    for m in res["models"].values():
+        assert len(m["round_medians_ms"]) == 2 and m["median_ms"] > 0
+        assert m["detections"] > 0
+    assert res["models"][models[0]]["offsets"] == "per_class"
+    assert res["models"][models[1]]["offsets"] == "shared"
+    bad = subprocess.run([sys.executable, str(bench), "--model", str(weights / "temporal.pt")],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "need a history" in bad.stderr
