@@ -427,17 +427,18 @@ def false_positive_sources(runs: Sequence[LogRun], m: Mapping, radius: float,
     objects (`evaluation.fp_sources`, a `near_*` column for every class the ground truth may
     hold), over every scan with full ground truth; a log's evaluation region is honoured as
     `drow-eval` does (`check_region_frame`) unless `whole_scan`."""
+    regions = []  # per run, per frame: the region that applies (read once per log)
+    for r in runs:
+        region = None if whole_scan else read_region(r.path)
+        regions.append([check_region_frame(region, fr.frame_id, f"{r.path}: {fr.label}")
+                        for fr in r.frames])
     out: dict[str, dict] = {}
     for mode in MODES:
         thr = m[mode][radius_key(radius)][AGNOSTIC]["threshold_at_peak_f1"]
         if thr is None:
             continue
-        triples = []
-        for r in runs:
-            region = None if whole_scan else read_region(r.path)
-            for fr, det, gt in zip(r.frames, r.dets[mode], r.truth):
-                triples.append((det, gt, check_region_frame(region, fr.frame_id,
-                                                            f"{r.path}: {fr.label}")))
+        triples = [(det, gt, reg) for r, regs in zip(runs, regions)
+                   for det, gt, reg in zip(r.dets[mode], r.truth, regs)]
         out[mode] = fp_sources(triples, thr, radius, CLASSES).to_json()
     return out
 

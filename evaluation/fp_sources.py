@@ -25,6 +25,7 @@ import numpy as np
 from drow_detect.data.ground_truth import GtFrame
 from drow_detect.data.region import Region
 from evaluation.frames import DetArrays, region_keep
+from evaluation.matching import distances
 
 NEAR_M = 1.2
 """Up to this far (m) from an object an item counts as near it: half a wheelchair's length plus
@@ -69,8 +70,7 @@ def classify(det: DetArrays, truth: GtFrame, threshold: float, radius: float,
     if not objs:
         out["away"] += len(xy)
         return out
-    oxy = np.array([[o.x, o.y] for o in objs], dtype=float)
-    d = np.hypot(xy[:, None, 0] - oxy[None, :, 0], xy[:, None, 1] - oxy[None, :, 1])
+    d = distances(xy, np.array([[o.x, o.y] for o in objs], dtype=float))
     k = d.argmin(axis=1)
     dmin = d[np.arange(len(xy)), k]
     for dist, j in zip(dmin.tolist(), k.tolist()):

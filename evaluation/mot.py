@@ -53,6 +53,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from drow_detect.poses import transform_points
 from drow_track.types import Track, TrackStatus
 
 from .matching import distances, within
@@ -281,27 +282,19 @@ def track_jumps(frames: Sequence[MotFrame], max_dist: float, confirmed_only: boo
     earlier position and velocity (0 where unknown) put it (see the module docstring)."""
     n, prev, prev_stamp = 0, {}, None
     for f in frames:
-        cur = {t.id: _fixed(t, f.pose) for t in f.tracks if t.confirmed or not confirmed_only}
+        kept = [t for t in f.tracks if t.confirmed or not confirmed_only]
+        xy, v = _xy(kept), np.nan_to_num(np.array([[t.vx, t.vy] for t in kept]).reshape(-1, 2))
+        if f.pose is not None:  # into the fixed frame: positions moved, velocities turned
+            xy, v = transform_points(f.pose, xy), transform_points((0.0, 0.0, f.pose[2]), v)
+        cur = {t.id: (p, w) for t, p, w in zip(kept, xy, v)}
         if prev_stamp is not None:
             dt = f.stamp - prev_stamp
-            for i, (x, y, _, _) in cur.items():
-                p = prev.get(i)
-                if p is not None:
-                    n += math.hypot(x - p[0] - p[2] * dt, y - p[1] - p[3] * dt) > max_dist
+            for i, (p, _) in cur.items():
+                if i in prev:
+                    q, w = prev[i]
+                    n += float(np.hypot(*(p - q - w * dt))) > max_dist
         prev, prev_stamp = cur, f.stamp
     return n
-
-
-def _fixed(t: ReportedTrack, pose: tuple[float, float, float] | None
-           ) -> tuple[float, float, float, float]:
-    """A track's (x, y, vx, vy) in the fixed frame (velocity 0 where unknown)."""
-    vx = t.vx if math.isfinite(t.vx) else 0.0
-    vy = t.vy if math.isfinite(t.vy) else 0.0
-    if pose is None:
-        return t.x, t.y, vx, vy
-    c, s = math.cos(pose[2]), math.sin(pose[2])
-    return (pose[0] + c * t.x - s * t.y, pose[1] + s * t.x + c * t.y, c * vx - s * vy,
-            s * vx + c * vy)
 
 
 def pool(results: Sequence[MotResult]) -> MotResult:
