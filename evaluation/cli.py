@@ -39,7 +39,7 @@ from evaluation.frames import (AnnotatedFrame, EvalDataError, EvalFrames, annota
                                pooled, run_detector)
 from evaluation.calibrate import (at_thresholds, calibration_markdown, plot_reliability,
                                   reliability)
-from evaluation.plots import write_plots
+from evaluation.plots import plot_region_edge, write_plots
 from evaluation.report import evaluate, metrics, report_markdown, write_metrics
 
 log = logging.getLogger("drow-eval")
@@ -248,6 +248,10 @@ def run(args: argparse.Namespace) -> int:
         m["operating_point"] = ops
     write_metrics(args.out / "metrics.json", m)
     plots = {} if args.no_plots else write_plots(result, args.out)
+    if not args.no_plots and frames.region is not None and frames.region.edge_radius is not None \
+            and len(frames.region.regions) == 1:
+        plots["Where the region's edge was tolerated"] = plot_region_edge(
+            frames, args.out / "region_edge.png").name
     if not args.no_plots:
         plot_reliability(args.out / "reliability.png", {args.data.name: rel})
     (args.out / "report.md").write_text(report_markdown(result, m, plots)
@@ -257,10 +261,13 @@ def run(args: argparse.Namespace) -> int:
         where = ("" if frames.region is None else
                  " inside the evaluation region" if frames.region.applied else
                  " over the whole scan (region ignored)")
+        per_class = ", ".join(
+            f"{c} {_three(m[f'radius_{cfg.headline_radius:g}'][c]['ap'])}"
+            for c in result.classes)
         print(f"drow-eval: {result.n_frames} frames, loading {t1 - t0:.1f} s, evaluation "
               f"{t2 - t1:.2f} s; agnostic at {cfg.headline_radius:g} m{where}: AP "
               f"{_three(head['ap'])}, peak-F1 {_three(head['peak_f1'])}, EER "
-              f"{_three(head['eer'])}; wrote {args.out}")
+              f"{_three(head['eer'])}; AP by class: {per_class}; wrote {args.out}")
     return 0
 
 

@@ -47,6 +47,13 @@ TRACK_MARKERS_TOPIC = TRACKS_TOPIC + "/markers"
 DETECTIONS_PREFIX = PIPELINE_TOPIC_PREFIX + "detections"  # + the laser's topic
 DIAGNOSTICS_TOPIC = "/diagnostics"
 
+
+def detections_topic(laser_topic: str) -> str:
+    """Where a laser's detections go: `DETECTIONS_PREFIX` + its topic, with one slash between
+    (``/scan`` -> ``/drow/detections/scan``; a relative ``front/scan`` ->
+    ``/drow/detections/front/scan``, not ``/drow/detectionsfront/scan``)."""
+    return DETECTIONS_PREFIX + "/" + laser_topic.lstrip("/")
+
 POINT_CLOUD2 = "sensor_msgs/msg/PointCloud2"
 POSE_ARRAY = "geometry_msgs/msg/PoseArray"
 MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"

@@ -20,7 +20,8 @@ from drow_detect.scan import Scan
 from drow_track.io_jsonl import track_record, write_jsonl
 from fusion import messages as msgs
 from fusion.messages import (DETECTIONS_PREFIX, DIAGNOSTICS_TOPIC, TRACK_MARKERS_TOPIC,  # noqa: F401
-                             TRACK_POSES_TOPIC, TRACKS_TOPIC)  # replay.TRACKS_TOPIC etc. stay importable
+                             TRACK_POSES_TOPIC, TRACKS_TOPIC,  # replay.TRACKS_TOPIC etc. stay importable
+                             detections_topic)
 from fusion.config import FusionConfig
 from fusion.pipeline import Pipeline, StepResult
 
@@ -232,7 +233,7 @@ class Replay:
             self.stats.results += 1
             if self.picture is not None:
                 self.picture.add(r)
-            writer.write(DETECTIONS_PREFIX + r.topic, msgs.POINT_CLOUD2,
+            writer.write(detections_topic(r.topic), msgs.POINT_CLOUD2,
                          msgs.detections_cloud(stamp, r.scan.frame_id, r.detections,
                                                self.classes), stamp, ns)
             writer.write(TRACKS_TOPIC, msgs.POINT_CLOUD2,

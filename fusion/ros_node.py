@@ -62,8 +62,8 @@ from drow_detect.data.mcap_io import odometry_pose, transform_poses
 from drow_detect.poses import Pose, pose_in_tree
 from drow_detect.scan import Scan
 from fusion import messages as msgs
-from fusion.messages import (DETECTIONS_PREFIX, DIAGNOSTICS_TOPIC, TRACK_MARKERS_TOPIC,
-                             TRACK_POSES_TOPIC, TRACKS_TOPIC)
+from fusion.messages import (DIAGNOSTICS_TOPIC, TRACK_MARKERS_TOPIC,
+                             TRACK_POSES_TOPIC, TRACKS_TOPIC, detections_topic)
 from fusion.config import FusionConfig, LaserConfig, load_fusion_config
 from fusion.heap_trim import HeapTrimmer
 from fusion.ros_messages import to_ros
@@ -248,7 +248,7 @@ class DrowNode(Node):
                       DIAGNOSTICS_TOPIC: self.create_publisher(DiagnosticArray,
                                                                DIAGNOSTICS_TOPIC, 10)}
         for laser in cfg.lasers:
-            topic = DETECTIONS_PREFIX + laser.topic
+            topic = detections_topic(laser.topic)
             self._pubs[topic] = self.create_publisher(PointCloud2, topic, qos_profile_sensor_data)
             self._subs.append(self.create_subscription(
                 LaserScan, laser.topic, lambda m, t=laser.topic: self._on_scan(t, m),
@@ -273,11 +273,16 @@ class DrowNode(Node):
         self._worker.start()
         period = float(self.get_parameter("diagnostics_period_s").value)
         self._timer = self.create_timer(period, self._publish_diagnostics)
+        self.get_logger().info(
+            f"active: subscribed to {[x.topic for x in cfg.lasers]}, publishing "
+            f"{TRACKS_TOPIC} (+ /poses, /markers), {detections_topic('<laser topic>')} and "
+            f"{DIAGNOSTICS_TOPIC} (every {period:g} s)")
         return TransitionCallbackReturn.SUCCESS
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Remove the subscriptions, worker, timer and publishers (the pipeline stays)."""
         self._teardown()
+        self.get_logger().info(f"deactivated: {self._totals()}")
         return TransitionCallbackReturn.SUCCESS
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -293,7 +298,14 @@ class DrowNode(Node):
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Stop everything (from any state)."""
         self._teardown()
+        self.get_logger().info(f"shut down: {self._totals()}")
         return TransitionCallbackReturn.SUCCESS
+
+    def _totals(self) -> str:
+        """What the node did so far, for the log: the pipeline's and the node's own counters."""
+        pipe = {k: v for k, v in sorted(self._pipe_counts.items()) if v}
+        own = {k: v for k, v in sorted(self.counts.items()) if v}
+        return f"pipeline {pipe or 'nothing yet'}, node {own or 'no problems counted'}"
 
     def _teardown(self) -> None:
         for sub in self._subs:
@@ -520,7 +532,7 @@ class DrowNode(Node):
             self._latency.append(self.get_clock().now().nanoseconds * 1e-9 - stamp)
         for r in results:
             stamp = r.scan.stamp
-            pubs[DETECTIONS_PREFIX + r.topic].publish(to_ros(
+            pubs[detections_topic(r.topic)].publish(to_ros(
                 msgs.POINT_CLOUD2, msgs.detections_cloud(stamp, r.scan.frame_id, r.detections,
                                                          classes)))
             pubs[TRACK_MARKERS_TOPIC].publish(to_ros(msgs.MARKER_ARRAY, msgs.tracks_markers(

@@ -85,6 +85,7 @@ def test_cli_drow_split_end_to_end(drow_split, tmp_path, capsys):
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
     summary = capsys.readouterr().out
     assert "4 frames" in summary and "AP 0.794, peak-F1 0.750, EER 0.667;" in summary  # 3 digits
+    assert "AP by class: wheelchair 0.917, walker 0.250, person -;" in summary  # 11/12, none
 
 
 def test_cli_options(drow_split, tmp_path):

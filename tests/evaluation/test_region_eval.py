@@ -267,6 +267,11 @@ def test_region_edge_tolerated_hand_worked(tmp_path):
     assert "edge tolerated at 0.5 m" in report and "1 detections outside were scored" in report
     assert main(["--data", str(log), "--detections", str(jsonl), "--out",
                  str(tmp_path / "both"), "--region-edge", "--whole-scan", "-q"]) == 2
+    out = tmp_path / "figure"
+    assert main(["--data", str(log), "--detections", str(jsonl), "--out", str(out),
+                 "--region-edge", "-q"]) == 0
+    assert (out / "region_edge.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "](region_edge.png)" in (out / "report.md").read_text()
 
 
 pts = st.lists(st.tuples(st.floats(-1.0, 5.0), st.floats(-3.0, 3.0)), max_size=6)

@@ -52,3 +52,6 @@ def test_the_pipeline_topics_are_the_ones_drow_run_and_the_node_always_wrote():
     assert all(t.startswith(PIPELINE_TOPIC_PREFIX) for t in (
         messages.TRACKS_TOPIC, messages.TRACK_POSES_TOPIC, messages.TRACK_MARKERS_TOPIC,
         messages.DETECTIONS_PREFIX))
+    # one slash between the prefix and the laser's topic, whether the topic has one or not
+    assert messages.detections_topic("/scan") == "/drow/detections/scan"
+    assert messages.detections_topic("front_laser/scan") == "/drow/detections/front_laser/scan"

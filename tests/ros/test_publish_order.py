@@ -35,7 +35,7 @@ def test_tracks_and_poses_of_every_result_go_out_first(context):
         results += node.pipe.flush()
         assert len(results) == 2
         log: list = []
-        det_topic = rn.DETECTIONS_PREFIX + "/front"
+        det_topic = rn.detections_topic("/front")
         node._pubs = {t: _Recorder(t, log) for t in (rn.TRACKS_TOPIC, rn.TRACK_POSES_TOPIC,
                                                      rn.TRACK_MARKERS_TOPIC, det_topic)}
         node._publish(results)
