@@ -10,9 +10,7 @@ either, the shipped default model). Writes DIR/metrics.json, DIR/report.md and P
 
 An MCAP log's evaluation region (`/ground_truth/region`) is honoured: labels and detections
 outside it are dropped before matching (`evaluation.frames.region_keep`), and metrics.json /
-report.md say so; `--whole-scan` ignores it (for comparison); `--region-edge` tolerates its
-edge (`evaluation.frames.region_edge_keep`: labels outside are don't care, a detection outside
-counts where it is the one that matches a label inside). DROW folders have no region.
+report.md say so; `--whole-scan` ignores it (for comparison). DROW folders have no region.
 
 Further forms are subcommands, ``drow-eval NAME ...``, registered in `SUBCOMMANDS`.
 """
@@ -39,7 +37,7 @@ from evaluation.frames import (AnnotatedFrame, EvalDataError, EvalFrames, annota
                                pooled, run_detector)
 from evaluation.calibrate import (at_thresholds, calibration_markdown, plot_reliability,
                                   reliability)
-from evaluation.plots import plot_region_edge, write_plots
+from evaluation.plots import write_plots
 from evaluation.report import evaluate, metrics, report_markdown, write_metrics
 
 log = logging.getLogger("drow-eval")
@@ -99,12 +97,6 @@ def build_parser() -> argparse.ArgumentParser:
                    help="ignore the MCAP log's evaluation region (/ground_truth/region) and score "
                         "labels and detections over the whole scan (outside the region nothing "
                         "is labelled, so people there count as false positives)")
-    p.add_argument("--region-edge", action="store_true",
-                   help="tolerate the evaluation region's edge: labels outside it are don't "
-                        "care, and a detection outside it counts where it is the one that "
-                        "matches a label inside at the headline radius (the labelled files "
-                        "label a person on the edge at the one leg inside); default: drop "
-                        "both outside before matching")
     p.add_argument("--decimate", type=int, default=1, metavar="K",
                    help="run the model on every K-th beam of each scan (phase cycling with the "
                         "scan): the same annotated scans as a laser K times coarser sees them, "
@@ -116,11 +108,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def build_frames(data: Path, frames: list[AnnotatedFrame], dets, classes: tuple[str, ...],
-                 whole_scan: bool = False, edge_radius: float | None = None) -> EvalFrames:
+                 whole_scan: bool = False) -> EvalFrames:
     """`EvalFrames` of annotated `frames` of `data` and their detections, restricted to the
     data's evaluation region (if any) unless `whole_scan`, which only counts what lies outside
-    (on the frames of the region's laser). `edge_radius`: the region's edge tolerated at that
-    match radius (`evaluation.frames.region_edge_keep`, `--region-edge`)."""
+    (on the frames of the region's laser)."""
     region = read_region(data)
     regions = []
     for fr in frames:
@@ -131,20 +122,18 @@ def build_frames(data: Path, frames: list[AnnotatedFrame], dets, classes: tuple[
                 raise
             regions.append(None)
     return EvalFrames.build(classes, ((f.label, f.annotations, d) for f, d in zip(frames, dets)),
-                            regions, apply_region=not whole_scan, edge_radius=edge_radius)
+                            regions, apply_region=not whole_scan)
 
 
 def detector_frames(detector, data: Path, cfg, wanted: tuple[str, ...] | None = None,
                     scan_topic: str | None = None, progress: bool = False,
                     odom_topic: str | None = None, whole_scan: bool = False,
-                    stationary: bool = False, decimate: int = 1,
-                    edge_radius: float | None = None) -> EvalFrames:
+                    stationary: bool = False, decimate: int = 1) -> EvalFrames:
     """Annotated frames of `data` with the detections `detector` computes on their scans.
 
     `wanted` defaults to the configured classes the detector knows. The data's evaluation region
     is applied unless `whole_scan`. `decimate` K > 1: the detector sees every K-th beam of each
     scan (`Scan.decimated`, phase = frame index mod K), the labels stay as they are.
-    `edge_radius` as `build_frames`.
     """
     tol = cfg.stamp_tolerance_s
     if decimate > 1 and detector.temporal:  # before reading anything
@@ -169,7 +158,7 @@ def detector_frames(detector, data: Path, cfg, wanted: tuple[str, ...] | None = 
     dets = run_detector(detector, scans, len(frames), cfg.detector_batch_scans,
                         progress=progress)
     classes = annotated_classes(frames, wanted)
-    return build_frames(data, frames, dets, classes, whole_scan, edge_radius)
+    return build_frames(data, frames, dets, classes, whole_scan)
 
 
 def _decimated(data: Path, scans, k: int):
@@ -186,7 +175,6 @@ def load_frames(args: argparse.Namespace, cfg) -> tuple[EvalFrames, str, dict[st
     """Annotated frames with their detections, a description of where detections came from, and
     the model's operating thresholds (`calibration.thresholds`; none for detection files)."""
     wanted = tuple(args.classes) if args.classes else None
-    edge = cfg.headline_radius if args.region_edge else None
     if args.detections is None:
         from drow_detect.detector import Detector  # lazily: only this path needs torch
         detector = apply_temporal_arguments(Detector.load(args.model), args)
@@ -199,7 +187,7 @@ def load_frames(args: argparse.Namespace, cfg) -> tuple[EvalFrames, str, dict[st
         parts = [detector_frames(detector, d, cfg, wanted, args.scan_topic,
                                  progress=not args.quiet, odom_topic=args.odom_topic,
                                  stationary=args.stationary, whole_scan=args.whole_scan,
-                                 decimate=args.decimate, edge_radius=edge)
+                                 decimate=args.decimate)
                  for d in (logs or [args.data])]
         return pooled(parts), source, thresholds
     if args.data.is_dir() and mcap_folder(args.data):
@@ -212,17 +200,13 @@ def load_frames(args: argparse.Namespace, cfg) -> tuple[EvalFrames, str, dict[st
     tol = cfg.stamp_tolerance_s
     dets = join_by_stamp(frames, lines, tol) if mcap else join_drow(frames, lines, tol)
     classes = annotated_classes(frames, wanted or cfg.classes)
-    return (build_frames(args.data, frames, dets, classes, args.whole_scan, edge), source,
-            {})
+    return build_frames(args.data, frames, dets, classes, args.whole_scan), source, {}
 
 
 def run(args: argparse.Namespace) -> int:
     check_output_folder(args.out, [args.data, args.model, args.detections, args.config])
     if args.decimate < 1:
         raise EvalDataError(f"--decimate {args.decimate}: give K >= 1 (1: every beam)")
-    if args.region_edge and args.whole_scan:
-        raise EvalDataError("--region-edge tolerates the region's edge; --whole-scan ignores "
-                            "the region: give one of them")
     if args.decimate > 1 and args.detections is not None:
         raise EvalDataError("--decimate runs the model on fewer beams; detections from a file "
                             "were made on whole scans")
@@ -248,10 +232,6 @@ def run(args: argparse.Namespace) -> int:
         m["operating_point"] = ops
     write_metrics(args.out / "metrics.json", m)
     plots = {} if args.no_plots else write_plots(result, args.out)
-    if not args.no_plots and frames.region is not None and frames.region.edge_radius is not None \
-            and len(frames.region.regions) == 1:
-        plots["Where the region's edge was tolerated"] = plot_region_edge(
-            frames, args.out / "region_edge.png").name
     if not args.no_plots:
         plot_reliability(args.out / "reliability.png", {args.data.name: rel})
     (args.out / "report.md").write_text(report_markdown(result, m, plots)

@@ -1,8 +1,7 @@
 """`drow-eval compare`: single-scan against tracked precision/recall on the same annotated scans.
 
     drow-eval compare --data LOG.mcap|FOLDER --out DIR [--model CKPT] [--fusion-config YAML]
-                      [--config EVAL_YAML] [--whole-scan | --region-edge] [--bootstrap N]
-                      [--no-plots] [-q]
+                      [--config EVAL_YAML] [--whole-scan] [--bootstrap N] [--no-plots] [-q]
 
 Each MCAP log runs once through the perception pipeline (`fusion.Pipeline`, as `drow-run` does:
 the log's lasers, mounts and odometry). On every annotated scan three sets of detections are
@@ -18,8 +17,6 @@ scored with the same matcher and the same evaluation region:
 Scored scans: every scan of a simulated log's full ground truth (`/ground_truth/objects`; the
 DROW protocol annotates only 5 %), else the annotated scans (the real labelled files label
 every scan inside their region); `--annotated-only` restricts to the annotated ones.
-`--region-edge` scores the precision/recall with the regions' edges tolerated, as `drow-eval
---region-edge` (`evaluation.frames.region_edge_keep`); MOT still drops what lies outside.
 
 Where the log gives object identities (`/ground_truth/objects`), `mot` holds CLEAR MOT, IDF1,
 HOTA and the rates of `evaluation.mot` for both trackers at 0.5 and 0.75 m, per contiguous
@@ -446,17 +443,6 @@ def false_positive_sources(runs: Sequence[LogRun], m: Mapping, radius: float,
     return out
 
 
-def _region_words(m: Mapping) -> str:
-    """How the logs' regions were scored, for report.md."""
-    if not m["region_applied"]:
-        return "not applied / none"
-    if m.get("region_edge"):
-        return ("applied with its edge tolerated (`--region-edge`: labels outside don't care, "
-                "a detection or track outside scored where it matches a label inside; MOT drops "
-                "what lies outside)")
-    return "applied"
-
-
 def report_markdown(m: dict, radius: float, plots: Mapping[str, str]) -> str:
     """report.md: the three modes side by side and the AP differences with their intervals."""
     key = radius_key(radius)
@@ -464,7 +450,7 @@ def report_markdown(m: dict, radius: float, plots: Mapping[str, str]) -> str:
     lines = [f"# Single-scan against tracked: {m['data']}", "",
              f"{m['n_frames']} annotated scans of {len(m['logs'])} log(s); model "
              f"{m['model']}; match radius {radius:g} m; region "
-             f"{_region_words(m)}.", "",
+             f"{'applied' if m['region_applied'] else 'not applied / none'}.", "",
              "What tracking buys: `tracked` is what `drow-run` publishes (confirmed and coasting "
              "tracks, causal), scored by confidence x class belief; `tracked_gnn` the same "
              "tracker with one hypothesis.", "",
@@ -621,9 +607,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", type=Path, help="evaluation YAML (default: config/evaluation.yaml)")
     p.add_argument("--whole-scan", action="store_true",
                    help="ignore the logs' evaluation regions")
-    p.add_argument("--region-edge", action="store_true",
-                   help="tolerate the regions' edges in the precision/recall scoring, as "
-                        "drow-eval --region-edge (MOT keeps dropping what lies outside)")
     p.add_argument("--annotated-only", action="store_true",
                    help="score only the annotated scans (the DROW protocol's 5 %%), not every "
                         "scan of a simulated log's full ground truth")
@@ -668,9 +651,6 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--bootstrap must be >= 0, got {args.bootstrap}")
     if args.block_scans < 1:
         raise ValueError(f"--block-scans must be >= 1, got {args.block_scans}")
-    if args.region_edge and args.whole_scan:
-        raise ValueError("--region-edge tolerates the regions' edges; --whole-scan ignores "
-                         "them: give one of them")
     cfg: EvaluationConfig = load_evaluation_config(args.config)
     fusion_cfg = load_fusion_config(args.fusion_config)
     model = args.model or fusion_cfg.model
@@ -695,8 +675,7 @@ def run(args: argparse.Namespace) -> int:
         parts: list[EvalFrames] = []
         for i, r in enumerate(runs):
             frames, dets = r.view(mode, radius, kind, strict)
-            ef = build_frames(r.path, frames, dets, classes, args.whole_scan,
-                              radius if args.region_edge else None)
+            ef = build_frames(r.path, frames, dets, classes, args.whole_scan)
             region_applied |= ef.region is not None and ef.region.applied
             parts.append(ef)
             if rows is not None:
@@ -722,8 +701,7 @@ def run(args: argparse.Namespace) -> int:
     m: dict = {mode: metrics(res, str(args.data), source) for mode, res in per_mode.items()}
     m.update(data=str(args.data), model=source, classes=list(classes),
              n_frames=per_mode["single"].n_frames, headline_radius=radius,
-             region_applied=region_applied,
-             region_edge=bool(args.region_edge and region_applied), bootstrap=args.bootstrap,
+             region_applied=region_applied, bootstrap=args.bootstrap,
              block_scans=args.block_scans, logs=per_log,
              fusion_config=str(fusion_path), detector_precision=detector.precision,
              tracker=tracker_cfg.model_dump(mode="json"),

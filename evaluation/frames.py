@@ -33,7 +33,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from drow_detect.config import DetectorConfig
 from drow_detect.data.drow_dataset import DrowFormatError, Recording, read_split
@@ -42,7 +41,6 @@ from drow_detect.data.mcap_io import McapLog
 from drow_detect.data.region import Region
 from drow_detect.data.sources import recording_stream, scan_streams, stream_inputs
 from drow_detect.detections_io import DetectionsFormatError, iter_lines
-from evaluation.matching import distances, within
 
 
 class EvalDataError(ValueError):
@@ -109,60 +107,11 @@ def region_keep(region: Region | None, xy: np.ndarray) -> np.ndarray:
     return region.contains(xy)
 
 
-def region_edge_keep(region: Region, gt_xy: np.ndarray, det_xy: np.ndarray,
-                     candidate: np.ndarray, radius: float
-                     ) -> tuple[np.ndarray, np.ndarray, int, int]:
-    """The region rule with its edge tolerated: (labels kept, detections kept, detections
-    outside kept, detections inside dropped) of one frame.
-
-    The labels inside `region` are scored; those outside are don't care. One assignment of the
-    candidate detections (`candidate` (n,): those of the evaluated classes) to the labels
-    within `radius` decides, lexicographically: the most labels inside matched, with as many of
-    them by detections inside as possible, then the most labels outside matched by detections
-    inside, then the least distance. A detection outside is kept where it matches a label
-    inside (one that no detection inside could take instead); a detection inside matched to a
-    label outside is neither right nor wrong and is dropped (a don't-care object, as in
-    `matching.absorbed`). Why: the labelled files label only the leg clusters inside their
-    region, so a person standing on its edge is labelled at the one leg inside while the
-    detector (rightly) puts the person between both legs, outside; dropping both sides before
-    matching counts that person as missed and the detection as nothing.
-    """
-    gt_xy = np.asarray(gt_xy, dtype=np.float64).reshape(-1, 2)
-    det_xy = np.asarray(det_xy, dtype=np.float64).reshape(-1, 2)
-    g_in = region_keep(region, gt_xy)
-    inside = region_keep(region, det_xy)
-    cand = np.nonzero(candidate)[0]
-    keep = inside & candidate
-    if not len(cand) or not len(gt_xy):
-        return g_in, keep, 0, 0
-    d = distances(det_xy[cand], gt_xy)
-    ok = within(d, radius)
-    d_in = inside[cand][:, None]
-    n = len(cand) + 1
-    w_ign = (radius + 1.0) * n  # above any sum of distances
-    w_in = w_ign * n  # above any number of labels outside matched
-    w_lab = (w_in + w_ign) * n  # above any number of the rest
-    bonus = np.where(g_in[None, :], w_lab + np.where(d_in, w_in, 0.0),
-                     np.where(d_in, w_ign, 0.0))
-    cost = np.where(ok & (bonus > 0), d - bonus, 0.0)
-    rows, cols = linear_sum_assignment(cost)
-    hit = ok[rows, cols] & (bonus[rows, cols] > 0)
-    rows, cols = rows[hit], cols[hit]
-    extra = cand[rows[g_in[cols] & ~inside[cand[rows]]]]
-    gone = cand[rows[~g_in[cols]]]
-    keep[extra] = True
-    keep[gone] = False
-    return g_in, keep, len(extra), len(gone)
-
-
 @dataclass(frozen=True)
 class RegionSummary:
     """The evaluation region(s) of an `EvalFrames` and what lay outside them (evaluated classes
     only): with `applied` those labels and detections were dropped before matching, without
-    (whole scan) they were scored and only counted. Totals are before dropping. With
-    `edge_radius` the edge was tolerated (`region_edge_keep`): `edge_kept` detections outside
-    were scored as they matched a label inside, `edge_dont_care` inside were dropped as a
-    labelled object outside took them."""
+    (whole scan) they were scored and only counted. Totals are before dropping."""
 
     regions: tuple[Region, ...]
     applied: bool
@@ -171,16 +120,19 @@ class RegionSummary:
     labels_outside: int
     detections_total: int
     detections_outside: int
-    edge_radius: float | None = None
-    edge_kept: int = 0
-    edge_dont_care: int = 0
 
-    @property
-    def detections_dropped(self) -> int:
-        """Detections of the evaluated classes not scored because of the region."""
-        if not self.applied:
-            return 0
-        return self.detections_outside - self.edge_kept + self.edge_dont_care
+    @staticmethod
+    def pooled(parts: Sequence["RegionSummary"]) -> "RegionSummary":
+        """Several evaluations' summaries as one: the counts summed, each distinct region (frame
+        and polygon) once."""
+        regions: dict[tuple, Region] = {}
+        for part in parts:
+            for r in part.regions:
+                regions.setdefault((r.frame_id, np.asarray(r.polygon).tobytes()), r)
+        return RegionSummary(
+            tuple(regions.values()), parts[0].applied, sum(x.n_frames for x in parts),
+            sum(x.labels_total for x in parts), sum(x.labels_outside for x in parts),
+            sum(x.detections_total for x in parts), sum(x.detections_outside for x in parts))
 
     def to_json(self) -> dict:
         one = len(self.regions) == 1
@@ -195,11 +147,7 @@ class RegionSummary:
                 "labels_dropped": self.labels_outside if self.applied else 0,
                 "detections_total": self.detections_total,
                 "detections_outside": self.detections_outside,
-                "detections_dropped": self.detections_dropped,
-                **({"edge_radius": self.edge_radius,
-                    "detections_outside_matched": self.edge_kept,
-                    "detections_inside_dont_care": self.edge_dont_care}
-                   if self.edge_radius is not None and self.applied else {})}
+                "detections_dropped": self.detections_outside if self.applied else 0}
 
     def describe(self) -> str:
         """One line for report.md."""
@@ -208,13 +156,6 @@ class RegionSummary:
         counts = (f"{self.labels_outside} of {self.labels_total} labels and "
                   f"{self.detections_outside} of {self.detections_total} detections "
                   f"lay outside it")
-        if self.applied and self.edge_radius is not None:
-            return (f"applied with its edge tolerated at {self.edge_radius:g} m ({shape}, "
-                    f"`/ground_truth/region`, `--region-edge`): {counts}; the labels outside "
-                    f"were don't care, {self.edge_kept} detections outside were scored as "
-                    f"they matched a label inside, {self.edge_dont_care} inside were dropped "
-                    f"as a labelled object outside took them, the other detections outside "
-                    f"were dropped")
         if self.applied:
             return (f"applied ({shape}, `/ground_truth/region`): {counts} and were dropped "
                     f"before matching")
@@ -274,13 +215,12 @@ class EvalFrames:
     @classmethod
     def build(cls, classes: Sequence[str], frames: Iterable[tuple[str, Annotations, DetArrays]],
               region: Region | None | Sequence[Region | None] = None,
-              apply_region: bool = True, edge_radius: float | None = None) -> "EvalFrames":
+              apply_region: bool = True) -> "EvalFrames":
         """From (label, annotations, detections) per frame, keeping only `classes`.
 
         `region`: one evaluation region for every frame, or one (or None) per frame; labels and
         detections outside it are dropped (`region_keep`), or with ``apply_region=False`` only
-        counted in `EvalFrames.region`. With `edge_radius` (and the region applied) the edge is
-        tolerated at that match radius instead (`region_edge_keep`).
+        counted in `EvalFrames.region`.
         """
         classes = tuple(classes)
         k_of = {c: CLASSES.index(c) for c in classes}
@@ -290,7 +230,7 @@ class EvalFrames:
         gxy, gcls, gn, dxy, dscore, dcls, dcs, dn = [], [], [], [], [], [], [], []
         dtag: list[np.ndarray] | None = []
         seen: dict[int, Region] = {}
-        n_reg = g_tot = g_out = d_tot = d_out = e_kept = e_dc = 0
+        n_reg = g_tot = g_out = d_tot = d_out = 0
         sentinel = object()
         for label, ann, det in frames:
             reg = next(per_frame, sentinel)
@@ -311,11 +251,6 @@ class EvalFrames:
                 g_out += int((~g_in).sum())
                 d_tot += int(keep.sum())
                 d_out += int(keep.sum() - d_in.sum())
-                if apply_region and edge_radius is not None:
-                    g_in, d_in, n_kept, n_dc = region_edge_keep(
-                        reg, g_xy_all, det.xy, keep, edge_radius)  # type: ignore[arg-type]
-                    e_kept += n_kept
-                    e_dc += n_dc
                 if apply_region:
                     g_xy_all, g_ci_all, keep = g_xy_all[g_in], g_ci_all[g_in], d_in
             gxy.append(g_xy_all)
@@ -344,8 +279,7 @@ class EvalFrames:
                 and next(per_frame, sentinel) is not sentinel:
             raise ValueError("EvalFrames.build: more regions than frames")
         summary = (RegionSummary(tuple(seen.values()), apply_region, n_reg, g_tot, g_out, d_tot,
-                                 d_out, edge_radius if apply_region else None, e_kept, e_dc)
-                   if seen else None)
+                                 d_out) if seen else None)
         c_n = len(classes)
         return cls(
             classes, tuple(labels),
@@ -362,8 +296,8 @@ class EvalFrames:
 
 
 def pooled(frames: Sequence[EvalFrames]) -> EvalFrames:
-    """Several `EvalFrames` with the same classes as one (several logs of one evaluation; the
-    first one's region summary is kept)."""
+    """Several `EvalFrames` with the same classes as one (several logs of one evaluation; their
+    region summaries pooled, `RegionSummary.pooled`)."""
     if not frames:
         raise ValueError("nothing to pool")
     classes = frames[0].classes
@@ -378,8 +312,8 @@ def pooled(frames: Sequence[EvalFrames]) -> EvalFrames:
             base += int(s[-1])
         return np.concatenate(out).astype(np.intp)
 
-    region = getattr(frames[0], "region", None)
-    kw = {"region": region} if region is not None else {}
+    summaries = [f.region for f in frames if getattr(f, "region", None) is not None]
+    kw = {"region": RegionSummary.pooled(summaries)} if summaries else {}
     return dataclasses.replace(
         frames[0], labels=tuple(l for f in frames for l in f.labels),
         gt_xy=np.concatenate([f.gt_xy for f in frames]),

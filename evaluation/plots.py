@@ -133,39 +133,6 @@ def plot_distance(result, path: Path) -> Path:
     return path
 
 
-def plot_region_edge(frames, path: Path) -> Path:
-    """Where `--region-edge` scored what the default rule drops: the region (laser frame), every
-    label inside it, the detections scored inside, and those outside it scored because each is
-    the one that matches a label inside (`evaluation.frames.region_edge_keep`), all scans
-    overlaid."""
-    reg = frames.region
-    if reg is None or len(reg.regions) != 1:
-        raise ValueError("plot_region_edge needs the frames of one evaluation region")
-    region = reg.regions[0]
-    inside = region.contains(frames.det_xy)
-    fig, ax = plt.subplots(figsize=(7.0, 6.0))
-    poly = np.vstack([region.polygon, region.polygon[:1]])
-    ax.plot(poly[:, 0], poly[:, 1], "-", color="black", lw=1.2, label="evaluation region")
-    ax.scatter(frames.gt_xy[:, 0], frames.gt_xy[:, 1], s=10, color="tab:green", alpha=0.5,
-               label=f"labels inside ({len(frames.gt_xy)})")
-    ax.scatter(frames.det_xy[inside, 0], frames.det_xy[inside, 1], s=6, marker=".",
-               color="tab:blue", alpha=0.3, label=f"detections inside ({int(inside.sum())})")
-    ax.scatter(frames.det_xy[~inside, 0], frames.det_xy[~inside, 1], s=28, marker="x",
-               color="tab:red", label=f"detections outside, scored ({int((~inside).sum())})")
-    ax.plot(0.0, 0.0, "k^", ms=8, label="laser")
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (m, laser frame)")
-    ax.set_ylabel("y (m)")
-    ax.set_title(f"--region-edge at {reg.edge_radius:g} m: {reg.edge_kept} detections outside "
-                 f"scored, {reg.edge_dont_care} inside dropped", fontsize=10)
-    ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
-
-
 def write_plots(result, out_dir: str | Path) -> dict[str, str]:
     """All figures into `out_dir`; returns title -> file name (relative to `out_dir`)."""
     out_dir = Path(out_dir)

@@ -168,14 +168,6 @@ def test_compare_refuses_what_it_cannot_replay(sim_log, tmp_path, capsys):
     assert sim_log.is_file()  # the input is left as it was
 
 
-def test_compare_refuses_region_edge_with_whole_scan(sim_log, tmp_path, capsys):
-    out = tmp_path / "o"
-    assert main(["--data", str(sim_log), "--out", str(out), "--region-edge", "--whole-scan",
-                 "-q"]) == 2
-    assert "--region-edge tolerates the regions' edges" in capsys.readouterr().err
-    assert not out.exists()
-
-
 def test_compare_refuses_a_log_none_of_whose_scans_reach_the_tracker(sim_log, tmp_path, capsys):
     import yaml
 

@@ -8,8 +8,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 from tests.evaluation.eval_builders import annotations, dets
 from tests.evaluation.test_cli import drow_split, line  # noqa: F401 (drow_split: a fixture)
@@ -19,8 +17,7 @@ from drow_detect.data.region import POLYGON_STAMPED, REGION_TOPIC, Region
 from drow_detect.detector import Detector
 from drow_detect.scan import Scan
 from evaluation.cli import main
-from evaluation.frames import EvalFrames, region_edge_keep, region_keep
-from evaluation.matching import distances, max_matching_size, within
+from evaluation.frames import EvalFrames, pooled, region_keep
 
 # the square 0 <= x <= 4, |y| <= 2 (laser frame)
 SQUARE = Region(np.array([[0.0, -2.0], [4.0, -2.0], [4.0, 2.0], [0.0, 2.0]]), "laser")
@@ -45,9 +42,9 @@ HAND = [
 ]
 
 
-def write_log(path, region: Region | None = SQUARE, frame_id: str = "laser", frames=None):
+def write_log(path, region: Region | None = SQUARE, frame_id: str = "laser"):
     with McapLogWriter(path) as w:
-        for k, (t, ann, _) in enumerate(HAND if frames is None else frames):
+        for k, (t, ann, _) in enumerate(HAND):
             w.write_scan("/scan", Scan.drow(np.full(450, 5.0), stamp=t, frame_id=frame_id))
             if region is not None and k == 0:
                 w.write(REGION_TOPIC, POLYGON_STAMPED,
@@ -191,6 +188,21 @@ def test_build_takes_one_region_per_frame():
         EvalFrames.build(("person",), frames, [SQUARE, None, None])
 
 
+def test_pooled_region_summaries_add_up_and_keep_each_region():
+    """Several logs pooled (a folder, `compare` over several logs) report every log's counts,
+    not the first one's, and each distinct region once."""
+    frames = [(f"f{k}", ann, d) for k, (_, ann, d) in enumerate(HAND)]
+    whole = EvalFrames.build(("person",), frames, SQUARE).region
+    a = EvalFrames.build(("person",), frames[:1], SQUARE)
+    b = EvalFrames.build(("person",), frames[1:], Region(SQUARE.polygon.copy(), "laser"))
+    both = pooled([a, b]).region
+    assert both.to_json() == whole.to_json()
+    assert (both.n_frames, both.labels_outside, both.detections_outside) == (2, 1, 2)
+    c = EvalFrames.build(("person",), frames[1:], Region(SQUARE.polygon * 2.0, "laser"))
+    assert len(pooled([a, c]).region.regions) == 2
+    assert pooled([EvalFrames.build(("person",), frames, None), a]).region.n_frames == 1
+
+
 def test_real_leigh_file_scores_perfect_detections_inside_its_region(realdata, tmp_path):
     """The real labelled file, with detections at every label plus one detection outside the
     region per scan: inside the region every detection is a true positive (AP 1); over the whole
@@ -221,83 +233,3 @@ def test_real_leigh_file_scores_perfect_detections_inside_its_region(realdata, t
     assert w["radius_0.5"]["person"]["n_det"] == 242 + 175
     # the 175 outside detections score highest: (P, R) = (0, 0) at 0.9, then (242/417, 1)
     assert w["radius_0.5"]["person"]["ap"] == pytest.approx(0.5 * 242 / 417, abs=1e-9)
-
-
-# The region's edge tolerated (`--region-edge`), radius 0.5 m, persons; SQUARE as above.
-# Frame 1: L1 (3.9, 0) inside on the edge, L2 (4.3, 1) outside (labelled), L3 (1, 0) inside.
-#   a (4.2, 0) 0.9 outside, 0.3 from L1     strict: dropped (L1 missed)   edge: TP on L1
-#   b (3.9, 1) 0.8 inside, 0.4 from L2      strict: FP                    edge: don't care
-#   c (1.1, 0) 0.7 inside                   TP on L3
-#   e (6, 0) 0.95 outside, nothing near     dropped
-# Frame 2: L4 (3.8, -1) inside.
-#   f (3.85, -1) 0.5 inside                 TP on L4
-#   g (4.2, -1) 0.85 outside, 0.4 from L4   dropped: f inside matches L4 (inside preferred)
-#   h (2, 1.5) 0.75 inside, nothing near    FP
-# Strict: 3 GT; b FP, h FP, c TP, f TP -> (0, 0), (0, 0), (1/3, 1/3), (1/2, 2/3): AP 7/36.
-# Edge: 3 GT; a TP, h FP, c TP, f TP -> (1, 1/3), (1/2, 1/3), (2/3, 2/3), (3/4, 1):
-#   AP = 1/3 + 0 + 1/3 (1/2 + 2/3)/2 + 1/3 (2/3 + 3/4)/2 = 55/72. (Keeping g would give a
-#   TP at 0.85 and f a FP; keeping b a FP at 0.8: other numbers.)
-EDGE = [
-    (1000.0, annotations(0, {"person": [(3.9, 0.0), (4.3, 1.0), (1.0, 0.0)]}),
-     dets((4.2, 0.0, 0.9, "person"), (3.9, 1.0, 0.8, "person"), (1.1, 0.0, 0.7, "person"),
-          (6.0, 0.0, 0.95, "person"))),
-    (1000.5, annotations(1, {"person": [(3.8, -1.0)]}),
-     dets((3.85, -1.0, 0.5, "person"), (4.2, -1.0, 0.85, "person"),
-          (2.0, 1.5, 0.75, "person"))),
-]
-
-
-def test_region_edge_tolerated_hand_worked(tmp_path):
-    log = write_log(tmp_path / "edge.mcap", frames=EDGE)
-    jsonl = tmp_path / "edge.jsonl"
-    jsonl.write_text("".join(line(k, t, d) + "\n" for k, (t, _, d) in enumerate(EDGE)))
-    m, report = run_eval(tmp_path, "strict", "--data", log, "--detections", jsonl)
-    assert m["radius_0.5"]["person"]["ap"] == pytest.approx(7 / 36, abs=1e-9)
-    assert "edge_radius" not in m["region"]
-    m, report = run_eval(tmp_path, "edge", "--data", log, "--detections", jsonl,
-                         "--region-edge")
-    h = m["radius_0.5"]["person"]
-    assert h["ap"] == pytest.approx(55 / 72, abs=1e-9)
-    assert (h["n_gt"], h["n_det"]) == (3, 4)
-    assert m["region"] == {"applied": True, "frame_id": "laser", "vertices": 4, "frames": 2,
-                           "labels_total": 4, "labels_outside": 1, "labels_dropped": 1,
-                           "detections_total": 7, "detections_outside": 3,
-                           "detections_dropped": 3, "edge_radius": 0.5,
-                           "detections_outside_matched": 1, "detections_inside_dont_care": 1}
-    assert "edge tolerated at 0.5 m" in report and "1 detections outside were scored" in report
-    assert main(["--data", str(log), "--detections", str(jsonl), "--out",
-                 str(tmp_path / "both"), "--region-edge", "--whole-scan", "-q"]) == 2
-    out = tmp_path / "figure"
-    assert main(["--data", str(log), "--detections", str(jsonl), "--out", str(out),
-                 "--region-edge", "-q"]) == 0
-    assert (out / "region_edge.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert "](region_edge.png)" in (out / "report.md").read_text()
-
-
-pts = st.lists(st.tuples(st.floats(-1.0, 5.0), st.floats(-3.0, 3.0)), max_size=6)
-
-
-@settings(max_examples=200, deadline=None)
-@given(gt=pts, det=pts)
-def test_region_edge_keep_recovers_every_reachable_label(gt, det):
-    """Against a brute-force maximum matching: with the edge tolerated, the labels inside that
-    the kept detections can match are as many as any detections can; detections outside are
-    kept only next to a label inside, and never more of them than that needs; an inside
-    detection is dropped only next to a label outside."""
-    g = np.array(gt, dtype=float).reshape(-1, 2)
-    d = np.array(det, dtype=float).reshape(-1, 2)
-    r = 0.5
-    g_in, keep, n_out, n_dc = region_edge_keep(SQUARE, g, d, np.ones(len(d), bool), r)
-    assert g_in.tolist() == region_keep(SQUARE, g).tolist()
-    lab, ign = g[g_in], g[~g_in]
-    inside = region_keep(SQUARE, d)
-
-    def reach(mask):
-        return max_matching_size(within(distances(d[mask], lab), r)) if len(lab) else 0
-
-    assert reach(keep) == reach(np.ones(len(d), bool)) >= reach(inside)
-    assert n_out == int((keep & ~inside).sum()) == reach(np.ones(len(d), bool)) - reach(inside)
-    near_lab = within(distances(d, lab), r).any(axis=1) if len(lab) else np.zeros(len(d), bool)
-    near_ign = within(distances(d, ign), r).any(axis=1) if len(ign) else np.zeros(len(d), bool)
-    assert near_lab[keep & ~inside].all()
-    assert n_dc == int((inside & ~keep).sum()) and near_ign[inside & ~keep].all()
