@@ -448,7 +448,8 @@ def report_markdown(m: dict, radius: float, plots: Mapping[str, str]) -> str:
     key = radius_key(radius)
     names = [AGNOSTIC, *m["classes"]]
     lines = [f"# Single-scan against tracked: {m['data']}", "",
-             f"{m['n_frames']} annotated scans of {len(m['logs'])} log(s); model "
+             f"{m['n_frames']} scored scans (every scan of a log's full ground truth, else "
+             f"its annotated ones) of {len(m['logs'])} log(s); model "
              f"{m['model']}; match radius {radius:g} m; region "
              f"{'applied' if m['region_applied'] else 'not applied / none'}.", "",
              "What tracking buys: `tracked` is what `drow-run` publishes (confirmed and coasting "
@@ -739,7 +740,7 @@ def run(args: argparse.Namespace) -> int:
     (args.out / "report.md").write_text(report_markdown(m, cfg.headline_radius, plots))
     if not args.quiet:
         d = m["differences"]["tracked"][AGNOSTIC]
-        print(f"drow-eval compare: {m['n_frames']} annotated scans of {len(logs)} log(s) in "
+        print(f"drow-eval compare: {m['n_frames']} scored scans of {len(logs)} log(s) in "
               f"{time.perf_counter() - t0:.1f} s; agnostic AP single {_fmt(d['ap_single'])}, "
               f"tracked {_fmt(d['ap_tracked'])}, tracked_gnn "
               f"{_fmt(m['differences']['tracked_gnn'][AGNOSTIC]['ap_tracked_gnn'])}; wrote "
