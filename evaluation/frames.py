@@ -125,6 +125,9 @@ class RegionSummary:
     def pooled(parts: Sequence["RegionSummary"]) -> "RegionSummary":
         """Several evaluations' summaries as one: the counts summed, each distinct region (frame
         and polygon) once."""
+        if len({x.applied for x in parts}) > 1:
+            raise ValueError("cannot pool region summaries of which some applied the region and "
+                             "some ignored it (--whole-scan)")
         regions: dict[tuple, Region] = {}
         for part in parts:
             for r in part.regions:

@@ -44,7 +44,7 @@ from drow_track.types import TrackStatus
 TRACKS_TOPIC = PIPELINE_TOPIC_PREFIX + "tracks"  # "/drow/tracks"
 TRACK_POSES_TOPIC = TRACKS_TOPIC + "/poses"
 TRACK_MARKERS_TOPIC = TRACKS_TOPIC + "/markers"
-DETECTIONS_PREFIX = PIPELINE_TOPIC_PREFIX + "detections"  # + the laser's topic
+DETECTIONS_PREFIX = PIPELINE_TOPIC_PREFIX + "detections"  # + "/" + the laser's topic: detections_topic
 DIAGNOSTICS_TOPIC = "/diagnostics"
 
 

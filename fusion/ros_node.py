@@ -304,7 +304,9 @@ class DrowNode(Node):
     def _totals(self) -> str:
         """What the node did so far, for the log: the pipeline's and the node's own counters."""
         pipe = {k: v for k, v in sorted(self._pipe_counts.items()) if v}
-        own = {k: v for k, v in sorted(self.counts.items()) if v}
+        with self._cv:  # the worker may still be counting (a join that timed out)
+            counts = dict(self.counts)
+        own = {k: v for k, v in sorted(counts.items()) if v}
         return f"pipeline {pipe or 'nothing yet'}, node {own or 'no problems counted'}"
 
     def _teardown(self) -> None:

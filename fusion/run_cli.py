@@ -4,7 +4,7 @@
                       [--plot TRACKS.png] [--model CKPT] [--stationary | --scan-match] [-q]
 
 OUT.mcap holds every input message (unchanged, with its log time) plus, per processed scan,
-its detections (`/drow/detections<laser topic>`, PointCloud2 in the laser frame) and the tracks
+its detections (`/drow/detections/<laser topic>`, PointCloud2 in the laser frame) and the tracks
 after it (`/drow/tracks` PointCloud2, `/drow/tracks/poses` PoseArray, `/drow/tracks/markers`
 MarkerArray, all in odom), and `/diagnostics` once per second of log time (counters of dropped
 scans and resets). Deterministic: the output holds no wall-clock value. A truncated input gives

@@ -201,6 +201,9 @@ def test_pooled_region_summaries_add_up_and_keep_each_region():
     c = EvalFrames.build(("person",), frames[1:], Region(SQUARE.polygon * 2.0, "laser"))
     assert len(pooled([a, c]).region.regions) == 2
     assert pooled([EvalFrames.build(("person",), frames, None), a]).region.n_frames == 1
+    whole_scan = EvalFrames.build(("person",), frames[1:], SQUARE, apply_region=False)
+    with pytest.raises(ValueError, match="some applied the region and some ignored it"):
+        pooled([a, whole_scan])
 
 
 def test_real_leigh_file_scores_perfect_detections_inside_its_region(realdata, tmp_path):
