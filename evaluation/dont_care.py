@@ -2,9 +2,13 @@
 
 Simulated logs list, beside each scan's labelled objects, the objects in view with fewer returns
 than labelling needs (`GtFrame.unlabelled`: occluded, far). A detection or track on one is
-neither right nor wrong: `without_dont_care` drops what such an object takes under the rule of
-`evaluation.mot.absorbed` (it never takes what a labelled object could have, and is never a
-miss). Scoring with them as normal objects instead is the "strict" view; both are reported.
+neither right nor wrong: `without_dont_care` drops what such an object takes, by the score
+order the protocol matches in: a detection that grows the labelled objects' matching (in
+decreasing score, `matching.prefix_gains`) is theirs at every threshold; of the others (false
+positives at every threshold), each don't-care object takes the nearest within the radius (an
+object is never a miss). Tracks in MOT, which carry no score order, go by
+`evaluation.mot.absorbed` instead. Scoring with them as normal objects is the "strict" view;
+both are reported.
 
 `object_kinds` sorts each scan's labelled objects into the kinds a tracker should help with
 differently, from the scan sequence of their identities:
@@ -27,21 +31,35 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+from scipy.optimize import linear_sum_assignment
 
 from drow_detect.data.ground_truth import GtFrame, GtObject
 from evaluation.frames import DetArrays
-from evaluation.mot import absorbed
+from evaluation.matching import distances, prefix_gains, within
 
 KINDS = ("just_born", "after_gap", "sparse", "standing", "other")
 
 
 def without_dont_care(dets: DetArrays, labelled: Sequence[GtObject],
                       dont_care: Sequence[GtObject], radius: float) -> DetArrays:
-    """`dets` less those the `dont_care` objects take (one each, within `radius`; laser frame)."""
+    """`dets` less those the `dont_care` objects take (one each, within `radius`; laser frame):
+    only detections that add no match to the labelled objects at any score threshold (module
+    docstring), so a strong detection between a labelled object and a don't-care one stays the
+    labelled object's, whatever a weaker one could have matched."""
     if not dont_care or not len(dets.score):
         return dets
     xy = lambda objs: np.array([[o.x, o.y] for o in objs], dtype=np.float64).reshape(-1, 2)
-    gone = absorbed(dets.xy, xy(labelled), xy(dont_care), radius)
+    order = np.argsort(-dets.score, kind="stable")
+    lab = xy(labelled)
+    grows = (prefix_gains(within(distances(dets.xy[order], lab), radius)).astype(bool)
+             if len(lab) else np.zeros(len(order), dtype=bool))
+    free = order[~grows]
+    if not len(free):
+        return dets
+    d = distances(dets.xy[free], xy(dont_care))
+    ok = within(d, radius)
+    rows, cols = linear_sum_assignment(np.where(ok, d - (radius + 1.0), 0.0))
+    gone = free[rows[ok[rows, cols]]]
     if not len(gone):
         return dets
     keep = np.ones(len(dets.score), dtype=bool)

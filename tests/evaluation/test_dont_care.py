@@ -42,6 +42,20 @@ def test_a_dont_care_object_never_takes_a_labelled_objects_detection():
     assert len(out.score) == 1
 
 
+def test_a_strong_detection_stays_the_labelled_objects_beside_a_dont_care_one():
+    """The protocol matches in score order: the strong detection finds the labelled object at
+    its threshold, so the don't-care object beside it must not take it (one assignment blind to
+    scores would give the labelled object the weak one and drop the strong one)."""
+    lab = [GtObject(1, "person", 0.0, 0.0)]
+    hidden = [GtObject(2, "person", 0.35, 0.0)]
+    dets = _dets([[0.15, 0.0], [-0.3, 0.0]], scores=[0.9, 0.3])
+    out = without_dont_care(dets, lab, hidden, 0.5)
+    assert out.score.tolist() == [0.9, 0.3]  # the weak one stays a false positive
+    # the same weak detection near the don't-care object instead is taken by it
+    dets = _dets([[0.15, 0.0], [0.5, 0.0]], scores=[0.9, 0.3])
+    assert without_dont_care(dets, lab, hidden, 0.5).score.tolist() == [0.9]
+
+
 def _gt(t, *objs):
     return (t, GtFrame(int(t * 10), t, tuple(objs)))
 
