@@ -42,23 +42,30 @@ KINDS = ("just_born", "after_gap", "sparse", "standing", "other")
 
 def without_dont_care(dets: DetArrays, labelled: Sequence[GtObject],
                       dont_care: Sequence[GtObject], radius: float) -> DetArrays:
-    """`dets` less those the `dont_care` objects take (one each, within `radius`; laser frame):
-    only detections that add no match to the labelled objects at any score threshold (module
-    docstring), so a strong detection between a labelled object and a don't-care one stays the
-    labelled object's, whatever a weaker one could have matched."""
+    """`dets` less those the `dont_care` objects take (as many as can be, one each, the nearest,
+    within `radius`; laser frame): only detections that add no match to `labelled` at any
+    threshold of their `score` at this `radius` (module docstring), so a strong detection
+    between a labelled object and a don't-care one stays the labelled object's, whatever a
+    weaker one could have matched. Among tied scores, the detections a don't-care object could
+    take are offered to the labelled objects last (the same count of matches either way, and
+    the result does not hang on the input order). What the region and the class filters drop
+    later (`EvalFrames.build`) is not known here, as with any radius other than `radius`."""
     if not dont_care or not len(dets.score):
         return dets
     xy = lambda objs: np.array([[o.x, o.y] for o in objs], dtype=np.float64).reshape(-1, 2)
-    order = np.argsort(-dets.score, kind="stable")
+    ign = xy(dont_care)
+    near_ign = within(distances(dets.xy, ign), radius).any(axis=1)
+    order = np.lexsort((near_ign, -dets.score))
     lab = xy(labelled)
     grows = (prefix_gains(within(distances(dets.xy[order], lab), radius)).astype(bool)
              if len(lab) else np.zeros(len(order), dtype=bool))
     free = order[~grows]
     if not len(free):
         return dets
-    d = distances(dets.xy[free], xy(dont_care))
+    d = distances(dets.xy[free], ign)
     ok = within(d, radius)
-    rows, cols = linear_sum_assignment(np.where(ok, d - (radius + 1.0), 0.0))
+    most = (radius + 1.0) * (len(free) + 1)  # above any sum of distances: the most matches first
+    rows, cols = linear_sum_assignment(np.where(ok, d - most, 0.0))
     gone = free[rows[ok[rows, cols]]]
     if not len(gone):
         return dets

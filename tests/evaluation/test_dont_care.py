@@ -56,6 +56,25 @@ def test_a_strong_detection_stays_the_labelled_objects_beside_a_dont_care_one():
     assert without_dont_care(dets, lab, hidden, 0.5).score.tolist() == [0.9]
 
 
+def test_dont_care_objects_take_as_many_detections_as_they_can():
+    """A chain of four don't-care objects 0.5 m apart, each detection just short of the next
+    one: the nearest-first pairing would leave one out; all four are taken."""
+    r = 0.5
+    hidden = [GtObject(k + 2, "person", k * r, 0.0) for k in range(4)]
+    dets = _dets([[r - 1e-6, 0.0], [2 * r - 1e-6, 0.0], [3 * r - 1e-6, 0.0],
+                  [4 * r - 2e-6, 0.0]], scores=[0.5, 0.4, 0.3, 0.2])
+    assert len(without_dont_care(dets, [], hidden, r).score) == 0
+
+
+def test_tied_scores_do_not_make_the_result_hang_on_the_input_order():
+    lab = [GtObject(1, "person", 0.0, 0.0)]
+    hidden = [GtObject(2, "person", 0.6, 0.0)]
+    one = without_dont_care(_dets([[0.2, 0.0], [-0.2, 0.0]], [0.5, 0.5]), lab, hidden, 0.5)
+    two = without_dont_care(_dets([[-0.2, 0.0], [0.2, 0.0]], [0.5, 0.5]), lab, hidden, 0.5)
+    # the one beside the don't-care object is its, the other the labelled object's
+    assert one.xy.tolist() == two.xy.tolist() == [[-0.2, 0.0]]
+
+
 def _gt(t, *objs):
     return (t, GtFrame(int(t * 10), t, tuple(objs)))
 
