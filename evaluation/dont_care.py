@@ -31,11 +31,11 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from drow_detect.data.ground_truth import GtFrame, GtObject
 from evaluation.frames import DetArrays
 from evaluation.matching import distances, prefix_gains, within
+from evaluation.mot import absorbed
 
 KINDS = ("just_born", "after_gap", "sparse", "standing", "other")
 
@@ -62,11 +62,8 @@ def without_dont_care(dets: DetArrays, labelled: Sequence[GtObject],
     free = order[~grows]
     if not len(free):
         return dets
-    d = distances(dets.xy[free], ign)
-    ok = within(d, radius)
-    most = (radius + 1.0) * (len(free) + 1)  # above any sum of distances: the most matches first
-    rows, cols = linear_sum_assignment(np.where(ok, d - most, 0.0))
-    gone = free[rows[ok[rows, cols]]]
+    # the free ones that the don't-care objects take: most of them, then the least distance
+    gone = free[absorbed(dets.xy[free], np.zeros((0, 2)), ign, radius)]
     if not len(gone):
         return dets
     keep = np.ones(len(dets.score), dtype=bool)
