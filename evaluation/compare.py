@@ -69,7 +69,7 @@ from evaluation.dont_care import KINDS, object_kinds, without_dont_care
 from evaluation.fp_sources import report_lines as fp_source_lines
 from evaluation.fp_sources import sources as fp_sources
 from evaluation.mot import MotFrame, ReportedTrack, TruthObject, pool, score_recording
-from evaluation.pr import AGNOSTIC, ModeMatches, average_precision, pr_curve
+from evaluation.pr import AGNOSTIC, ModeMatches, average_precision, max_recall, pr_curve
 from evaluation.report import EvaluationResult, evaluate, metrics, radius_key
 
 log = logging.getLogger("drow-eval")
@@ -466,6 +466,11 @@ def report_markdown(m: dict, radius: float, plots: Mapping[str, str]) -> str:
                      + " |")
     lines += ["", "`labels`: labelled objects summed over the scored scans (an AP over a few "
               "dozen of them says little)."]
+    reach = {mo: m[mo][key][AGNOSTIC].get("max_recall") for mo in MODES}
+    if any(v is not None for v in reach.values()):
+        lines += ["", "Reach (agnostic recall with every item kept: the share of the labels that "
+                  "any detection or published track matches at all; AP cannot pass it): "
+                  + ", ".join(f"`{mo}` {_fmt(v)}" for mo, v in reach.items()) + "."]
     lines += ["", "AP differences against `single` (95 % paired bootstrap interval, "
               f"{m['bootstrap']} resamples of blocks of {m.get('block_scans', 1)} consecutive "
               "scored scans):", "",
@@ -488,13 +493,15 @@ def report_markdown(m: dict, radius: float, plots: Mapping[str, str]) -> str:
         lines += ["", "By object (agnostic AP; each kind scored with the other kinds' objects "
                   "as don't care; `just_born`: first labelled < 1 s ago, `after_gap`: labelled "
                   "again < 1 s after scans where it was not, `sparse`: < 10 returns, `standing`: "
-                  "slower than 0.1 m/s):", "",
+                  "slower than 0.1 m/s; reach as above, of that kind's labels):", "",
                   "| kind | objects | single | tracked | tracked - single | tracked_gnn - "
-                  "single |", "|---|---|---|---|---|---|"]
+                  "single | reach single / tracked |", "|---|---|---|---|---|---|---|"]
         for kind, k in m["by_kind"].items():
             t, g = k["tracked"][AGNOSTIC], k["tracked_gnn"][AGNOSTIC]
+            mr = k.get("max_recall", {})
             lines.append(f"| {kind} | {k['n_objects']} | {_fmt(t['ap_single'])} | "
-                         f"{_fmt(t['ap_tracked'])} | {_diff(t)} | {_diff(g)} |")
+                         f"{_fmt(t['ap_tracked'])} | {_diff(t)} | {_diff(g)} | "
+                         f"{_fmt(mr.get('single'))} / {_fmt(mr.get('tracked'))} |")
     if m.get("false_positive_sources"):
         lines += fp_source_lines(m["false_positive_sources"], radius)
     lines += ["", "Per log (agnostic AP):", "", "| log | scans | single | tracked | tracked_gnn "
@@ -695,8 +702,10 @@ def run(args: argparse.Namespace) -> int:
     for kind in (KINDS if has_truth else ()):
         res = {mode: scored(mode, kind)[0] for mode in MODES}
         n_gt = res["single"].curves[AGNOSTIC][radius].n_gt
-        by_kind[kind] = {"n_objects": n_gt, **bootstrap_differences(
-            res, "single", radius, args.bootstrap, block=args.block_scans, names=(AGNOSTIC,))}
+        by_kind[kind] = {"n_objects": n_gt, "max_recall": {
+            mode: max_recall(r.curves[AGNOSTIC][radius]) for mode, r in res.items()},
+            **bootstrap_differences(res, "single", radius, args.bootstrap,
+                                    block=args.block_scans, names=(AGNOSTIC,))}
     source = str(model) if model else "default model"
     mot = {mode: {f"{r:g}": mot_summary(runs, mode, r) for r in MOT_RADII} for mode in MOT_MODES}
     m: dict = {mode: metrics(res, str(args.data), source) for mode, res in per_mode.items()}

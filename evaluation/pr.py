@@ -130,7 +130,18 @@ def summary(curve: PRCurve) -> dict:
         "threshold_at_peak_f1": None if k is None else float(curve.thresholds[k]),
         "precision_at_peak_f1": None if k is None else float(curve.precision[k]),
         "recall_at_peak_f1": None if k is None else float(curve.recall[k]),
+        "max_recall": max_recall(curve),
     }
+
+
+def max_recall(curve: PRCurve) -> float | None:
+    """The highest recall the curve reaches, every detection kept: the share of the ground
+    truth that any detection of the mode matches at all (None without ground truth). A side
+    whose AP is lower for want of reach misses objects outright; one of equal reach ranks
+    worse."""
+    if curve.n_gt == 0:
+        return None
+    return float(curve.recall.max()) if len(curve) else 0.0
 
 
 # -- matching every frame for every class and radius ----------------------------------------

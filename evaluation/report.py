@@ -107,14 +107,18 @@ def report_markdown(result: EvaluationResult, m: dict, plots: dict[str, str]) ->
         "- evaluation region: " + ("none; the whole scan is scored" if result.region is None
                                    else result.region.describe()), "",
         f"## Headline: match radius {result.headline_radius:g} m", "",
-        "| class | AP | peak-F1 | EER | threshold at peak-F1 | P / R at peak-F1 | n_gt | n_det |",
-        "|---|---|---|---|---|---|---|---|",
+        "| class | AP | peak-F1 | EER | threshold at peak-F1 | P / R at peak-F1 | max recall "
+        "| n_gt | n_det |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for name in result.names:
         s = head[name]
         lines.append(f"| {name} | {_f(s['ap'])} | {_f(s['peak_f1'])} | {_f(s['eer'])} | "
                      f"{_f(s['threshold_at_peak_f1'])} | {_f(s['precision_at_peak_f1'])} / "
-                     f"{_f(s['recall_at_peak_f1'])} | {s['n_gt']} | {s['n_det']} |")
+                     f"{_f(s['recall_at_peak_f1'])} | {_f(s.get('max_recall'))} | "
+                     f"{s['n_gt']} | {s['n_det']} |")
+    lines += ["", "`max recall`: the recall with every detection kept, the share of the labels "
+              "that any detection matches (AP cannot pass it)."]
     for metric, title in (("ap", "AP"), ("peak_f1", "peak-F1"), ("eer", "EER")):
         lines += ["", f"## {title} by match radius", "",
                   "| radius (m) | " + " | ".join(result.names) + " |",

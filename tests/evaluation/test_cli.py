@@ -64,6 +64,7 @@ def check_hand_metrics(m):
     assert h["agnostic"]["peak_f1"] == pytest.approx(0.75)
     assert h["agnostic"]["eer"] == pytest.approx(2 / 3)
     assert (h["agnostic"]["n_gt"], h["agnostic"]["n_det"]) == (3, 5)
+    assert h["agnostic"]["max_recall"] == 1.0 and h["person"]["max_recall"] is None
     assert h["wheelchair"]["ap"] == pytest.approx(11 / 12, abs=1e-9)
     # the default per-class protocol ("all"): the wheelchair-classed d3 still finds the walker
     assert m["per_class"] == "all"
@@ -80,6 +81,7 @@ def test_cli_drow_split_end_to_end(drow_split, tmp_path, capsys):
     assert m["distance"]["agnostic"]["threshold"] == 0.6
     report = (out / "report.md").read_text()
     assert "| agnostic | 0.794 | 0.750 | 0.667 |" in report and "pr_curves.png" in report
+    assert "| 0.600 / 1.000 | 1.000 | 3 | 5 |" in report  # P / R at peak-F1, max recall
     for name in ("pr_curves.png", "pr_radii.png", "pr_distance.png"):
         data = (out / name).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000

@@ -123,6 +123,12 @@ def test_compare_scores_three_modes_on_every_scan(sim_log, tmp_path):
     assert sum(k["n_objects"] for k in m["by_kind"].values()) == m["single"]["radius_0.5"][
         "agnostic"]["n_gt"]
     assert m["by_kind"]["just_born"]["n_objects"] > 0 and m["by_kind"]["other"]["n_objects"] > 0
+    # reach: the agnostic curve's last recall, per kind and overall, bounded by AP below
+    for mode in ("single", "tracked", "tracked_gnn"):
+        top = m[mode]["radius_0.5"]["agnostic"]
+        assert top["ap"] <= top["max_recall"] <= 1
+        for k in m["by_kind"].values():
+            assert k["max_recall"][mode] is None or 0 <= k["max_recall"][mode] <= 1
     # MHT against GNN on MOTA / IDF1 / switches, the point values those of the MOT table
     md = m["mot_differences"]["0.5"]
     assert md["mota"]["difference_whole_logs"] == pytest.approx(
@@ -131,6 +137,7 @@ def test_compare_scores_three_modes_on_every_scan(sim_log, tmp_path):
     assert m["mot_strict"]["tracked"]["0.5"]["mota"] is not None
     report = (out / "report.md").read_text()
     assert "By object" in report and "MHT against one hypothesis" in report
+    assert "Reach (agnostic recall" in report and "reach single / tracked" in report
     # where each side's items lie, at its own peak-F1 threshold, over every scored scan
     for mode in ("single", "tracked", "tracked_gnn"):
         fs = m["false_positive_sources"][mode]

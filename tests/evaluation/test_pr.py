@@ -37,6 +37,7 @@ def test_hand_example_agnostic():
     assert equal_error_rate(c) == (pytest.approx(2 / 3), 1)
     s = summary(c)
     assert s["n_gt"] == 3 and s["n_det"] == 5 and s["threshold_at_peak_f1"] == 0.6
+    assert s["max_recall"] == 1.0  # d3 at 0.6 reaches the third object
 
 
 def test_hand_example_per_class():
@@ -57,6 +58,7 @@ def test_hand_example_per_class():
     assert average_precision(k) == 0.0 and peak_f1(k) == (0.0, None)
     assert equal_error_rate(k) == (0.0, None)
     assert summary(k)["threshold_at_peak_f1"] is None  # no threshold to report
+    assert summary(k)["max_recall"] == 0.0  # the walker is never reached
     # person: annotated, never present, never detected: undefined, not zero
     p = summary(curves["person"])
     assert p["ap"] is None and p["peak_f1"] is None and p["eer"] is None and p["n_gt"] == 0
@@ -118,6 +120,19 @@ def test_no_detections_with_ground_truth_is_zero():
     fr = EvalFrames.build(CLASSES, [("x", annotations(0, {"walker": [(1, 0)]}), DetArrays.empty())])
     s = summary(match_frames(fr, (0.5,))["agnostic"].curve(0.5))
     assert (s["ap"], s["peak_f1"], s["eer"], s["n_gt"], s["n_det"]) == (0.0, 0.0, 0.0, 1, 0)
+    assert s["max_recall"] == 0.0
+
+
+def test_max_recall_is_the_share_any_detection_reaches():
+    # three objects, one detection on each of two, a third detection far from everything:
+    # kept at every threshold, the detections reach 2 of 3 whatever their order
+    fr = EvalFrames.build(CLASSES, [("x", annotations(0, {"walker": [(1, 0), (3, 0), (5, 0)]}),
+                                     dets((1, 0, 0.2, "walker"), (3.1, 0, 0.9, "walker"),
+                                          (9, 9, 0.95, "walker")))])
+    c = match_frames(fr, (0.5,))["agnostic"].curve(0.5)
+    assert summary(c)["max_recall"] == pytest.approx(2 / 3)
+    assert summary(PRCurve(np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, int),
+                           np.zeros(0, int), 0, 0))["max_recall"] is None  # no ground truth
 
 
 def test_ap_equals_independent_trapezoid_on_random_curves():
