@@ -73,4 +73,16 @@ def load_checkpoint(path: str | Path, classes: Sequence[str] | None = None
     if list(config.classes) != stored:
         raise CheckpointError(f"{path}: 'classes' {stored} disagrees with its config's "
                               f"classes {list(config.classes)}")
-    return dict(data["state_dict"]), config
+    state = data["state_dict"]
+    if not isinstance(state, dict):
+        raise CheckpointError(f"{path}: 'state_dict' is a {type(state).__name__}, not a dict "
+                              f"of tensors")
+    for name, value in state.items():
+        if not isinstance(value, torch.Tensor):
+            raise CheckpointError(f"{path}: state_dict entry {name!r} is a "
+                                  f"{type(value).__name__}, not a tensor")
+        if value.is_floating_point() and not bool(torch.isfinite(value).all()):
+            raise CheckpointError(f"{path}: state_dict entry {name!r} holds "
+                                  f"{int((~torch.isfinite(value)).sum())} non-finite values: "
+                                  f"the weights are corrupt")
+    return dict(state), config

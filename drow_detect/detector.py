@@ -18,7 +18,7 @@ import numpy as np
 import torch
 from threadpoolctl import ThreadpoolController
 
-from drow_detect.checkpoint import load_checkpoint
+from drow_detect.checkpoint import CheckpointError, load_checkpoint
 from drow_detect.calibration import calibrated
 from drow_detect.config import CalibrationConfig, DetectorConfig, InferenceConfig, VotingConfig
 from drow_detect.cutout import cutout_windows, temporal_windows
@@ -112,7 +112,11 @@ class Detector:
             config = config.model_copy(update={"inference": config.inference.model_copy(
                 update={"precision": InferenceConfig(precision=precision).precision})})
         model = build_network(config)
-        model.load_state_dict(state)
+        try:
+            model.load_state_dict(state)
+        except RuntimeError as exc:  # torch lists the missing, unexpected and misshapen keys
+            raise CheckpointError(f"{path}: its weights do not fit the network its config "
+                                  f"describes: {' '.join(str(exc).split())}") from None
         return cls(model, config, device)
 
     def with_laser_mount(self, mount: tuple[float, float, float]) -> "Detector":
@@ -323,14 +327,26 @@ class Detector:
 
         `inputs`: a temporal model's (T, N) ranges (`ScanHistory.step`), None for a single-scan
         model. With `votes` the result is the scan's (xy, probs) of `votes` instead (tuning
-        re-votes those). On an error of `items` the scans read before it are yielded first.
+        re-votes those). On an error of `items`, or a scan the detector refuses (too many
+        beams, wrong inputs), the scans before it are yielded first.
         """
         for chunk in batched(items, batch_scans):
-            scans = [s for s, _, _ in chunk]
-            inputs = [x for _, x, _ in chunk] if self.temporal else None
-            results = self.votes(scans, inputs) if votes else self.detect_batch(scans, inputs)
-            for (scan, _, payload), result in zip(chunk, results):
-                yield scan, payload, result
+            refused: ValueError | None = None
+            for i, (scan, x, _) in enumerate(chunk):
+                try:
+                    self._check_inputs([scan], [x] if self.temporal else None)
+                except ValueError as exc:
+                    chunk, refused = chunk[:i], exc
+                    break
+            if chunk:
+                scans = [s for s, _, _ in chunk]
+                inputs = [x for _, x, _ in chunk] if self.temporal else None
+                results = (self.votes(scans, inputs) if votes
+                           else self.detect_batch(scans, inputs))
+                for (scan, _, payload), result in zip(chunk, results):
+                    yield scan, payload, result
+            if refused is not None:
+                raise refused
 
     def detect_sequence(self, items: Iterable[tuple[Scan, Sequence[float] | None]],
                         batch_scans: int = 16, history: ScanHistory | None = None,

@@ -19,9 +19,9 @@ class ConfigError(ValueError):
 
 
 class FrozenConfig(BaseModel):
-    """Base for config models: immutable, strict types, no unknown keys."""
+    """Base for config models: immutable, strict types, no unknown keys, finite numbers."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
 
 
 C = TypeVar("C", bound=FrozenConfig)
@@ -58,6 +58,9 @@ def load_config(model: type[C], path: str | Path, section: str | None = None) ->
         data = yaml.safe_load(path.read_text())
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read: {exc.strerror}") from exc
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not a UTF-8 text file (byte {exc.start}: "
+                          f"{exc.reason})") from None
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
     source = str(path)

@@ -9,12 +9,13 @@ command: drow_track takes odom-frame detections only. Errors name the file and t
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
 
-from .types import Detection, Track
+from .types import Detection, Track, TrackStatus
 
 FIXED_FRAME = "odom"
 """The frame tracks are in (odometry's)."""
@@ -65,17 +66,41 @@ def write_jsonl(f: TextIO, record: dict) -> None:
 
 
 def read_tracks(path: str | Path) -> list[dict]:
-    """The records of a tracks JSON Lines file (for plots and tests)."""
+    """The records of a tracks JSON Lines file (for plots, `drow-eval static-tracks` and
+    tests), checked: a finite `stamp` per line, and per track an integer `id`, finite `x` and
+    `y` and a known `status`; an error names the file, the line and the field. An empty file
+    is an error too (no scan to count over)."""
     path = Path(path)
     out = []
+    statuses = {s.value for s in TrackStatus}
     for lineno, line in _text_lines(path):
+        where = f"{path}:{lineno}"
         try:
             rec = json.loads(line)
         except json.JSONDecodeError as exc:
-            raise FormatError(f"{path}:{lineno}: not valid JSON: {exc.msg}") from None
+            raise FormatError(f"{where}: not valid JSON: {exc.msg}") from None
         except RecursionError:
-            raise FormatError(f"{path}:{lineno}: not valid JSON: nested too deeply") from None
+            raise FormatError(f"{where}: not valid JSON: nested too deeply") from None
         if not isinstance(rec, dict) or not isinstance(rec.get("tracks"), list):
-            raise FormatError(f"{path}:{lineno}: line must be an object with a 'tracks' list")
+            raise FormatError(f"{where}: line must be an object with a 'tracks' list")
+        _finite(rec.get("stamp"), f"{where}: 'stamp'")
+        for i, t in enumerate(rec["tracks"]):
+            at = f"{where}: tracks[{i}]"
+            if not isinstance(t, dict):
+                raise FormatError(f"{at} must be an object")
+            if type(t.get("id")) is not int:
+                raise FormatError(f"{at}.id must be an integer, got {t.get('id')!r}")
+            for key in ("x", "y"):
+                _finite(t.get(key), f"{at}.{key}")
+            if t.get("status") not in statuses:
+                raise FormatError(f"{at}.status must be one of {sorted(statuses)}, got "
+                                  f"{t.get('status')!r}")
         out.append(rec)
+    if not out:
+        raise FormatError(f"{path}: no tracks lines (an empty file)")
     return out
+
+
+def _finite(v: object, where: str) -> None:
+    if type(v) not in (int, float) or not math.isfinite(v):
+        raise FormatError(f"{where} must be a finite number, got {v!r}")

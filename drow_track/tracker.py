@@ -24,6 +24,7 @@ from .periods import StampPeriods
 from .gating import gate_any_model, gate_mask
 from .hypotheses import Leaves, births, branch, hypothesise, predict_leaves
 from .motion import MotionModel
+from .clock import BackJump
 from .occlusion import detection_probability
 from .pruning import Hyps, collect, drop_leaves, n_scan_prune
 from .types import Detection, FieldOfView, Track
@@ -65,6 +66,8 @@ class Tracker:
         self.source_stamps: dict[str | None, float] = {}  # the last stamp processed per source
         self._periods = StampPeriods()  # each source's scan period, measured from its stamps
         self.out_of_order = 0  # scans refused: stamp before `stamp`, or repeated by its source
+        self.clock_resets = 0  # times the clock went back (`drow_track.clock`) and tracking began again
+        self._back = BackJump()
         self.degraded_clusters = 0  # cluster solves that took one best assignment (size caps)
         self._next_tid = 1  # internal track (tree) ids, one per hypothesised track, clutter included
         self._next_id = 1  # public ids, given at confirmation
@@ -145,15 +148,35 @@ class Tracker:
         if self.stamp is None:
             return False
         if stamp < self.stamp:
+            if self._back.refused(stamp):
+                log.warning("the clock went back: %d scans in a row since one at %.6f were "
+                            "older than the tracker's time %.6f; tracking begins again at "
+                            "%.6f (the tracks are dropped)", self._back.after, stamp,
+                            self.stamp, stamp)
+                self.restart()
+                self.clock_resets += 1
+                return False
             why = f"< {self.stamp:.6f}"
         elif self.source_stamps.get(source) == stamp:
             why = f"repeats the last stamp of source {source!r}"
         else:
+            self._back.clear()
             return False
         self.out_of_order += 1
         log.warning("refused out-of-order scan at %.6f (%s); %d refused so far",
                     stamp, why, self.out_of_order)
         return True
+
+    def restart(self) -> None:
+        """Begin again: no tracks, no time (the clock went back, or the caller's odom frame
+        jumped); public ids go on counting, so an id is never given to two objects in one
+        run, and the counters go on too."""
+        c = self.config
+        self.leaves = Leaves.empty(self.motion.n_models, len(c.classes.names), c.association.n_scan)
+        self.hyps = Hyps.empty()
+        self.stamp, self.source_stamps = None, {}
+        self._periods, self._public, self._shown = StampPeriods(), {}, None
+        self._warm_from, self._tracks = None, {True: [], False: []}
 
     def _age_out(self, stamp: float, dt: float) -> None:
         """Before predicting: delete leaves unseen too long at `stamp`, book the gap's lost scans."""

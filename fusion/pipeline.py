@@ -19,7 +19,12 @@ its stamp (late, stopped, a gap), older than what was already tracked, repeating
 last stamp, or that the detector refuses (beam count, geometry) is dropped, counted in
 `counters` under a named key and logged (the first few of each kind as warnings). An
 odometry jump resets the tracker and the detector histories (a named warning): tracks in a
-frame that jumped would be wrong.
+frame that jumped would be wrong. One odd scan cannot condemn the good ones after it: a
+laser's frame and geometry are relearnt from `fusion.settled.RELEARN_AFTER` scans in a row
+that agree (`frame_relearned`, `geometry_relearned`; the first scan may have been the faulty
+one), and `drow_track.clock.BACK_JUMP_AFTER` scans in a row older than the tracker's time,
+their own stamps increasing, mean the clock went back (one scan stamped far ahead, or a
+restarted clock): the pipeline resets and goes on from there (`clock_went_back`).
 """
 
 from __future__ import annotations
@@ -40,6 +45,7 @@ from drow_detect.detector import Detector
 from drow_detect.poses import Pose, check_pose, compose, transform_points
 from drow_detect.scan import Scan
 from drow_detect.temporal import ScanHistory
+from drow_track.clock import BackJump
 from drow_track.config import TrackerConfig
 from drow_track.config import default_config_path as default_tracker_config
 from drow_track.config import load_config as load_tracker_config
@@ -50,6 +56,7 @@ from fusion.config import FusionConfig
 from fusion.odometry_buffer import OdometryBuffer
 from fusion.scan_odometry import ScanOdometry
 from fusion.self_mask import SelfMask
+from fusion.settled import RELEARN_AFTER, Settled
 from fusion.static_structure import StaticStructure
 
 log = logging.getLogger(__name__)
@@ -120,9 +127,10 @@ class Pipeline:
         self.counters: Counter[str] = Counter()
         self._histories: dict[str, ScanHistory] = {}
         self._warmed: set[str] = set()  # lasers whose scans' batch shapes are warm
-        self._frames: dict[str, str] = {}
+        self._back = BackJump()  # scans refused as older than the tracker's time, in a row
+        self._frames: Settled[str] = Settled()  # per laser the frame its scans keep
         self._standing_ref: dict[str, Scan] = {}
-        self._geometry: dict[str, Scan] = {}  # per laser its first scan: the geometry it keeps
+        self._geometry: Settled[Scan] = Settled(Scan.same_geometry)  # ... and the beams
         self._pending: list[tuple[float, int, str, Scan, list[LaserDetection] | None]] = []
         self._order = itertools.count()
         self._newest = -math.inf
@@ -182,12 +190,26 @@ class Pipeline:
         return self._release(final=True)
 
     def reset(self) -> None:
-        """Forget the tracks and every laser's temporal history (the odom frame jumped)."""
-        self.tracker = Tracker(self.tracker.config)
+        """Forget the tracks and every laser's temporal history (the odom frame jumped); track
+        ids go on counting (`Tracker.restart`): a planner never sees one id on two objects."""
+        self.tracker.restart()
         self._histories.clear()
         self.static.reset()
         self._tracks = []
         self.counters["resets"] += 1
+
+    def _restart_time_line(self, stamp: float) -> None:
+        """After the clock went back (`clock_went_back`): a reset, and everything kept by stamp
+        begins again at `stamp`: odometry (the old line's poses are newer than any to come),
+        the laser odometry, the lasers' periods and their latest stamps, the stationary check's
+        first scans."""
+        self.reset()
+        self.odom = OdometryBuffer(self.config.odometry, keep_s=self.odom.keep_s)
+        self._scan_odometry, self._refused = None, set()
+        self._periods = StampPeriods()
+        self._latest = {t: -math.inf for t in self._latest}
+        self._newest = stamp
+        self._standing_ref.clear()
 
     @property
     def tracks(self) -> list[Track]:
@@ -278,20 +300,38 @@ class Pipeline:
 
     def _laser_pose(self, topic: str, scan: Scan) -> Pose | None:
         where = f"{topic} scan at stamp {scan.stamp:.6f}"
-        frame = self._frames.setdefault(topic, scan.frame_id)
-        if scan.frame_id != frame:
+        fv = self._frames.check(topic, scan.frame_id)
+        frame = fv.settled
+        if not fv.ok:
             self.drop("frame_changed", f"{where}: frame '{scan.frame_id}', this laser's scans "
-                                        f"were in '{frame}'; dropped")
+                                        f"are in '{frame}'; dropped")
             return None
-        first = self._geometry.setdefault(topic, scan)
-        if not first.same_geometry(scan):
+        if fv.relearned is not None:
+            self.drop("frame_relearned", f"{where}: this laser's last {RELEARN_AFTER} scans "
+                                          f"were all in frame '{frame}', not '{fv.relearned}' "
+                                          f"(its first scans'): taken as its frame from now")
+        gv = self._geometry.check(topic, scan)
+        first = gv.settled
+        if not gv.ok:
             kind = "beam_count_changed" if first.n_beams != scan.n_beams else "geometry_changed"
             self.drop(kind, f"{where}: {scan.n_beams} beams from {scan.angle_min:.4f} rad by "
-                            f"{scan.angle_increment:.6f}, this laser's first scan had "
+                            f"{scan.angle_increment:.6f}, this laser's scans have "
                             f"{first.n_beams} from {first.angle_min:.4f} by "
                             f"{first.angle_increment:.6f} (a reconfigured or faulty driver); "
                             f"dropped")
             return None
+        if gv.relearned is not None:
+            old = gv.relearned
+            self._histories.pop(topic, None)  # a temporal model's past scans had the old beams
+            self._standing_ref.pop(topic, None)  # the stationary check compares like with like
+            self._warmed.discard(topic)  # the new beam count's batch shapes
+            self.drop("geometry_relearned", f"{where}: this laser's last {RELEARN_AFTER} scans "
+                                             f"all had {scan.n_beams} beams from "
+                                             f"{scan.angle_min:.4f} rad by "
+                                             f"{scan.angle_increment:.6f}, not its first "
+                                             f"scans' {old.n_beams} from {old.angle_min:.4f} by "
+                                             f"{old.angle_increment:.6f}: taken as its geometry "
+                                             f"from now")
         mount = self.mounts.get(topic)
         if mount is None:
             self.drop("no_mount", f"{where}: no mount for this laser (frame '{frame}'); give "
@@ -314,9 +354,18 @@ class Pipeline:
                  ) -> StepResult | None:
         where = f"{topic} scan at stamp {scan.stamp:.6f}"
         if self.tracker.stamp is not None and scan.stamp < self.tracker.stamp:
-            self.drop("late", f"{where}: older than the tracker's time "
-                               f"{self.tracker.stamp:.6f} (past the reorder window); dropped")
-            return None
+            if not self._back.refused(scan.stamp):
+                self.drop("late", f"{where}: older than the tracker's time "
+                                   f"{self.tracker.stamp:.6f} (past the reorder window); "
+                                   f"dropped")
+                return None
+            self.drop("clock_went_back", f"{where}: {self._back.after} scans in a row were "
+                                          f"older than the tracker's time "
+                                          f"{self.tracker.stamp:.6f} (one bogus stamp ahead, or "
+                                          f"the clock went back): tracking begins again here")
+            self._restart_time_line(scan.stamp)
+        else:
+            self._back.clear()
         if self.tracker.source_stamps.get(topic) == scan.stamp:
             self.drop("repeated", f"{where}: repeats this laser's last stamp; dropped")
             return None

@@ -67,6 +67,7 @@ from fusion.messages import (DIAGNOSTICS_TOPIC, TRACK_MARKERS_TOPIC,
 from fusion.config import FusionConfig, LaserConfig, load_fusion_config
 from fusion.heap_trim import HeapTrimmer
 from fusion.ros_messages import to_ros
+from fusion.settled import RELEARN_AFTER, Settled
 
 NODE_NAME = "drow_node"
 # The topics are drow-run's (fusion.messages), so a planner reads a replay and the node alike.
@@ -204,9 +205,9 @@ class DrowNode(Node):
         self._cv = threading.Condition()
         self._latest: dict[str, tuple[Scan, float]] = {}  # laser -> newest unprocessed scan
         self._odom: deque[tuple[float, tuple[float, float, float]]] = deque()
-        self._geometry: dict[str, tuple[int, float, float]] = {}
+        self._geometry: Settled[tuple[int, float, float]] = Settled()  # laser -> its beams
         self._tree: dict[str, tuple[str, Pose]] = {}  # TF: child -> (parent, pose), no odometry
-        self._frames: dict[str, str] = {}  # laser topic -> its scans' frame
+        self._frames: Settled[str] = Settled()  # laser topic -> its scans' frame
         self._mounts: dict[str, Pose] = {}  # laser topic -> its mount found in TF
         self._mount_updates: list[tuple[str, Pose]] = []
         self.counts: Counter[str] = Counter()  # the node's own counters (bad messages, drops)
@@ -290,8 +291,8 @@ class DrowNode(Node):
         self._teardown()
         self.pipe, self.config = None, None
         self.counts.clear()
-        self._pipe_counts, self._geometry = {}, {}
-        self._tree, self._frames, self._mounts = {}, {}, {}
+        self._pipe_counts, self._geometry = {}, Settled()
+        self._tree, self._frames, self._mounts = {}, Settled(), {}
         self._newest_input = float("-inf")
         return TransitionCallbackReturn.SUCCESS
 
@@ -362,19 +363,35 @@ class DrowNode(Node):
                                    f"inf or outside [range_min, range_max]); dropped")
             return
         geometry = (scan.n_beams, round(scan.angle_min, 6), round(scan.angle_increment, 9))
-        first = self._geometry.setdefault(topic, geometry)
-        if geometry != first:
+        gv = self._geometry.check(topic, geometry)
+        if not gv.ok:
+            first = gv.settled
             kind = "beam_count_changed" if geometry[0] != first[0] else "geometry_changed"
             self.bad(kind, f"{where}: {geometry[0]} beams from {geometry[1]:.4f} rad by "
-                           f"{geometry[2]:.6f}, this laser's were {first[0]} from "
+                           f"{geometry[2]:.6f}, this laser's are {first[0]} from "
                            f"{first[1]:.4f} by {first[2]:.6f}; dropped")
             return
+        if gv.relearned is not None:
+            old = gv.relearned
+            self.bad("geometry_relearned", f"{where}: this laser's last {RELEARN_AFTER} scans "
+                                           f"all had {geometry[0]} beams from "
+                                           f"{geometry[1]:.4f} rad by {geometry[2]:.6f}, not "
+                                           f"its first scans' {old[0]} from {old[1]:.4f} by "
+                                           f"{old[2]:.6f}: taken as its geometry from now")
         if not self._check_time(scan.stamp, where):
             return
-        if self._frames.setdefault(topic, scan.frame_id) != scan.frame_id:
-            self.bad("frame_changed", f"{where}: frame '{scan.frame_id}', this laser's was "
-                                      f"'{self._frames[topic]}'; dropped")
+        fv = self._frames.check(topic, scan.frame_id)
+        if not fv.ok:
+            self.bad("frame_changed", f"{where}: frame '{scan.frame_id}', this laser's is "
+                                      f"'{fv.settled}'; dropped")
             return
+        if fv.relearned is not None:
+            self.bad("frame_relearned", f"{where}: this laser's last {RELEARN_AFTER} scans "
+                                        f"were all in frame '{fv.settled}', not "
+                                        f"'{fv.relearned}': taken as its frame from now")
+            if self.get_parameter("mounts_from").value == "tf":
+                self._mounts.pop(topic, None)  # the new frame's mount, from TF
+                self._look_up_mounts()
         if topic not in self._mounts and self.get_parameter("mounts_from").value == "tf":
             self._look_up_mounts()
         with self._cv:

@@ -119,6 +119,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if plot is not None and plot.resolve() == out.resolve():
             raise OutputError(f"{plot}: --plot and --out are the same file")
         cfg = load_config(config_path) if config_path else TrackerConfig()
+        if Path(args.detections).is_dir():
+            raise ValueError(f"{args.detections}: a folder; give one detections file "
+                             f"(drow-detect's JSON Lines)")
         if not Path(args.detections).is_file():
             raise FileNotFoundError(f"{args.detections}: no such detections file")
         scans = iter_detections(args.detections, cfg.classes.names, args.drop_unknown_classes,
@@ -143,10 +146,16 @@ def main(argv: Sequence[str] | None = None) -> int:
                 if picture is not None:
                     picture.add_points(np.array([(d.x, d.y) for d in scan.detections]))
                     picture.add_tracks(tracks)
+            if n == 0:  # inside: the output is not made
+                raise ValueError(f"{args.detections}: no detections lines (an empty file)")
         if tracker.out_of_order:
             print(f"drow-track: refused {tracker.out_of_order} scans that were out of order or "
                   f"repeated a stamp of their frame (their lines repeat the previous tracks)",
                   file=sys.stderr)
+        if tracker.clock_resets:
+            print(f"drow-track: the clock went back {tracker.clock_resets} time(s) (a run of "
+                  f"scans older than the tracker's time, after one stamped far ahead?): "
+                  f"tracking began again each time", file=sys.stderr)
         if picture is not None:
             picture.draw(plot, f"{Path(args.detections).name}: {len(picture.paths)} tracks; "
                                f"arrows: 1 s of motion")

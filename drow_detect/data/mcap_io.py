@@ -366,7 +366,11 @@ class McapLog:
             return
         seq_of = {}
         if rc.GT_OBJECTS_TOPIC in self.topics():
-            seq_of = {rc.stamp_to_ns(st): fr.seq for st, _, fr in self.ground_truth()}
+            try:
+                for st, _, fr in self.ground_truth():
+                    seq_of[rc.stamp_to_ns(st)] = fr.seq
+            except McapReadError:  # truncated: the pass below yields what precedes the cut,
+                pass               # then raises where its own topics end
         pending: dict[int, dict[str, Any]] = {}
         frames: dict[int, str] = {}
         n_classes = len(topics)

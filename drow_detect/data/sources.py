@@ -19,7 +19,7 @@ from drow_detect.data import ros_convert as rc
 from drow_detect.data.drow_dataset import (CSV_SUFFIX, ODOM_SUFFIX, Recording, read_recording,
                                           read_split)
 from drow_detect.data.ground_truth import Annotations
-from drow_detect.data.mcap_io import McapLog
+from drow_detect.data.mcap_io import McapLog, McapReadError
 from drow_detect.data.odometry import OdometryError, OdometryTrack
 from drow_detect.poses import IDENTITY, Pose
 from drow_detect.scan import Scan
@@ -145,13 +145,24 @@ class _AnnotationJoin:
 def _mcap_stream(log: McapLog, scan_topic: str | None, odometry: OdometryTrack | None,
                  require_annotations: bool = False) -> Iterator[StreamItem]:
     """Every scan of the topic with its odometry pose and (joined by laser frame and stamp)
-    annotations."""
-    anns = list(log.annotations())
-    if not anns and require_annotations:
+    annotations.
+
+    A truncated or corrupt log yields its scans up to the damage and then raises (as
+    `McapLog.scans`): the annotations read before the damage are joined to them, so a cut
+    log's readable scans are not lost to its annotation topics."""
+    anns: list[tuple[float, str, Annotations]] = []
+    damaged: McapReadError | None = None
+    try:
+        anns.extend(log.annotations())
+    except McapReadError as exc:
+        damaged = exc
+    if not anns and require_annotations and damaged is None:
         raise ValueError(f"{log.path}: no /ground_truth/annotations/<class> topics")
     join = _AnnotationJoin(anns)
     for scan in log.scans(scan_topic):
         yield scan, (odometry.at(scan.stamp) if odometry is not None else None), join.find(scan)
+    if damaged is not None:
+        raise damaged
     if join.unmatched():
         raise ValueError(f"{log.path}: {join.unmatched()} annotated stamps match no scan "
                          f"on topic {scan_topic or log.scan_topics()}")

@@ -60,6 +60,35 @@ def test_refuses_wrong_version_and_junk(tmp_path):
         load_checkpoint(tmp_path / "missing.pt")
 
 
+def test_refuses_corrupt_weights_and_config_naming_the_file_and_entry(tmp_path):
+    path = save_checkpoint(tmp_path / "m.pt", random_net(3), DetectorConfig())
+
+    def broken(name, change):
+        data = torch.load(path, weights_only=True)
+        change(data)
+        torch.save(data, tmp_path / name)
+        return tmp_path / name
+
+    nan = broken("nan.pt", lambda d: d["state_dict"]["features.0.weight"].view(-1).__setitem__(
+        3, float("nan")))
+    with pytest.raises(CheckpointError, match=r"nan.pt: state_dict entry 'features.0.weight' "
+                                              r"holds 1 non-finite"):
+        Detector.load(nan)
+    shape = broken("shape.pt", lambda d: d["state_dict"].__setitem__(
+        "features.0.weight", torch.zeros(3, 3)))
+    with pytest.raises(CheckpointError, match=r"shape.pt: its weights do not fit .*size "
+                                              r"mismatch for features.0.weight"):
+        Detector.load(shape)
+    extra = broken("extra.pt", lambda d: d["state_dict"].__setitem__("head.bogus", torch.ones(1)))
+    with pytest.raises(CheckpointError, match=r"extra.pt: .*Unexpected key\(s\).*head.bogus"):
+        Detector.load(extra)
+    cfg = broken("cfg.pt", lambda d: d["config"]["voting"]["class_weights"].__setitem__(
+        "person", float("nan")))
+    with pytest.raises(CheckpointError, match=r"cfg.pt \[config\]: key "
+                                              r"'voting.class_weights.person'.*finite"):
+        Detector.load(cfg)
+
+
 def test_default_weights_missing_is_clear(tmp_path, monkeypatch):
     monkeypatch.setattr(detector_mod, "DEFAULT_WEIGHTS", tmp_path / "weights" / "default.pt")
     with pytest.raises(FileNotFoundError, match=r"shipped DROW model .*default\.pt is missing.*pass a checkpoint"):

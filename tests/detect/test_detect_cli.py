@@ -108,14 +108,19 @@ def test_detect_cli_without_shipped_model_or_bad_input_errors(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("batch", ["7", "full"])  # full: the error comes right after a full batch
-def test_detect_cli_writes_every_readable_scan_of_a_truncated_log(tmp_path, capsys, batch):
+@pytest.mark.parametrize("annotated", [False, True])  # True: as every simulated or labelled log
+def test_detect_cli_writes_every_readable_scan_of_a_truncated_log(tmp_path, capsys, batch,
+                                                                  annotated):
     from drow_detect.data.mcap_io import McapLog, McapReadError
 
     ckpt = save_checkpoint(tmp_path / "m.pt", random_net(3), DetectorConfig())
     log = tmp_path / "full.mcap"
+    empty = {c: np.zeros((0, 2)) for c in ("wheelchair", "walker", "person")}
     with McapLogWriter(log, chunk_size=20_000) as w:
         for s in _scans(120):
             w.write_scan("/scan", s)
+            if annotated:  # the annotation topics end at the cut too
+                w.write_annotations(s.stamp, "laser", Annotations(s.seq, empty))
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(log.read_bytes()[: log.stat().st_size // 2])
     readable = []
@@ -246,6 +251,14 @@ def test_a_scan_with_more_beams_than_the_cap_is_refused():
     assert len(det.detect_batch([Scan(np.full(500, 3.0), -1.0, 0.004)])) == 1
     with pytest.raises(ValueError, match="501 beams, more than inference.max_beams = 500"):
         det.detect(Scan(np.full(501, 3.0), -1.0, 0.004, frame_id="laser"))
+    # in a stream the scans of its batch before the refused one still come out, then the error
+    scans = [Scan(np.full(500, 3.0), -1.0, 0.004, stamp=float(k)) for k in range(5)]
+    scans[3] = Scan(np.full(501, 3.0), -1.0, 0.004, stamp=3.0)
+    got = []
+    with pytest.raises(ValueError, match="stamp 3.000000.*501 beams"):
+        for scan, payload, _ in det.stream(((s, None, k) for k, s in enumerate(scans)), 8):
+            got.append(payload)
+    assert got == [0, 1, 2]
 
 
 @pytest.mark.parametrize("field, value, words", [

@@ -35,3 +35,16 @@ def test_integers_accepted_for_floats_and_frozen(tmp_path):
 def test_gnn_is_k_equals_one():
     g = TrackerConfig().gnn()
     assert g.association.k_best == 1 and g.association.max_hypotheses == 1
+
+
+@pytest.mark.parametrize("text, key", [("motion:\n  accel_noise: .inf\n", "motion.accel_noise"),
+                                       ("lifecycle:\n  confirm_score: .nan\n",
+                                        "lifecycle.confirm_score")])
+def test_non_finite_numbers_rejected_naming_file_and_key(tmp_path, text, key):
+    """YAML's .inf and .nan are floats: without this the tracker wrote NaN covariances."""
+    p = tmp_path / "t.yaml"
+    p.write_text(text)
+    with pytest.raises(ConfigError) as e:
+        load_config(p)
+    assert str(p) in str(e.value) and key in str(e.value) and "finite" in str(e.value)
+

@@ -39,3 +39,20 @@ def test_inconsistent_values_refused(tmp_path, text, words):
     p.write_text(text)
     with pytest.raises(ConfigError, match=words):
         load_evaluation_config(p)
+
+
+def test_non_finite_numbers_rejected_in_the_other_packages_configs(tmp_path):
+    from drow_detect.config import load_detector_config
+    from evaluation.sim.config import load_sim_config
+    from fusion.config import load_fusion_config
+
+    for load, text, key in ((load_fusion_config, "static_structure:\n  window_s: .inf\n",
+                             "static_structure.window_s"),
+                            (load_sim_config, "sensor:\n  mount_x: .nan\n", "sensor.mount_x"),
+                            (load_detector_config, "voting:\n  threshold: .nan\n",
+                             "voting.threshold")):
+        p = tmp_path / f"{key}.yaml"
+        p.write_text(text)
+        with pytest.raises(ValueError) as e:
+            load(p)
+        assert str(p) in str(e.value) and key in str(e.value) and "finite" in str(e.value)

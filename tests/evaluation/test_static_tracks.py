@@ -46,3 +46,27 @@ def test_the_command_reads_a_tracks_file_and_writes_json(tmp_path, capsys):
     f.write_text("{not json\n")
     assert main(["static-tracks", "--tracks", str(f)]) == 2
     assert "t.jsonl:1" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("change, words", [
+    (lambda r: r["tracks"][0].update(x=None), "tracks[0].x must be a finite number"),
+    (lambda r: r["tracks"][0].update(y=float("nan")), "tracks[0].y must be a finite number"),
+    (lambda r: r["tracks"][0].pop("status"), "tracks[0].status must be one of"),
+    (lambda r: r["tracks"][1].update(id="2"), "tracks[1].id must be an integer"),
+    (lambda r: r.update(stamp="soon"), "'stamp' must be a finite number"),
+])
+def test_the_command_names_the_line_and_field_of_a_bad_track(tmp_path, capsys, change, words):
+    recs = json.loads(json.dumps(RECORDS))
+    change(recs[1])
+    f = tmp_path / "t.jsonl"
+    f.write_text("".join(json.dumps(r) + "\n" for r in recs))
+    assert main(["static-tracks", "--tracks", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert "t.jsonl:2" in err and words in err
+
+
+def test_an_empty_tracks_file_is_an_error_not_nan(tmp_path, capsys):
+    f = tmp_path / "t.jsonl"
+    f.write_text("")
+    assert main(["static-tracks", "--tracks", str(f)]) == 2
+    assert "no tracks lines" in capsys.readouterr().err

@@ -9,6 +9,8 @@ import pytest
 from drow_detect.detector import Detector
 from fusion.config import FusionConfig, LaserConfig, OdometryConfig
 from fusion.pipeline import Pipeline
+from drow_track.clock import BACK_JUMP_AFTER
+from fusion.settled import RELEARN_AFTER
 from tests.fusion.scene import BACK, FRONT, laser_scan, person, person_behind, robot_pose
 
 PEOPLE = (person, person_behind)
@@ -223,8 +225,30 @@ def test_a_laser_whose_geometry_changes_is_refused_by_name(detector, caplog):
     with caplog.at_level(logging.WARNING):
         assert pipe.scan("/front", fewer) == [] and pipe.scan("/front", turned) == []
     assert pipe.counters["beam_count_changed"] == 1 and pipe.counters["geometry_changed"] == 1
-    assert "400 beams" in caplog.text and "first scan had 450" in caplog.text
+    assert "400 beams" in caplog.text and "scans have 450" in caplog.text
     assert len(pipe.scan("/front", first.replace(stamp=0.4))) == 1  # its own geometry goes on
+
+
+def test_a_laser_whose_first_scan_was_the_odd_one_keeps_its_later_scans(detector, caplog):
+    """One short first scan made every later, good, scan `beam_count_changed`: the laser's
+    geometry is relearnt from RELEARN_AFTER scans in a row that agree, and the rest are tracked."""
+    pipe = Pipeline(_config(odometry=OdometryConfig(source="stationary"), reorder_window_s=0.0),
+                    detector=detector)
+    good = [laser_scan(0.1 * (k + 1), FRONT, "front", k) for k in range(RELEARN_AFTER + 5)]
+    pipe.scan("/front", good[0].replace(ranges=good[0].ranges[:440], stamp=0.05))
+    with caplog.at_level(logging.WARNING):
+        results = [pipe.scan("/front", s) for s in good]
+    assert pipe.counters["beam_count_changed"] == RELEARN_AFTER - 1
+    assert pipe.counters["geometry_relearned"] == 1 and "taken as its geometry" in caplog.text
+    assert [len(r) for r in results] == [0] * (RELEARN_AFTER - 1) + [1] * 6
+    assert pipe.counters["tracked"] == 1 + 6  # the odd first scan, the relearning one, 5 after
+    # and a laser's frame the same way
+    pipe = Pipeline(_config(odometry=OdometryConfig(source="stationary"), reorder_window_s=0.0),
+                    detector=detector)
+    pipe.scan("/front", good[0].replace(frame_id="typo", stamp=0.05))
+    results = [pipe.scan("/front", s) for s in good]
+    assert pipe.counters["frame_changed"] == RELEARN_AFTER - 1
+    assert pipe.counters["frame_relearned"] == 1 and results[-1]
 
 
 def test_a_lasers_first_scan_warms_every_batch_shape_it_can_give():
@@ -240,3 +264,44 @@ def test_a_lasers_first_scan_warms_every_batch_shape_it_can_give():
     pipe.scan("/front", scan)
     top = -(-scan.n_beams // WINDOW_BUCKET) * WINDOW_BUCKET
     assert det._warm == set(range(WINDOW_BUCKET, top + 1, WINDOW_BUCKET))
+
+
+def test_one_scan_stamped_far_ahead_does_not_lose_the_rest_of_the_log(detector):
+    """A bogus stamp 1e6 s ahead made every later scan `late` to the end of the log: after
+    BACK_JUMP_AFTER of them in a row the pipeline takes the clock to have gone back and
+    starts again (counted `clock_went_back`, and a reset)."""
+    pipe = Pipeline(_config(odometry=OdometryConfig(source="stationary"), reorder_window_s=0.0),
+                    detector=detector)
+    n = 40
+    for k in range(n):
+        scan = laser_scan(0.1 * (k + 1), FRONT, "front", k)
+        pipe.scan("/front", scan.replace(stamp=scan.stamp + 1e6) if k == 5 else scan)
+    pipe.flush()
+    assert pipe.counters["late"] == BACK_JUMP_AFTER - 1
+    assert pipe.counters["clock_went_back"] == 1 and pipe.counters["resets"] == 1
+    assert pipe.counters["tracked"] == n - (BACK_JUMP_AFTER - 1)
+    assert pipe.tracker.stamp == pytest.approx(0.1 * n)
+
+
+def test_a_clock_that_went_back_is_followed_with_odometry_too(detector):
+    """Every stamp 100 s earlier from 3 s on (a restarted clock, odometry with it): after
+    BACK_JUMP_AFTER late scans the pipeline starts again, odometry included, and tracks the
+    rest; ids go on counting (a planner never sees one id on two objects)."""
+    pipe = Pipeline(_config(reorder_window_s=0.0), detector=detector)
+    ids_before, ids_after = set(), set()
+    t, n_after = 0.0, 0
+    for k in range(80):
+        t = 0.1 * (k + 1)
+        shift = -100.0 if t > 3.0 else 0.0
+        for j in range(5):  # odometry at 50 Hz, ahead of the scan
+            s = t - 0.1 + 0.02 * (j + 1)
+            pipe.odometry(s + shift, robot_pose(s))
+        for r in pipe.scan("/front", laser_scan(t, FRONT, "front", k).replace(stamp=t + shift)):
+            (ids_after if shift else ids_before).update(tr.id for tr in r.tracks)
+            n_after += bool(shift)
+    assert pipe.counters["clock_went_back"] == 1 and pipe.counters["late"] == BACK_JUMP_AFTER - 1
+    # the scans after the restart are tracked, but the first: the new line's odometry so far
+    # was refused while the old line's time stood
+    assert pipe.counters["odometry_refused"] > 0 and pipe.counters["no_odometry"] == 1
+    assert n_after == 50 - BACK_JUMP_AFTER
+    assert ids_before and ids_after and not ids_before & ids_after

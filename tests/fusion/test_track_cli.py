@@ -97,6 +97,13 @@ def test_cli_bad_input_exit_code(tmp_path, capsys):
     det.write_text("oops\n")
     assert main(["--detections", str(det), "--out", str(tmp_path / "o.jsonl")]) == 2
     assert f"{det}:1:" in capsys.readouterr().err
+    det.write_text("")  # an empty file is refused, as drow-detect refuses an empty input
+    assert main(["--detections", str(det), "--out", str(tmp_path / "o.jsonl"),
+                 "--assume-fixed-frame"]) == 2
+    assert "no detections lines" in capsys.readouterr().err
+    assert not (tmp_path / "o.jsonl").exists()
+    assert main(["--detections", str(tmp_path), "--out", str(tmp_path / "o.jsonl")]) == 2
+    assert "a folder; give one detections file" in capsys.readouterr().err
 
 
 def test_laser_frame_detections_without_pose_are_refused(tmp_path, capsys):
