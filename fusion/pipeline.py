@@ -23,7 +23,7 @@ frame that jumped would be wrong. One odd scan cannot condemn the good ones afte
 laser's frame and geometry are relearnt from `fusion.settled.RELEARN_AFTER` scans in a row
 that agree (`frame_relearned`, `geometry_relearned`; the first scan may have been the faulty
 one), and `drow_track.clock.BACK_JUMP_AFTER` scans in a row older than the tracker's time,
-their own stamps increasing, mean the clock went back (one scan stamped far ahead, or a
+their own stamps never going back, mean the clock went back (one scan stamped far ahead, or a
 restarted clock): the pipeline resets and goes on from there (`clock_went_back`).
 """
 
