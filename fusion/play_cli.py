@@ -87,7 +87,18 @@ def play(mcap: McapLog, types: dict[str, str], pubs: dict, clock_pub, rate: floa
     """One pass over the log: each message of `types` published by `pubs[topic]` at its log
     time / rate after the first (and /clock by `clock_pub`, if given). With `restamp`, a
     message's top-level header.stamp (and /clock) is the wall time it is published at, one
-    stamp per recorded instant (see the module doc). Returns the count."""
+    stamp per recorded instant (see the module doc). Returns the count; an error of the log
+    (truncated, corrupt) carries the count published before it as `published`."""
+    count = [0]  # published so far, kept through an error
+    try:
+        return _play(mcap, types, pubs, clock_pub, rate, restamp, count)
+    except (ValueError, McapReadError) as exc:
+        exc.published = count[0]  # type: ignore[attr-defined]
+        raise
+
+
+def _play(mcap: McapLog, types: dict[str, str], pubs: dict, clock_pub, rate: float,
+          restamp: bool, count: list[int]) -> int:
     start_wall, start_log, n = None, None, 0
     instant, wall_stamp = None, 0.0  # the log time last restamped, and its wall stamp
     for record in mcap.records(topics=list(types)):
@@ -117,6 +128,7 @@ def play(mcap: McapLog, types: dict[str, str], pubs: dict, clock_pub, rate: floa
                                      {"clock": rc.stamp_to_ros(stamp_s)}))
         pubs[record.topic].publish(msg)
         n += 1
+        count[0] = n
     return n
 
 
@@ -156,7 +168,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ValueError, McapReadError) as exc:
-        print(f"drow-play: error: {one_line(exc)} (after {total} messages)", file=sys.stderr)
+        sent = total + getattr(exc, "published", 0)
+        print(f"drow-play: error: {one_line(exc)} (after {sent} messages published)",
+              file=sys.stderr)
         return 2
     finally:
         node.destroy_node()

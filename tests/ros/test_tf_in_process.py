@@ -98,3 +98,26 @@ def test_restamp_stamps_each_transform_too(tmp_path, monkeypatch):
     for m in sent:
         for tr in m.transforms:
             assert t0 - 0.01 <= tr.header.stamp.sec + 1e-9 * tr.header.stamp.nanosec <= time.time()
+
+
+def test_a_truncated_log_reports_what_was_published_before_the_cut(tmp_path, monkeypatch):
+    """drow-play said "(after 0 messages)" after publishing hundreds: a pass's count was lost
+    with its error."""
+    import numpy as np
+
+    from drow_detect.data.mcap_io import McapLogWriter, McapReadError
+    from drow_detect.scan import Scan
+    from fusion.play_cli import play
+
+    log = tmp_path / "full.mcap"
+    with McapLogWriter(log, chunk_size=20_000) as w:  # small chunks: a cut keeps the first ones
+        for k in range(120):
+            w.write_scan("/scan", Scan(np.full(450, 3.0), -1.96, 0.0087, stamp=1.0 + 0.08 * k))
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(log.read_bytes()[: log.stat().st_size // 2])
+    sent: list = []
+    monkeypatch.setattr(rclpy, "ok", lambda: True)  # no context: the publisher is a list
+    with pytest.raises(McapReadError) as e:
+        play(McapLog(cut), {"/scan": "sensor_msgs/msg/LaserScan"},
+             {"/scan": SimpleNamespace(publish=sent.append)}, None, rate=1e6)
+    assert len(sent) > 0 and e.value.published == len(sent)
