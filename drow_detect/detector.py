@@ -137,6 +137,14 @@ class Detector:
         scan's input ranges (`inputs`, from `drow_detect.temporal.ScanHistory`)."""
         return self.config.temporal.scans > 1
 
+    def _refusal(self, scan: Scan, inputs: np.ndarray | None) -> ValueError | None:
+        """Why `_check_inputs` refuses one scan (and its temporal inputs), or None."""
+        try:
+            self._check_inputs([scan], [inputs] if self.temporal else None)
+        except ValueError as exc:
+            return exc
+        return None
+
     def _check_inputs(self, scans: Sequence[Scan], inputs: Sequence[np.ndarray] | None) -> None:
         cap = self.config.inference.max_beams
         for s in scans:
@@ -330,23 +338,24 @@ class Detector:
         re-votes those). On an error of `items`, or a scan the detector refuses (too many
         beams, wrong inputs), the scans before it are yielded first.
         """
+        def run(chunk: list) -> list:
+            scans = [s for s, _, _ in chunk]
+            inputs = [x for _, x, _ in chunk] if self.temporal else None
+            return self.votes(scans, inputs) if votes else self.detect_batch(scans, inputs)
+
         for chunk in batched(items, batch_scans):
-            refused: ValueError | None = None
-            for i, (scan, x, _) in enumerate(chunk):
-                try:
-                    self._check_inputs([scan], [x] if self.temporal else None)
-                except ValueError as exc:
-                    chunk, refused = chunk[:i], exc
-                    break
-            if chunk:
-                scans = [s for s, _, _ in chunk]
-                inputs = [x for _, x, _ in chunk] if self.temporal else None
-                results = (self.votes(scans, inputs) if votes
-                           else self.detect_batch(scans, inputs))
-                for (scan, _, payload), result in zip(chunk, results):
+            try:
+                results = run(chunk)
+            except ValueError:  # a refused scan: the ones before it still come out
+                why = [self._refusal(scan, x) for scan, x, _ in chunk]
+                bad = next((i for i, w in enumerate(why) if w is not None), None)
+                if bad is None:
+                    raise
+                for (scan, _, payload), result in zip(chunk, run(chunk[:bad]) if bad else []):
                     yield scan, payload, result
-            if refused is not None:
-                raise refused
+                raise why[bad] from None
+            for (scan, _, payload), result in zip(chunk, results):
+                yield scan, payload, result
 
     def detect_sequence(self, items: Iterable[tuple[Scan, Sequence[float] | None]],
                         batch_scans: int = 16, history: ScanHistory | None = None,

@@ -59,23 +59,14 @@ class Tracker:
     def __init__(self, config: TrackerConfig | None = None) -> None:
         self.config = config if config is not None else TrackerConfig()
         self.motion = MotionModel(self.config.motion)
-        c = self.config
-        self.leaves = Leaves.empty(self.motion.n_models, len(c.classes.names), c.association.n_scan)
-        self.hyps = Hyps.empty()
-        self.stamp: float | None = None  # the tracker's time: the latest stamp processed
-        self.source_stamps: dict[str | None, float] = {}  # the last stamp processed per source
-        self._periods = StampPeriods()  # each source's scan period, measured from its stamps
+        self.restart()  # no tracks, no time
         self.out_of_order = 0  # scans refused: stamp before `stamp`, or repeated by its source
         self.clock_resets = 0  # times the clock went back (`drow_track.clock`) and tracking began again
         self._back = BackJump()
         self.degraded_clusters = 0  # cluster solves that took one best assignment (size caps)
         self._next_tid = 1  # internal track (tree) ids, one per hypothesised track, clutter included
         self._next_id = 1  # public ids, given at confirmation
-        self._public: dict[int, int] = {}  # internal tid -> public id
         self._next_gid = 0
-        self._shown: Leaves | None = None  # the reported leaves, made into Tracks on demand
-        self._warm_from: float | None = None  # the stamp the latest start-up began at
-        self._tracks: dict[bool, list[Track]] = {True: [], False: []}
 
     # ------------------------------------------------------------------ the loop
     def step(
@@ -174,9 +165,13 @@ class Tracker:
         c = self.config
         self.leaves = Leaves.empty(self.motion.n_models, len(c.classes.names), c.association.n_scan)
         self.hyps = Hyps.empty()
-        self.stamp, self.source_stamps = None, {}
-        self._periods, self._public, self._shown = StampPeriods(), {}, None
-        self._warm_from, self._tracks = None, {True: [], False: []}
+        self.stamp: float | None = None  # the tracker's time: the latest stamp processed
+        self.source_stamps: dict[str | None, float] = {}  # the last stamp processed per source
+        self._periods = StampPeriods()  # each source's scan period, measured from its stamps
+        self._public: dict[int, int] = {}  # internal tid -> public id
+        self._shown: Leaves | None = None  # the reported leaves, made into Tracks on demand
+        self._warm_from: float | None = None  # the stamp the latest start-up began at
+        self._tracks: dict[bool, list[Track]] = {True: [], False: []}
 
     def _age_out(self, stamp: float, dt: float) -> None:
         """Before predicting: delete leaves unseen too long at `stamp`, book the gap's lost scans."""

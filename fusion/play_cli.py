@@ -99,7 +99,7 @@ def play(mcap: McapLog, types: dict[str, str], pubs: dict, clock_pub, rate: floa
 
 def _play(mcap: McapLog, types: dict[str, str], pubs: dict, clock_pub, rate: float,
           restamp: bool, count: list[int]) -> int:
-    start_wall, start_log, n = None, None, 0
+    start_wall, start_log = None, None
     instant, wall_stamp = None, 0.0  # the log time last restamped, and its wall stamp
     for record in mcap.records(topics=list(types)):
         log_ns = record.message.log_time
@@ -127,9 +127,8 @@ def _play(mcap: McapLog, types: dict[str, str], pubs: dict, clock_pub, rate: flo
             clock_pub.publish(to_ros("rosgraph_msgs/msg/Clock",
                                      {"clock": rc.stamp_to_ros(stamp_s)}))
         pubs[record.topic].publish(msg)
-        n += 1
-        count[0] = n
-    return n
+        count[0] += 1
+    return count[0]
 
 
 def main(argv: Sequence[str] | None = None) -> int:

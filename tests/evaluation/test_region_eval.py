@@ -127,9 +127,6 @@ class StubDetector:
 
     stream = Detector.stream  # the real batching loop over the stub's detect_batch
 
-    def _check_inputs(self, scans, inputs=None):  # every hand scan is one the detector takes
-        pass
-
     def detect_batch(self, scans, inputs=None):
         by_stamp = {t: d for t, _, d in HAND}
         out = []
