@@ -20,6 +20,11 @@ from drow_detect.poses import Pose, check_pose, interpolate, unwrap_angle
 from fusion.config import OdometryConfig
 
 
+HOLD_S = 60.0
+"""The longest a held scan keeps the poses it needs from being forgotten (s): a bound on the
+buffer (3,000 poses at 50 Hz) when the lasers stopped while odometry goes on."""
+
+
 class OdometryBuffer:
     """Base poses (x, y, phi) in the odometry frame at increasing stamps."""
 
@@ -40,10 +45,14 @@ class OdometryBuffer:
         self._t.clear()
         self._p.clear()
 
-    def add(self, stamp: float, pose: Pose) -> tuple[bool, str | None]:
+    def add(self, stamp: float, pose: Pose, keep_from: float = math.inf
+            ) -> tuple[bool, str | None]:
         """Append a pose. Returns (jumped, why): (False, None) when it simply extends the
         buffer; (False, why) when it was not appended (out of order, repeated); (True, why) when
-        the buffer restarted from it (a jump: 'moves 2.3 m ...'). ValueError for NaN/inf."""
+        the buffer restarted from it (a jump: 'moves 2.3 m ...'). ValueError for NaN/inf.
+        Poses older than `keep_s` before the newest go, except those a scan still held at
+        `keep_from` needs (odometry that goes on after a gap in the data while the scans from
+        before it wait), for at most HOLD_S."""
         x, y, phi = check_pose(pose, "odometry pose")
         if not math.isfinite(stamp):
             return False, f"stamp {stamp} is not finite"
@@ -64,7 +73,8 @@ class OdometryBuffer:
                 self.clear()
         self._t.append(stamp)
         self._p.append((x, y, phi))
-        while len(self._t) > 2 and self._t[-1] - self._t[1] > self.keep_s:
+        while len(self._t) > 2 and self._t[-1] - self._t[1] > self.keep_s and (
+                self._t[1] <= keep_from or self._t[-1] - self._t[1] > HOLD_S):
             self._t.popleft()
             self._p.popleft()
         return reason is not None, reason

@@ -22,9 +22,11 @@ odometry jump resets the tracker and the detector histories (a named warning): t
 frame that jumped would be wrong. One odd scan cannot condemn the good ones after it: a
 laser's frame and geometry are relearnt from `fusion.settled.RELEARN_AFTER` scans in a row
 that agree (`frame_relearned`, `geometry_relearned`; the first scan may have been the faulty
-one), and `drow_track.clock.BACK_JUMP_AFTER` scans in a row older than the tracker's time,
-their own stamps never going back, mean the clock went back (one scan stamped far ahead, or a
-restarted clock): the pipeline resets and goes on from there (`clock_went_back`).
+one). A scan stamped far ahead of its laser's scans waits for that laser's next scan, which
+says whether the data had a gap or the stamp was wrong (`fusion.stamp_ahead`: then it is
+dropped, `stamp_ahead`), and `drow_track.clock.BACK_JUMP_AFTER` scans in a row older than the
+tracker's time, their own stamps never going back, mean the clock went back (a restarted
+clock): the pipeline resets and goes on from there (`clock_went_back`).
 """
 
 from __future__ import annotations
@@ -57,6 +59,7 @@ from fusion.odometry_buffer import OdometryBuffer
 from fusion.scan_odometry import ScanOdometry
 from fusion.self_mask import SelfMask
 from fusion.settled import RELEARN_AFTER, Settled
+from fusion.stamp_ahead import StampAhead
 from fusion.static_structure import StaticStructure
 
 log = logging.getLogger(__name__)
@@ -128,6 +131,7 @@ class Pipeline:
         self._histories: dict[str, ScanHistory] = {}
         self._warmed: set[str] = set()  # lasers whose scans' batch shapes are warm
         self._back = BackJump()  # scans refused as older than the tracker's time, in a row
+        self._ahead: StampAhead[tuple[Scan, list[LaserDetection] | None]] = StampAhead()
         self._frames: Settled[str] = Settled()  # per laser the frame its scans keep
         self._standing_ref: dict[str, Scan] = {}
         self._geometry: Settled[Scan] = Settled(Scan.same_geometry)  # ... and the beams
@@ -159,7 +163,8 @@ class Pipeline:
     def odometry(self, stamp: float, pose: Pose) -> list[StepResult]:
         """The robot base's pose in odom at `stamp`; returns the scans it lets through."""
         try:
-            jumped, why = self.odom.add(float(stamp), pose)
+            jumped, why = self.odom.add(float(stamp), pose, keep_from=(
+                self._pending[0][0] if self._pending else math.inf))
         except ValueError as exc:  # NaN/inf in the pose: one bad message
             self.drop("odometry_refused", f"odometry at stamp {stamp}: {exc}; refused")
             return []
@@ -177,6 +182,22 @@ class Pipeline:
         this scan's laser-frame detections when already known (an offline re-run with another
         tracker over the same detector output); the detector is not run then."""
         self.counters["scans"] += 1
+        go, wrong = self._ahead.offer(topic, scan.stamp, (scan, detections))
+        if wrong is not None:
+            self.drop("stamp_ahead", f"{topic} scan at stamp {wrong.stamp:.6f}: "
+                                     f"{wrong.stamp - wrong.newest:.3f} s after this laser's "
+                                     f"scan before it ({wrong.newest:.6f}) and "
+                                     f"{wrong.stamp - wrong.next_stamp:+.3f} s from its next "
+                                     f"({wrong.next_stamp:.6f}): a wrong stamp; dropped")
+        out: list[StepResult] = []
+        for held, known in go:
+            out += self._enter(topic, held, known)
+        return out
+
+    def _enter(self, topic: str, scan: Scan, detections: list[LaserDetection] | None
+               ) -> list[StepResult]:
+        """A scan whose stamp follows its laser's (`fusion.stamp_ahead`) joins the reorder
+        buffer (after its scan match, with `odometry.source: scan_match`)."""
         moved = self._scan_match(topic, scan)
         heapq.heappush(self._pending, (scan.stamp, next(self._order), topic, scan, detections))
         last = self._latest.get(topic, -math.inf)
@@ -186,8 +207,12 @@ class Pipeline:
         return moved + self._release(final=False)
 
     def flush(self) -> list[StepResult]:
-        """Process every held scan (the end of a log)."""
-        return self._release(final=True)
+        """Process every held scan (the end of a log), a scan held as stamped far ahead too:
+        no later scan says it was wrong."""
+        out: list[StepResult] = []
+        for topic, (scan, known) in self._ahead.release():
+            out += self._enter(topic, scan, known)
+        return out + self._release(final=True)
 
     def reset(self) -> None:
         """Forget the tracks and every laser's temporal history (the odom frame jumped); track
@@ -209,6 +234,7 @@ class Pipeline:
         self._periods = StampPeriods()
         self._latest = {t: -math.inf for t in self._latest}
         self._newest = stamp
+        self._ahead.restart()
         self._standing_ref.clear()
 
     @property

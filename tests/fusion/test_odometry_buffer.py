@@ -45,3 +45,24 @@ def test_jumps_restart_the_buffer_and_bad_messages_are_refused():
     assert b.add(0.1, (3.0, 0.0, 0.0))[1].startswith("out of order")
     with pytest.raises(ValueError, match="finite"):
         b.add(0.3, (float("nan"), 0.0, 0.0))
+
+
+def test_a_gap_keeps_the_poses_a_held_scan_needs_for_at_most_hold_s():
+    """Odometry that goes on 5 s later would forget every pose before the gap (keep_s 5 s);
+    a scan still held at 1.2 s keeps those it needs, but not past HOLD_S."""
+    from fusion.odometry_buffer import HOLD_S
+
+    def filled(keep_from):
+        buf = OdometryBuffer(OdometryConfig(), keep_s=5.0)
+        for k in range(76):  # 0 .. 1.5 s at 50 Hz
+            buf.add(0.02 * k, (0.02 * k, 0.0, 0.0), keep_from=keep_from)
+        return buf
+
+    plain, held = filled(math.inf), filled(1.2)
+    plain.add(6.6, (1.6, 0.0, 0.0))
+    held.add(6.6, (1.6, 0.0, 0.0), keep_from=1.2)
+    assert plain.pose_at(1.2)[0] is None and "before the buffered" in plain.pose_at(1.2)[1]
+    assert held.pose_at(1.2)[0] == pytest.approx((1.2, 0.0, 0.0))
+    assert len(held) < 76  # what no held scan needs still goes
+    held.add(6.6 + HOLD_S + 1.0, (1.7, 0.0, 0.0), keep_from=1.2)
+    assert held.pose_at(1.2)[0] is None and len(held) == 2

@@ -266,21 +266,63 @@ def test_a_lasers_first_scan_warms_every_batch_shape_it_can_give():
     assert det._warm == set(range(WINDOW_BUCKET, top + 1, WINDOW_BUCKET))
 
 
-def test_one_scan_stamped_far_ahead_does_not_lose_the_rest_of_the_log(detector):
-    """A bogus stamp 1e6 s ahead made every later scan `late` to the end of the log: after
-    BACK_JUMP_AFTER of them in a row the pipeline takes the clock to have gone back and
-    starts again (counted `clock_went_back`, and a reset)."""
+def test_one_scan_stamped_far_ahead_costs_that_scan_alone(detector):
+    """A bogus stamp 1e6 s ahead used to set the tracker's time, so that every later scan was
+    `late` until BACK_JUMP_AFTER of them restarted the pipeline: now the laser's next scan shows
+    the stamp was wrong, and only that scan is dropped (`stamp_ahead`), the tracks kept."""
     pipe = Pipeline(_config(odometry=OdometryConfig(source="stationary"), reorder_window_s=0.0),
                     detector=detector)
-    n = 40
+    n, ids = 40, []
     for k in range(n):
         scan = laser_scan(0.1 * (k + 1), FRONT, "front", k)
-        pipe.scan("/front", scan.replace(stamp=scan.stamp + 1e6) if k == 5 else scan)
+        for r in pipe.scan("/front", scan.replace(stamp=scan.stamp + 1e6) if k == 5 else scan):
+            ids.append({t.id for t in r.tracks})
     pipe.flush()
-    assert pipe.counters["late"] == BACK_JUMP_AFTER - 1
-    assert pipe.counters["clock_went_back"] == 1 and pipe.counters["resets"] == 1
-    assert pipe.counters["tracked"] == n - (BACK_JUMP_AFTER - 1)
+    c = pipe.counters
+    assert c["stamp_ahead"] == 1 and c["late"] == 0 and c["clock_went_back"] == 0
+    assert c["resets"] == 0 and c["tracked"] == n - 1
     assert pipe.tracker.stamp == pytest.approx(0.1 * n)
+    assert ids[4] and ids[4] <= ids[5] and ids[5] <= ids[-1]  # the tracks go on through it
+
+
+def _live(pipe, n, clock=lambda t: t, bogus=None, odom_lag=0.03):
+    """One laser at 10 Hz with odometry at 50 Hz that arrives `odom_lag` after the scan it
+    brackets (live, as a ROS node gets them), both stamped `clock(t)`; scan number `bogus` is
+    stamped 1e6 s ahead. Returns the stamps processed, in order."""
+    done, sent = [], 0.0
+    for k in range(n):
+        t = 0.1 * (k + 1)
+        stamp = clock(t) + (1e6 if k == bogus else 0.0)
+        done += [r.scan.stamp for r in pipe.scan("/front", laser_scan(t, FRONT, "front", k)
+                                                 .replace(stamp=stamp))]
+        while sent <= t + odom_lag:  # odometry up to just past this scan
+            done += [r.scan.stamp for r in pipe.odometry(clock(sent), robot_pose(sent))]
+            sent = round(sent + 0.02, 9)
+    return done + [r.scan.stamp for r in pipe.flush()]
+
+
+def test_with_odometry_after_its_scans_a_far_ahead_stamp_does_not_stop_the_waiting(detector):
+    """Live, each scan waits in the reorder buffer for the odometry past it. A scan stamped
+    1e6 s ahead made the buffer's time 1e6 s, so no scan waited and every later one was dropped
+    as `no_odometry`: now it is dropped alone, and the others are all tracked in order."""
+    pipe = Pipeline(_config(), detector=detector)
+    n = 30
+    done = _live(pipe, n, bogus=10)
+    c = pipe.counters
+    assert c["stamp_ahead"] == 1 and c["no_odometry"] == 0 and c["late"] == 0
+    assert c["tracked"] == n - 1 and done == sorted(done) and len(done) == n - 1
+
+
+def test_a_gap_in_the_data_is_tracked_across_with_one_scan_of_latency(detector, caplog):
+    """Scans and odometry both stop for 5 s and go on: nothing is dropped; the first scan
+    after the gap comes out with the next one (one period later)."""
+    pipe = Pipeline(_config(), detector=detector)
+    n = 30
+    with caplog.at_level(logging.WARNING):
+        done = _live(pipe, n, clock=lambda t: t + 5.0 if t > 1.55 else t)
+    assert pipe.counters["stamp_ahead"] == 0 and "stamp_ahead" not in caplog.text
+    assert pipe.counters["tracked"] == n and len(done) == n and done == sorted(done)
+    assert pipe.counters["no_odometry"] == 0
 
 
 def test_a_clock_that_went_back_is_followed_with_odometry_too(detector):
