@@ -22,6 +22,10 @@ DROW_NO_RETURN = 29.96
 DROW_RANGE_MAX = 29.95
 """Largest real reading in DROW files; `DROW_NO_RETURN` lies above it and so reads as invalid."""
 DROW_RANGE_MIN = 0.01
+ANGLE_MAX_TOLERANCE_BEAMS = 1.5
+"""`Scan.from_ros` refuses a LaserScan whose `angle_max` is further than this many increments
+from its last beam's angle (``angle_min + (n - 1) * angle_increment``): the ranges and the
+angles disagree. Drivers off by one beam (real logs: CARMEN's ROBOTLASER1) still pass."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -77,8 +81,11 @@ class Scan:
         if sec is None or nanosec is None:
             raise ValueError("LaserScan.header.stamp must have 'sec' and 'nanosec'")
         try:
+            ranges = np.asarray(msg.ranges, dtype=np.float64)
+            _check_angle_max(ranges.size, float(msg.angle_min), float(msg.angle_increment),
+                             float(msg.angle_max))
             return cls(
-                ranges=np.asarray(msg.ranges, dtype=np.float64),
+                ranges=ranges,
                 angle_min=float(msg.angle_min),
                 angle_increment=float(msg.angle_increment),
                 range_min=float(msg.range_min),
@@ -194,3 +201,21 @@ class Scan:
         return (f"Scan(n_beams={self.n_beams}, angle_min={math.degrees(self.angle_min):.2f} deg, "
                 f"angle_increment={math.degrees(self.angle_increment):.4f} deg, "
                 f"stamp={self.stamp:.6f}, frame_id='{self.frame_id}', seq={self.seq})")
+
+
+def _check_angle_max(n: int, angle_min: float, angle_increment: float, angle_max: float) -> None:
+    """Refuse a message whose beam count and angles disagree (beams missing or added, or a
+    wrong angle field), naming both; reading the angles from `angle_min` and the increment
+    alone would put every beam of such a scan somewhere, silently."""
+    if n == 0 or not (math.isfinite(angle_max) and math.isfinite(angle_min)
+                      and math.isfinite(angle_increment)) or angle_increment == 0.0:
+        return  # the Scan constructor names these faults itself
+    last = angle_min + (n - 1) * angle_increment
+    off = (angle_max - last) / abs(angle_increment)
+    if abs(off) > ANGLE_MAX_TOLERANCE_BEAMS:
+        implied = (angle_max - angle_min) / angle_increment + 1
+        raise ValueError(
+            f"angle_max {math.degrees(angle_max):.3f} deg is {off:+.1f} increments from the last "
+            f"beam's {math.degrees(last):.3f} deg: angle_min {math.degrees(angle_min):.3f} deg to "
+            f"angle_max at angle_increment {math.degrees(angle_increment):.4f} deg is "
+            f"{implied:.1f} beams, but ranges has {n} (beams missing, or a wrong angle field)")

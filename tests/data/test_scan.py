@@ -69,6 +69,38 @@ def test_from_ros_message_object():
     assert s.angle_max == pytest.approx(-1.0)
 
 
+def _laser_message(n_ranges: int, angle_max: float, angle_min: float = -1.0,
+                   increment: float = 0.01):
+    from sensor_msgs.msg import LaserScan
+
+    m = LaserScan()
+    m.header.frame_id = "front"
+    m.angle_min, m.angle_max, m.angle_increment = angle_min, angle_max, increment
+    m.range_min, m.range_max = 0.1, 10.0
+    m.ranges = [1.0] * n_ranges
+    return m
+
+
+def test_from_ros_refuses_ranges_that_disagree_with_the_angles():
+    # angle_min -1.0 to angle_max 1.0 at 0.01 rad is 201 beams; a message with 150 lost 51
+    with pytest.raises(ValueError, match=r"'front'.*angle_max 57\.296 deg is \+51\.0 increments"
+                                         r".*201\.0 beams, but ranges has 150"):
+        Scan.from_ros(_laser_message(150, 1.0))
+    with pytest.raises(ValueError, match="ranges has 300"):
+        Scan.from_ros(_laser_message(300, 1.0))
+    with pytest.raises(ValueError, match="ranges has 201"):  # a flipped laser's sign forgotten
+        Scan.from_ros(_laser_message(201, -1.0 + 200 * 0.01, increment=-0.01))
+
+
+@pytest.mark.parametrize("beams_off", [-1.0, -0.5, 0.0, 1.0, 1.4])
+def test_from_ros_takes_a_driver_one_beam_off(beams_off):
+    # real drivers put angle_max one increment short or long (CARMEN's ROBOTLASER1: -1.015)
+    for inc in (0.01, -0.01):
+        m = _laser_message(201, -1.0 + (200 + beams_off) * inc, increment=inc)
+        s = Scan.from_ros(m)
+        assert s.n_beams == 201 and s.angle_max == pytest.approx(-1.0 + 200 * inc)
+
+
 def test_scan_is_immutable_and_replace_copies():
     r = np.ones(4)
     s = Scan(r, 0.0, 0.1)

@@ -137,6 +137,30 @@ def test_a_truncated_log_gives_the_output_of_what_was_readable(sim_log, tmp_path
     assert not [p for p in tmp_path.iterdir() if p.name.endswith(".partial")]
 
 
+def test_a_scan_whose_beams_and_angles_disagree_is_dropped_and_counted(sim_log, tmp_path, capsys,
+                                                                      caplog):
+    from drow_detect.data import ros_convert as rc
+    from drow_detect.data.mcap_io import McapLogWriter
+    src = McapLog(sim_log)
+    schemas = {t: i.schema for t, i in src.topics().items()}
+    bad = tmp_path / "lost_beams.mcap"
+    n_scan = 0
+    with McapLogWriter(bad) as w:
+        for t, lt, m in src.messages():
+            d = rc.message_dict(m)
+            if t == "/scan":
+                n_scan += 1
+                if n_scan == 30:  # half its beams lost, its angles as before
+                    d["ranges"] = d["ranges"][: len(d["ranges"]) // 2]
+            w.write(t, schemas[t], d, lt / 1e9, log_time_ns=lt)
+    out = tmp_path / "out.mcap"
+    assert run_main([str(bad), "--out", str(out)]) == 0
+    summary = capsys.readouterr().out
+    assert "79 scans, 79 tracked" in summary and "'bad_scan': 1" in summary
+    assert "/scan message at" in caplog.text and "450.0 beams, but ranges has 225" in caplog.text
+    assert McapLog(out).topics()["/drow/tracks"].count == 79
+
+
 def test_drow_run_refuses_to_write_over_its_input(sim_log, capsys):
     before = sim_log.read_bytes()
     assert run_main([str(sim_log), "--out", str(sim_log), "-q"]) == 2
