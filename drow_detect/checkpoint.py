@@ -3,11 +3,14 @@
 A checkpoint is a dict ``{"format_version", "classes", "config", "state_dict"}`` saved with
 `torch.save`; ``config`` is the full `DetectorConfig` as plain data (cutout, network, labels,
 voting, inference). It loads with ``torch.load(weights_only=True)`` onto the CPU, whatever device
-it was saved from.
+it was saved from. `torch.save` writes a zip archive whose records carry CRC-32 checksums;
+`torch.load` does not check them (a flipped byte in the weights loads as a wrong weight), so
+`load_checkpoint` checks them first.
 """
 
 from __future__ import annotations
 
+import zipfile
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -29,14 +32,36 @@ def save_checkpoint(path: str | Path, model: nn.Module, config: DetectorConfig) 
     """Write `model`'s weights (moved to CPU) with `config` to `path`; returns the path."""
     path = Path(path)
     state = {k: v.detach().cpu().clone() for k, v in model.state_dict().items()}
-    with atomic_output(path, mode="wb") as fp:  # an interrupted save leaves the old file
-        torch.save({
-            "format_version": FORMAT_VERSION,
-            "classes": list(config.classes),
-            "config": config.model_dump(mode="json"),
-            "state_dict": state,
-        }, fp)
+    crc = torch.serialization.get_crc32_options()
+    torch.serialization.set_crc32_options(True)  # the checksums load_checkpoint checks
+    try:
+        with atomic_output(path, mode="wb") as fp:  # an interrupted save leaves the old file
+            torch.save({
+                "format_version": FORMAT_VERSION,
+                "classes": list(config.classes),
+                "config": config.model_dump(mode="json"),
+                "state_dict": state,
+            }, fp)
+    finally:
+        torch.serialization.set_crc32_options(crc)
     return path
+
+
+def _check_record_checksums(path: Path) -> None:
+    """Refuse a checkpoint archive any of whose records fails its stored CRC-32 (a damaged
+    copy). An archive saved with torch's checksums off stores 0 for each: nothing to check."""
+    if not zipfile.is_zipfile(path):
+        return  # not an archive: torch.load says so below
+    try:
+        with zipfile.ZipFile(path) as archive:
+            if not any(info.CRC for info in archive.infolist()):
+                return
+            bad = archive.testzip()
+    except (zipfile.BadZipFile, OSError, EOFError):
+        return  # unreadable as a zip: torch.load's refusal names the file below
+    if bad is not None:
+        raise CheckpointError(f"{path}: corrupt: record '{bad}' does not match its stored "
+                              f"CRC-32 checksum (a damaged copy); replace the file")
 
 
 def load_checkpoint(path: str | Path, classes: Sequence[str] | None = None
@@ -48,6 +73,7 @@ def load_checkpoint(path: str | Path, classes: Sequence[str] | None = None
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no DROW checkpoint at {path}")
+    _check_record_checksums(path)
     try:
         data = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # pickle/zip errors come in many types

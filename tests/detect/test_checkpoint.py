@@ -100,3 +100,56 @@ def test_cuda_only_when_available():
         pytest.skip("CUDA present: the refusal cannot be checked here")
     with pytest.raises(RuntimeError, match="CUDA is not available"):
         Detector(random_net(3), DetectorConfig(), device="cuda")
+
+
+def _flip_a_byte_inside_the_largest_record(path):
+    """Flip one byte in the middle of the archive's largest record (a weight tensor's bytes)."""
+    import struct
+    import zipfile
+    with zipfile.ZipFile(path) as archive:
+        info = max(archive.infolist(), key=lambda i: i.file_size)
+    data = bytearray(path.read_bytes())
+    name_len, extra_len = struct.unpack("<HH", data[info.header_offset + 26:info.header_offset + 30])
+    start = info.header_offset + 30 + name_len + extra_len
+    data[start + info.file_size // 2] ^= 0x40
+    path.write_bytes(bytes(data))
+    return info.filename
+
+
+def test_a_flipped_byte_in_the_weights_is_refused_naming_the_record(tmp_path):
+    path = save_checkpoint(tmp_path / "m.pt", random_net(3, seed=1), DetectorConfig())
+    good = torch.load(path, weights_only=True)["state_dict"]
+    record = _flip_a_byte_inside_the_largest_record(path)
+    bad = torch.load(path, weights_only=True)["state_dict"]  # torch alone loads it ...
+    assert [k for k in good if not torch.equal(good[k], bad[k])]  # ... with a wrong weight
+    with pytest.raises(CheckpointError, match=rf"m.pt: corrupt: record '{record}' does not "
+                                              r"match its stored CRC-32"):
+        load_checkpoint(path)
+
+
+def test_checksums_are_written_whatever_torchs_option_and_absent_ones_are_not_checked(tmp_path):
+    import zipfile
+    torch.serialization.set_crc32_options(False)
+    try:
+        path = save_checkpoint(tmp_path / "m.pt", random_net(3), DetectorConfig())
+        assert torch.serialization.get_crc32_options() is False  # the caller's option kept
+        data = torch.load(path, weights_only=True)
+        torch.save(data, tmp_path / "no_crc.pt")  # a checkpoint saved elsewhere without them
+    finally:
+        torch.serialization.set_crc32_options(True)
+    with zipfile.ZipFile(path) as archive:
+        assert all(i.CRC for i in archive.infolist()) and archive.testzip() is None
+    with zipfile.ZipFile(tmp_path / "no_crc.pt") as archive:
+        assert not any(i.CRC for i in archive.infolist())
+    state, _ = load_checkpoint(tmp_path / "no_crc.pt")
+    assert all(torch.equal(state[k], data["state_dict"][k]) for k in state)
+
+
+@pytest.mark.parametrize("name", ["default.pt", "sim_only.pt", "temporal.pt"])
+def test_the_shipped_weights_pass_their_checksums(name):
+    from pathlib import Path
+    import zipfile
+    path = Path(detector_mod.__file__).parent / "weights" / name
+    with zipfile.ZipFile(path) as archive:
+        assert all(i.CRC for i in archive.infolist()) and archive.testzip() is None
+    load_checkpoint(path)
