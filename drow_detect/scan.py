@@ -81,11 +81,8 @@ class Scan:
         if sec is None or nanosec is None:
             raise ValueError("LaserScan.header.stamp must have 'sec' and 'nanosec'")
         try:
-            ranges = np.asarray(msg.ranges, dtype=np.float64)
-            _check_angle_max(ranges.size, float(msg.angle_min), float(msg.angle_increment),
-                             float(msg.angle_max))
-            return cls(
-                ranges=ranges,
+            scan = cls(
+                ranges=np.asarray(msg.ranges, dtype=np.float64),
                 angle_min=float(msg.angle_min),
                 angle_increment=float(msg.angle_increment),
                 range_min=float(msg.range_min),
@@ -95,6 +92,10 @@ class Scan:
                 seq=seq,
                 time_increment=float(getattr(msg, "time_increment", 0.0)),
             )
+            angle_max = getattr(msg, "angle_max", None)  # a duck-typed message may lack it
+            if angle_max is not None:
+                scan._check_angle_max(float(angle_max))
+            return scan
         except ValueError as exc:
             raise ValueError(f"LaserScan in frame '{msg.header.frame_id}': {exc}") from None
 
@@ -181,6 +182,23 @@ class Scan:
         idx = self.beam_index(angle)
         return (idx >= -0.5) & (idx <= self.n_beams - 0.5)
 
+    def _check_angle_max(self, angle_max: float) -> None:
+        """Refuse a message's `angle_max` that disagrees with this scan's beams (beams missing
+        or added, or a wrong angle field), naming both: reading the angles from `angle_min` and
+        the increment alone would put every beam of such a scan somewhere, silently."""
+        if not math.isfinite(angle_max):
+            raise ValueError(f"angle_max must be finite, got {angle_max}")
+        last = self.angle_max
+        off = (angle_max - last) / abs(self.angle_increment)
+        if abs(off) > ANGLE_MAX_TOLERANCE_BEAMS:
+            implied = (angle_max - self.angle_min) / self.angle_increment + 1
+            raise ValueError(
+                f"angle_max {math.degrees(angle_max):.3f} deg is {off:+.1f} increments from the "
+                f"last beam's {math.degrees(last):.3f} deg: angle_min "
+                f"{math.degrees(self.angle_min):.3f} deg to angle_max at angle_increment "
+                f"{math.degrees(self.angle_increment):.4f} deg is {implied:.1f} beams, but "
+                f"ranges has {self.n_beams} (beams missing, or a wrong angle field)")
+
     def same_geometry(self, other: "Scan") -> bool:
         return (self.n_beams == other.n_beams
                 and math.isclose(self.angle_min, other.angle_min, abs_tol=1e-9)
@@ -201,21 +219,3 @@ class Scan:
         return (f"Scan(n_beams={self.n_beams}, angle_min={math.degrees(self.angle_min):.2f} deg, "
                 f"angle_increment={math.degrees(self.angle_increment):.4f} deg, "
                 f"stamp={self.stamp:.6f}, frame_id='{self.frame_id}', seq={self.seq})")
-
-
-def _check_angle_max(n: int, angle_min: float, angle_increment: float, angle_max: float) -> None:
-    """Refuse a message whose beam count and angles disagree (beams missing or added, or a
-    wrong angle field), naming both; reading the angles from `angle_min` and the increment
-    alone would put every beam of such a scan somewhere, silently."""
-    if n == 0 or not (math.isfinite(angle_max) and math.isfinite(angle_min)
-                      and math.isfinite(angle_increment)) or angle_increment == 0.0:
-        return  # the Scan constructor names these faults itself
-    last = angle_min + (n - 1) * angle_increment
-    off = (angle_max - last) / abs(angle_increment)
-    if abs(off) > ANGLE_MAX_TOLERANCE_BEAMS:
-        implied = (angle_max - angle_min) / angle_increment + 1
-        raise ValueError(
-            f"angle_max {math.degrees(angle_max):.3f} deg is {off:+.1f} increments from the last "
-            f"beam's {math.degrees(last):.3f} deg: angle_min {math.degrees(angle_min):.3f} deg to "
-            f"angle_max at angle_increment {math.degrees(angle_increment):.4f} deg is "
-            f"{implied:.1f} beams, but ranges has {n} (beams missing, or a wrong angle field)")

@@ -114,21 +114,33 @@ test_scan_construction, test_scan_construction_slow = fast_and_slow(
 
 
 def _ros_message(r: np.ndarray, angle_min: float, inc: float, rmin: float, rmax: float,
-                 sec: int, nanosec: int) -> SimpleNamespace:
+                 sec: int, nanosec: int, angle_max: float) -> SimpleNamespace:
     stamp = SimpleNamespace(sec=sec, nanosec=nanosec)
     return SimpleNamespace(header=SimpleNamespace(stamp=stamp, frame_id="front"),
-                           ranges=r.astype(np.float32), angle_min=angle_min,
+                           ranges=r.astype(np.float32), angle_min=angle_min, angle_max=angle_max,
                            angle_increment=inc, range_min=rmin, range_max=rmax)
 
 
 def check_from_ros(r: np.ndarray, angle_min: float, inc: float, limits: tuple[float, float],
-                   sec: int, nanosec: int) -> None:
-    """`Scan.from_ros` accepts what `Scan` accepts (float32 readings) and otherwise raises a
-    ValueError naming the message's frame."""
+                   sec: int, nanosec: int, beams_off: float) -> None:
+    """`Scan.from_ros` accepts what `Scan` accepts (float32 readings) with an `angle_max`
+    within 1.5 increments of the last beam's angle and otherwise raises a ValueError naming
+    the message's frame. `beams_off`: how far (in increments) the message's angle_max lies
+    from the last beam's angle (kept at 0 where the geometry is too extreme for floats to say)."""
     rmin, rmax = limits
-    with np.errstate(over="ignore"):  # readings beyond float32 become inf, as in a message
-        msg = _ros_message(r, angle_min, inc, rmin, rmax, sec, nanosec)
+    with np.errstate(over="ignore", invalid="ignore"):
+        last = angle_min + (r.size - 1) * inc
+        plain = abs(angle_min) < 1e3 and 1e-9 < abs(inc) < 10 and math.isfinite(last)
+        if not plain and math.isfinite(beams_off):
+            beams_off = 0.0
+        angle_max = last + beams_off * inc if math.isfinite(beams_off) else beams_off
+        # readings beyond float32 become inf, as in a message
+        msg = _ros_message(r, angle_min, inc, rmin, rmax, sec, nanosec, angle_max)
     expected = refusal(r.size, angle_min, inc, rmin, rmax, sec + 1e-9 * nanosec)
+    if expected is None and not math.isfinite(beams_off):
+        expected = "angle_max must be finite"
+    elif expected is None and abs(beams_off) > 1.5:
+        expected = f"but ranges has {r.size} (beams missing"
     try:
         scan = Scan.from_ros(msg, seq=3)
     except ValueError as exc:
@@ -147,7 +159,9 @@ def check_from_ros(r: np.ndarray, angle_min: float, inc: float, limits: tuple[fl
 test_scan_from_ros, test_scan_from_ros_slow = fast_and_slow(
     hnp.arrays(np.float64, st.integers(0, 600), elements=readings, fill=readings),
     floats_or_special, increments(), range_limits, st.integers(0, 2**31 - 1),
-    st.integers(0, 999_999_999), fast=40,
+    st.integers(0, 999_999_999),
+    st.sampled_from([0.0, 1.0, -1.0, 1.4, -1.4, 1.6, -1.6, 3.0, -40.0, math.nan, math.inf]),
+    fast=40,
 )(check_from_ros)
 
 
