@@ -33,7 +33,9 @@ def save_checkpoint(path: str | Path, model: nn.Module, config: DetectorConfig) 
     path = Path(path)
     state = {k: v.detach().cpu().clone() for k, v in model.state_dict().items()}
     crc = torch.serialization.get_crc32_options()
-    torch.serialization.set_crc32_options(True)  # the checksums load_checkpoint checks
+    # the checksums load_checkpoint checks; torch's option is process-wide, so a save in
+    # another thread meanwhile also writes them (harmless), and the caller's option comes back
+    torch.serialization.set_crc32_options(True)
     try:
         with atomic_output(path, mode="wb") as fp:  # an interrupted save leaves the old file
             torch.save({
@@ -57,7 +59,7 @@ def _check_record_checksums(path: Path) -> None:
             if not any(info.CRC for info in archive.infolist()):
                 return
             bad = archive.testzip()
-    except (zipfile.BadZipFile, OSError, EOFError):
+    except (zipfile.BadZipFile, OSError, EOFError, NotImplementedError):
         return  # unreadable as a zip: torch.load's refusal names the file below
     if bad is not None:
         raise CheckpointError(f"{path}: corrupt: record '{bad}' does not match its stored "

@@ -135,6 +135,7 @@ class Pipeline:
         self._frames: Settled[str] = Settled()  # per laser the frame its scans keep
         self._standing_ref: dict[str, Scan] = {}
         self._geometry: Settled[Scan] = Settled(Scan.same_geometry)  # ... and the beams
+        self._adopting: dict[str, Scan] = {}  # per laser the scan whose frame and beams it adopts
         self._pending: list[tuple[float, int, str, Scan, list[LaserDetection] | None]] = []
         self._order = itertools.count()
         self._newest = -math.inf
@@ -184,10 +185,10 @@ class Pipeline:
         self.counters["scans"] += 1
         go, wrong = self._ahead.offer(topic, scan.stamp, (scan, detections))
         if wrong is not None:
-            self.drop("stamp_ahead", f"{topic} scan at stamp {wrong.stamp:.6f}: "
-                                     f"{wrong.stamp - wrong.newest:.3f} s after this laser's "
-                                     f"scan before it ({wrong.newest:.6f}) and "
-                                     f"{wrong.stamp - wrong.next_stamp:+.3f} s from its next "
+            before = (f"{wrong.stamp - wrong.newest:.3f} s after this laser's scan before it "
+                      f"({wrong.newest:.6f}) and " if math.isfinite(wrong.newest) else "")
+            self.drop("stamp_ahead", f"{topic} scan at stamp {wrong.stamp:.6f}: {before}"
+                                     f"{wrong.stamp - wrong.next_stamp:.3f} s after its next "
                                      f"({wrong.next_stamp:.6f}): a wrong stamp; dropped")
         out: list[StepResult] = []
         for held, known in go:
@@ -324,6 +325,29 @@ class Pipeline:
         level = logging.WARNING if self.counters[kind] <= LOGGED_PER_KIND else logging.DEBUG
         log.log(level, "%s (%s #%d)", message, kind, self.counters[kind])
 
+    def adopt_laser(self, topic: str, scan: Scan) -> None:
+        """Take `scan`'s frame and beam geometry as the laser's from that scan on, without the
+        `RELEARN_AFTER` scans of its own: for a caller that checks its lasers' scans before the
+        pipeline and has just relearnt them (`drow-node`), so that the two do not relearn one
+        after the other. Call it before `scan(topic, scan)`; it takes effect when that scan is
+        processed (its laser's older scans, still in the reorder buffer, keep the old rule).
+        Counted by the caller, not here."""
+        self._adopting[topic] = scan
+
+    def _adopt(self, topic: str, scan: Scan) -> None:
+        if self._adopting.get(topic) is not scan:
+            return
+        del self._adopting[topic]
+        self._frames.adopt(topic, scan.frame_id)
+        if self._geometry.adopt(topic, scan) is not None:
+            self._forget_beams(topic)
+
+    def _forget_beams(self, topic: str) -> None:
+        """What a laser's old beam geometry left behind, dropped when it changes."""
+        self._histories.pop(topic, None)  # a temporal model's past scans had the old beams
+        self._standing_ref.pop(topic, None)  # the stationary check compares like with like
+        self._warmed.discard(topic)  # the new beam count's batch shapes
+
     def _laser_pose(self, topic: str, scan: Scan) -> Pose | None:
         where = f"{topic} scan at stamp {scan.stamp:.6f}"
         fv = self._frames.check(topic, scan.frame_id)
@@ -348,9 +372,7 @@ class Pipeline:
             return None
         if gv.relearned is not None:
             old = gv.relearned
-            self._histories.pop(topic, None)  # a temporal model's past scans had the old beams
-            self._standing_ref.pop(topic, None)  # the stationary check compares like with like
-            self._warmed.discard(topic)  # the new beam count's batch shapes
+            self._forget_beams(topic)
             self.drop("geometry_relearned", f"{where}: this laser's last {RELEARN_AFTER} scans "
                                              f"all had {scan.n_beams} beams from "
                                              f"{scan.angle_min:.4f} rad by "
@@ -387,14 +409,16 @@ class Pipeline:
                 return None
             self.drop("clock_went_back", f"{where}: {self._back.after} scans in a row were "
                                           f"older than the tracker's time "
-                                          f"{self.tracker.stamp:.6f} (one bogus stamp ahead, or "
-                                          f"the clock went back): tracking begins again here")
+                                          f"{self.tracker.stamp:.6f} (the clock went back, or "
+                                          f"a laser's first scan was stamped far ahead): "
+                                          f"tracking begins again here")
             self._restart_time_line(scan.stamp)
         else:
             self._back.clear()
         if self.tracker.source_stamps.get(topic) == scan.stamp:
             self.drop("repeated", f"{where}: repeats this laser's last stamp; dropped")
             return None
+        self._adopt(topic, scan)
         pose = self._laser_pose(topic, scan)
         if pose is None:
             return None

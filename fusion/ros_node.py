@@ -204,6 +204,7 @@ class DrowNode(Node):
         self._stop = threading.Event()
         self._cv = threading.Condition()
         self._latest: dict[str, tuple[Scan, float]] = {}  # laser -> newest unprocessed scan
+        self._relearnt: set[str] = set()  # lasers whose frame or geometry the node just relearnt
         self._odom: deque[tuple[float, tuple[float, float, float]]] = deque()
         self._geometry: Settled[tuple[int, float, float]] = Settled()  # laser -> its beams
         self._tree: dict[str, tuple[str, Pose]] = {}  # TF: child -> (parent, pose), no odometry
@@ -328,6 +329,7 @@ class DrowNode(Node):
         self._pubs = {}
         with self._cv:
             self._latest.clear()
+            self._relearnt.clear()
             self._odom.clear()
             self._mount_updates.clear()
         self._mounts.clear()  # sent again to the pipeline once active (the tree stays)
@@ -395,6 +397,8 @@ class DrowNode(Node):
         if topic not in self._mounts and self.get_parameter("mounts_from").value == "tf":
             self._look_up_mounts()
         with self._cv:
+            if gv.relearned is not None or fv.relearned is not None:
+                self._relearnt.add(topic)  # the pipeline adopts it with this laser's next step
             self.counts[f"received{topic}"] += 1
             if topic in self._latest:
                 self.counts[f"superseded{topic}"] += 1
@@ -487,15 +491,9 @@ class DrowNode(Node):
                     self._cv.wait(0.5)
                 if self._stop.is_set():
                     return
-                odoms = list(self._odom)
-                self._odom.clear()
-                mounts, self._mount_updates = self._mount_updates, []
-                item = None
-                if self._latest:
-                    topic = min(self._latest, key=lambda t: self._latest[t][0].stamp)
-                    item = (topic, *self._latest.pop(topic))
+                work = self._take()
             try:
-                self._step(odoms, item, mounts)
+                self._step(*work)
             except Exception as exc:  # noqa: BLE001 - one bad step must not stop the node
                 self.bad("step_failed", f"processing failed: {type(exc).__name__}: {exc}")
             if self._trimmer is not None:
@@ -503,8 +501,24 @@ class DrowNode(Node):
                     idle = not self._latest  # no scan waits (else only an overdue trim)
                 self._trimmer.maybe_trim(idle)
 
+    def _take(self) -> tuple[list, tuple[str, Scan, float] | None, list[tuple[str, Pose]], bool]:
+        """What one step takes (under `_cv`): the odometry and mount updates that came, and the
+        oldest-stamped laser's newest scan with whether the node relearnt that laser."""
+        odoms = list(self._odom)
+        self._odom.clear()
+        mounts, self._mount_updates = self._mount_updates, []
+        item, relearnt = None, False
+        if self._latest:
+            topic = min(self._latest, key=lambda t: self._latest[t][0].stamp)
+            item = (topic, *self._latest.pop(topic))
+            relearnt = topic in self._relearnt
+            self._relearnt.discard(topic)
+        return odoms, item, mounts, relearnt
+
     def _step(self, odoms: list, item: tuple[str, Scan, float] | None,
-              mounts: Sequence[tuple[str, Pose]] = ()) -> None:
+              mounts: Sequence[tuple[str, Pose]] = (), relearnt: bool = False) -> None:
+        """One step of the pipeline: mounts, odometry, then at most one scan (`relearnt`: the
+        node relearnt its laser's frame or geometry, which the pipeline adopts first)."""
         pipe = self.pipe
         for topic, pose in mounts:
             try:
@@ -523,6 +537,8 @@ class DrowNode(Node):
             results += pipe.odometry(stamp, pose)
         t0 = time.monotonic()
         if item is not None:
+            if relearnt:
+                pipe.adopt_laser(item[0], item[1])
             results += pipe.scan(item[0], item[1])
         self._publish(results)
         if item is not None:

@@ -16,9 +16,9 @@ from typing import Generic, TypeVar
 RELEARN_AFTER = 25
 """Scans in a row that must agree on a new frame or geometry before a laser's is relearnt:
 about 2 s of a 13 Hz laser, so a burst of faulty scans shorter than that stays refused while
-a laser whose first scan was the odd one loses under 2 s, not the rest of its log (`drow-run`;
-`drow-node` checks a scan before its pipeline does, so there the two relearn one after the
-other: about 4 s)."""
+a laser whose first scan was the odd one loses under 2 s, not the rest of its log (`drow-run`
+and `drow-node` alike: the node checks a scan before its pipeline does and, where it relearns,
+has the pipeline adopt the new rule at once, `Pipeline.adopt_laser`)."""
 
 V = TypeVar("V")
 
@@ -59,6 +59,14 @@ class Settled(Generic[V]):
             return Verdict(True, value, rule)
         self._streak[laser] = (value, n)
         return Verdict(False, rule)
+
+    def adopt(self, laser: Hashable, value: V) -> V | None:
+        """Make `value` the laser's rule now (a caller that judged the scans itself relearnt
+        it); returns the rule it replaced, None where there was none or it was the same."""
+        old = self._rule.get(laser)
+        self._rule[laser] = value
+        self._streak.pop(laser, None)
+        return None if old is None or self._same(old, value) else old
 
     def get(self, laser: Hashable) -> V | None:
         """The laser's settled value (None before its first scan)."""

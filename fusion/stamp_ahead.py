@@ -8,10 +8,12 @@ window's time with it: live, where odometry arrives after its scans, every later
 waiting for its odometry and is dropped as `no_odometry`, and the tracker refuses them as older
 than its time until `drow_track.clock.BACK_JUMP_AFTER` of them mean a restart. So the
 pipeline holds such a scan aside (not yet scan-matched, not yet in the reorder buffer) until
-the same laser's next scan: stamped within `AHEAD_S` of it, the laser went on from there and
-both go on; else the held one had a wrong stamp and is dropped (`stamp_ahead`). The cost of a
-real gap is one scan period of latency for its first scan. Two long gaps in a row with one
-scan between lose that scan (it cannot make a track on its own either).
+the same laser's next scan: stamped more than `AHEAD_S` before it, the stamps came back and
+the held one had a wrong stamp: it is dropped (`stamp_ahead`); else the laser went on from
+there (a gap; a laser slower than one scan per `AHEAD_S`; two gaps in a row) and it goes on.
+The cost of a real gap is one scan period of latency for its first scan (for a laser slower
+than 1 Hz, every scan's). A laser's first scan has nothing to be compared with and always goes
+on, as does the first after a restart of the time line (`restart`).
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ T = TypeVar("T")
 @dataclass(frozen=True)
 class Refused(Generic[T]):
     """A held item the next one showed to be stamped wrongly: `stamp`, ahead of `newest` (the
-    laser's newest stamp before it) and of `next_stamp` (its next one)."""
+    laser's newest stamp before it; -inf after a `restart`) and of `next_stamp` (its next one)."""
 
     item: T
     stamp: float
@@ -60,11 +62,11 @@ class StampAhead(Generic[T]):
         held = self._held.pop(source, None)
         if held is not None:
             h_stamp, h_item = held
-            if abs(stamp - h_stamp) <= self.ahead_s:  # the stamps went on from there
+            if stamp < h_stamp - self.ahead_s:  # the stamps came back: the held one was wrong
+                refused = Refused(h_item, h_stamp, newest, stamp)
+            else:  # they went on from there
                 out.append(h_item)
                 newest = max(newest, h_stamp)
-            else:
-                refused = Refused(h_item, h_stamp, newest, stamp)
         if math.isfinite(newest) and stamp > newest + self.ahead_s:
             self._held[source] = (stamp, item)
         else:

@@ -129,6 +129,7 @@ def test_a_flipped_byte_in_the_weights_is_refused_naming_the_record(tmp_path):
 
 def test_checksums_are_written_whatever_torchs_option_and_absent_ones_are_not_checked(tmp_path):
     import zipfile
+    before = torch.serialization.get_crc32_options()
     torch.serialization.set_crc32_options(False)
     try:
         path = save_checkpoint(tmp_path / "m.pt", random_net(3), DetectorConfig())
@@ -136,7 +137,7 @@ def test_checksums_are_written_whatever_torchs_option_and_absent_ones_are_not_ch
         data = torch.load(path, weights_only=True)
         torch.save(data, tmp_path / "no_crc.pt")  # a checkpoint saved elsewhere without them
     finally:
-        torch.serialization.set_crc32_options(True)
+        torch.serialization.set_crc32_options(before)
     with zipfile.ZipFile(path) as archive:
         assert all(i.CRC for i in archive.infolist()) and archive.testzip() is None
     with zipfile.ZipFile(tmp_path / "no_crc.pt") as archive:

@@ -251,6 +251,26 @@ def test_a_laser_whose_first_scan_was_the_odd_one_keeps_its_later_scans(detector
     assert pipe.counters["frame_relearned"] == 1 and results[-1]
 
 
+def test_an_adopted_geometry_takes_effect_at_its_scan_not_before(detector):
+    """drow-node relearnt a laser and has the pipeline adopt the new beams with the scan that
+    relearnt them: that laser's older scans, still in the reorder buffer, keep the old rule."""
+    two = Pipeline(_config(reorder_window_s=10.0, odometry=OdometryConfig(source="stationary")),
+                   detector=detector)
+    done = two.scan("/back", laser_scan(0.0, BACK, "back", 0))
+    old = laser_scan(0.04, FRONT, "front", 1)
+    done += two.scan("/front", old)
+    assert [r.topic for r in done] in ([], ["/back"])  # /back may deliver one before 0.04
+    new = old.replace(ranges=old.ranges[:440], stamp=0.12)
+    two.adopt_laser("/front", new)
+    done += two.scan("/front", new)
+    done += two.flush()
+    assert [(r.topic, r.scan.stamp) for r in done if r.topic == "/front"] == [("/front", 0.04),
+                                                                             ("/front", 0.12)]
+    assert two.counters["beam_count_changed"] == 0 and two.counters["tracked"] == 3
+    later = two.scan("/front", old.replace(stamp=0.2))  # the old beams are now refused
+    assert later == [] and two.flush() == [] and two.counters["beam_count_changed"] == 1
+
+
 def test_a_lasers_first_scan_warms_every_batch_shape_it_can_give():
     """The pipeline warms the detector's kernels for every padded window count up to the laser's
     beam count at its first scan, so later scans with other valid-beam counts compile nothing."""

@@ -31,3 +31,13 @@ def test_refuses_a_streak_below_one():
     with pytest.raises(ValueError, match="relearn_after"):
         Settled(relearn_after=0)
 
+
+def test_adopt_sets_the_rule_at_once_and_ends_a_streak():
+    s = Settled(relearn_after=3)
+    assert s.adopt("/a", "x") is None  # no rule before
+    s.check("/a", "y")
+    s.check("/a", "y")  # a streak of two
+    assert s.adopt("/a", "x") is None  # the same rule: nothing replaced
+    assert not s.check("/a", "y").ok  # the streak started again: one y
+    assert s.adopt("/a", "z") == "x" and s.get("/a") == "z"
+    assert s.check("/a", "z").ok and not s.check("/a", "x").ok

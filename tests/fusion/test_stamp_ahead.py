@@ -39,13 +39,33 @@ def test_a_wrong_stamp_far_ahead_is_refused_by_the_next_scan_and_names_the_stamp
     assert g.offer("/a", 10.16, "a2") == (["a2"], None)  # the old line goes on
 
 
-def test_a_next_scan_far_ahead_of_the_held_one_refutes_it_and_is_held_itself():
+def test_two_gaps_in_a_row_lose_nothing_the_second_is_held_in_turn():
     g = StampAhead()
     g.offer("/a", 0.0, "a0")
     g.offer("/a", 100.0, "first")
     out, refused = g.offer("/a", 200.0, "second")
-    assert out == [] and refused.item == "first" and g.n_held == 1
+    assert out == ["first"] and refused is None and g.n_held == 1
     assert g.offer("/a", 200.1, "third") == (["second", "third"], None)
+
+
+def test_a_laser_slower_than_one_scan_per_ahead_s_loses_nothing_each_scan_one_late():
+    g = StampAhead()
+    period = 1.2 * AHEAD_S
+    got = [g.offer("/slow", k * period, k) for k in range(20)]
+    assert all(r is None for _, r in got)
+    assert [out for out, _ in got] == [[0], []] + [[k - 1] for k in range(2, 20)]
+    assert [item for _, item in g.release()] == [19]
+
+
+def test_the_held_scan_is_refused_only_when_the_next_comes_back_past_ahead_s():
+    for next_stamp, refused in ((50.0 - AHEAD_S - 0.01, True), (50.0 - AHEAD_S + 0.01, False),
+                                (10.1, True), (80.0, False)):
+        g = StampAhead()
+        g.offer("/a", 10.0, "a0")
+        g.offer("/a", 50.0, "held")
+        out, r = g.offer("/a", next_stamp, "next")
+        assert (r is not None) == refused, next_stamp
+        assert ("held" in out) != refused
 
 
 def test_release_gives_the_held_scans_in_stamp_order_and_restart_forgets_the_newest():
