@@ -102,5 +102,11 @@ def read_tracks(path: str | Path) -> list[dict]:
 
 
 def _finite(v: object, where: str) -> None:
-    if type(v) not in (int, float) or not math.isfinite(v):
+    """As `drow_detect.detection.json_number`, which this package may not import."""
+    try:
+        ok = type(v) in (int, float) and math.isfinite(v)
+    except OverflowError:  # an integer beyond the float range
+        raise FormatError(f"{where} must be a finite number, got an integer of "
+                          f"{len(str(abs(v)))} digits") from None
+    if not ok:
         raise FormatError(f"{where} must be a finite number, got {v!r}")

@@ -27,6 +27,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -83,22 +84,15 @@ def playable_topics(mcap: McapLog, wanted: Sequence[str] | None = None
 
 
 def play(mcap: McapLog, types: dict[str, str], pubs: dict, clock_pub, rate: float,
-         restamp: bool = False) -> int:
+         restamp: bool = False, sent: Counter[str] | None = None) -> int:
     """One pass over the log: each message of `types` published by `pubs[topic]` at its log
     time / rate after the first (and /clock by `clock_pub`, if given). With `restamp`, a
     message's top-level header.stamp (and /clock) is the wall time it is published at, one
-    stamp per recorded instant (see the module doc). Returns the count; an error of the log
-    (truncated, corrupt) carries the count published before it as `published`."""
-    count = [0]  # published so far, kept through an error
-    try:
-        return _play(mcap, types, pubs, clock_pub, rate, restamp, count)
-    except (ValueError, McapReadError) as exc:
-        exc.published = count[0]  # type: ignore[attr-defined]
-        raise
-
-
-def _play(mcap: McapLog, types: dict[str, str], pubs: dict, clock_pub, rate: float,
-          restamp: bool, count: list[int]) -> int:
+    stamp per recorded instant (see the module doc). Returns this pass's count; `sent`, the
+    caller's, counts each message published under "messages", so an error of the log
+    (truncated, corrupt) leaves it saying how many went out before it."""
+    sent = Counter() if sent is None else sent
+    before = sent["messages"]
     start_wall, start_log = None, None
     instant, wall_stamp = None, 0.0  # the log time last restamped, and its wall stamp
     for record in mcap.records(topics=list(types)):
@@ -127,8 +121,8 @@ def _play(mcap: McapLog, types: dict[str, str], pubs: dict, clock_pub, rate: flo
             clock_pub.publish(to_ros("rosgraph_msgs/msg/Clock",
                                      {"clock": rc.stamp_to_ros(stamp_s)}))
         pubs[record.topic].publish(msg)
-        count[0] += 1
-    return count[0]
+        sent["messages"] += 1
+    return sent["messages"] - before
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -151,7 +145,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     rclpy.init(args=argv)
     node = rclpy.create_node("drow_play")
-    total, passes = 0, 0
+    sent: Counter[str] = Counter()
+    passes = 0
     pubs = {t: node.create_publisher(message_class(ty), t,
                                      STATIC_QOS if t == "/tf_static" else PLAY_QOS)
             for t, ty in types.items()}
@@ -160,15 +155,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.wait_s > 0:
             time.sleep(args.wait_s)
         while True:
-            total += play(mcap, types, pubs, clock_pub, args.rate, args.restamp)
+            play(mcap, types, pubs, clock_pub, args.rate, args.restamp, sent)
             passes += 1
             if not args.loop or not rclpy.ok():
                 break
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ValueError, McapReadError) as exc:
-        sent = total + getattr(exc, "published", 0)
-        print(f"drow-play: error: {one_line(exc)} (after {sent} messages published)",
+        print(f"drow-play: error: {one_line(exc)} (after {sent['messages']} messages "
+              f"published)",
               file=sys.stderr)
         return 2
     finally:
@@ -176,8 +171,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if rclpy.ok():
             rclpy.shutdown()
     if not args.quiet:
-        print(f"drow-play: {total} messages of {len(types)} topics published in {passes} "
-              f"pass(es) from {args.log}")
+        print(f"drow-play: {sent['messages']} messages of {len(types)} topics published in "
+              f"{passes} pass(es) from {args.log}")
     return 0
 
 

@@ -391,9 +391,7 @@ class DrowNode(Node):
             self.bad("frame_relearned", f"{where}: this laser's last {RELEARN_AFTER} scans "
                                         f"were all in frame '{fv.settled}', not "
                                         f"'{fv.relearned}': taken as its frame from now")
-            if self.get_parameter("mounts_from").value == "tf":
-                self._mounts.pop(topic, None)  # the new frame's mount, from TF
-                self._look_up_mounts()
+            self._mounts.pop(topic, None)  # the new frame's mount, from TF (just below)
         if topic not in self._mounts and self.get_parameter("mounts_from").value == "tf":
             self._look_up_mounts()
         with self._cv:

@@ -51,6 +51,8 @@ def test_the_command_reads_a_tracks_file_and_writes_json(tmp_path, capsys):
 @pytest.mark.parametrize("change, words", [
     (lambda r: r["tracks"][0].update(x=None), "tracks[0].x must be a finite number"),
     (lambda r: r["tracks"][0].update(y=float("nan")), "tracks[0].y must be a finite number"),
+    (lambda r: r["tracks"][0].update(x=10 ** 400), "tracks[0].x must be a finite number, got "
+                                                   "an integer of 401 digits"),
     (lambda r: r["tracks"][0].pop("status"), "tracks[0].status must be one of"),
     (lambda r: r["tracks"][1].update(id="2"), "tracks[1].id must be an integer"),
     (lambda r: r.update(stamp="soon"), "'stamp' must be a finite number"),

@@ -107,6 +107,8 @@ def test_a_truncated_log_reports_what_was_published_before_the_cut(tmp_path, mon
 
     from drow_detect.data.mcap_io import McapLogWriter, McapReadError
     from drow_detect.scan import Scan
+    from collections import Counter
+
     from fusion.play_cli import play
 
     log = tmp_path / "full.mcap"
@@ -117,7 +119,8 @@ def test_a_truncated_log_reports_what_was_published_before_the_cut(tmp_path, mon
     cut.write_bytes(log.read_bytes()[: log.stat().st_size // 2])
     sent: list = []
     monkeypatch.setattr(rclpy, "ok", lambda: True)  # no context: the publisher is a list
-    with pytest.raises(McapReadError) as e:
+    counted = Counter(messages=5)  # a pass before this one published 5
+    with pytest.raises(McapReadError):
         play(McapLog(cut), {"/scan": "sensor_msgs/msg/LaserScan"},
-             {"/scan": SimpleNamespace(publish=sent.append)}, None, rate=1e6)
-    assert len(sent) > 0 and e.value.published == len(sent)
+             {"/scan": SimpleNamespace(publish=sent.append)}, None, rate=1e6, sent=counted)
+    assert len(sent) > 0 and counted["messages"] == 5 + len(sent)
